@@ -1,0 +1,50 @@
+"""The one exception hierarchy of geoplan.
+
+Invalid input raises a :class:`ProblemError` (exit code 2 on the command line); numerical failure
+is never an exception but a result with a status (exit code 3).
+"""
+
+from __future__ import annotations
+
+
+class GeoplanError(Exception):
+    """Root of every error geoplan raises on purpose."""
+
+
+class ProblemError(GeoplanError, ValueError):
+    """Invalid problem or robot description: names the file, the key, the value and what is allowed.
+
+    ``str(error)`` is one line: ``FILE: KEY: VALUE: WHAT`` (parts that do not apply are left out).
+    """
+
+    def __init__(self, what: str, *, file: str | None = None, key: str | None = None,
+                 value: object = None, has_value: bool = False):
+        self.what = what
+        self.file = file
+        self.key = key
+        self.value = value
+        self.has_value = has_value
+        super().__init__(self._line())
+
+    def _line(self) -> str:
+        parts = []
+        if self.file:
+            parts.append(str(self.file))
+        if self.key:
+            parts.append(self.key)
+        if self.has_value:
+            parts.append(f"got {_short(self.value)}")
+        parts.append(self.what)
+        return ": ".join(parts).replace("\n", " ")
+
+    def in_file(self, file: str) -> "ProblemError":
+        """The same error, attributed to ``file`` (when it names none yet)."""
+        if self.file:
+            return self
+        return ProblemError(self.what, file=file, key=self.key, value=self.value,
+                            has_value=self.has_value)
+
+
+def _short(value: object, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

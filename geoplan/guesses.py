@@ -1,0 +1,60 @@
+"""Initial guesses for collocation: the straight-line inverse kinematics and the joint-linear path.
+
+Where the end-effector's straight line from p(start) to p(goal) can be followed inside the joint
+limits, its inverse kinematics (continued from the start) is the exact arc-length geodesic, so
+starting IPOPT there makes the planner find the straight line whenever it exists.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import Kinematics
+
+IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
+SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
+
+
+def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
+                     active: tuple[int, ...], s: np.ndarray) -> np.ndarray | None:
+    """Configurations (len(s), n) that put the end-effector on the line at s, or None if there are none.
+
+    Newton's method on the active joints at each s in turn, continued from the previous sample
+    (least-squares steps, so redundant joints move as little as possible). None when a sample does
+    not converge, leaves the joint limits, comes near a singularity or ends on another inverse
+    kinematics branch than the goal's. With redundant joints the end's self-motion to the goal is
+    blended in linearly (a guess, no longer exactly on the line).
+    """
+    a = list(active)
+    robot = kin.robot
+    p0 = np.asarray(kin.position(start)).ravel()
+    p1 = np.asarray(kin.position(goal)).ravel()
+    q = np.asarray(start, dtype=float).copy()
+    previous = q.copy()
+    out = np.empty((len(s), robot.dof))
+    inactive = [j for j in range(robot.dof) if j not in active]
+    for m, sm in enumerate(s):
+        guess = 2 * q - previous if m > 1 else q.copy()
+        previous = q
+        q = guess
+        q[inactive] = start[inactive] + sm * (goal[inactive] - start[inactive])
+        target = p0 + sm * (p1 - p0)
+        for _ in range(30):
+            residual = target - np.asarray(kin.position(q)).ravel()
+            if np.linalg.norm(residual) < IK_TOLERANCE:
+                break
+            jac = np.asarray(kin.jacobian(q))[:, a]
+            q[a] += np.linalg.lstsq(jac, residual, rcond=None)[0]
+        else:
+            return None
+        jac = np.asarray(kin.jacobian(q))[:, a]
+        if np.linalg.svd(jac, compute_uv=False).min(initial=np.inf) < SINGULAR_VALUE_MIN:
+            return None
+        if np.any(q < robot.lower) or np.any(q > robot.upper):
+            return None
+        out[m] = q
+    miss = goal - out[-1]
+    if len(active) <= 3 and np.abs(miss).max() > 1e-6:
+        return None  # the line leads to another inverse-kinematics branch than the goal's
+    # Redundant joints: the line's end differs from the goal by a self-motion; blend it in.
+    return out + np.asarray(s)[:, None] * miss

@@ -1,0 +1,56 @@
+"""Measures of a joint path: end-effector length, energy in a metric, joint-limit violation.
+
+Integrals use Gauss-Legendre quadrature on subintervals; for a piecewise polynomial path they are
+aligned with its intervals, where its derivative may jump, so the quadrature stays exact to
+rounding on each smooth piece.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .collocation import gauss_legendre
+from .kinematics import Kinematics
+from .metrics import metric_function
+from .path import BezierPath
+
+QUADRATURE_POINTS = 8
+MIN_PIECES = 200
+
+
+def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndarray]:
+    """Points s and weights w with sum(w f(s)) ~ int_0^1 f ds, aligned with a Bezier path's intervals."""
+    if isinstance(path, BezierPath):
+        pieces = path.intervals * -(-pieces // path.intervals)
+    tau, w = gauss_legendre(QUADRATURE_POINTS)
+    s = ((np.arange(pieces)[:, None] + tau[None, :]) / pieces).ravel()
+    return s, np.tile(w / pieces, pieces)
+
+
+def end_effector_speeds(kin: Kinematics, path, s: np.ndarray) -> np.ndarray:
+    """|dp/ds| [m per unit s] at s."""
+    q, dq = path(s), path(s, 1)
+    jac = np.asarray(kin.jacobian.map(len(s))(q.T)).reshape(3, len(s), -1)
+    return np.linalg.norm(np.einsum("imj,mj->mi", jac, dq), axis=1)
+
+
+def end_effector_length(kin: Kinematics, path) -> float:
+    """int |dp/ds| ds: the end-effector's path length [m]."""
+    s, w = quadrature_grid(path)
+    return float(w @ end_effector_speeds(kin, path, s))
+
+
+def energy(robot, metric, active: tuple[int, ...], path) -> float:
+    """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
+    s, w = quadrature_grid(path)
+    q, v = path(s), path(s, 1)[:, list(active)]
+    g = np.asarray(metric_function(robot, metric, active).map(len(s))(q.T))
+    g = g.reshape(len(active), len(s), len(active))
+    return float(w @ np.einsum("mi,imj,mj->m", v, g, v))
+
+
+def limit_violation(robot, path, per_interval: int = 20) -> float:
+    """Largest excursion beyond a joint limit on a dense resample [rad]; 0 inside."""
+    count = getattr(path, "intervals", 50) * per_interval + 1
+    q = path(np.linspace(0.0, 1.0, count))
+    return float(max(0.0, np.max(robot.lower - q), np.max(q - robot.upper)))

@@ -1,0 +1,59 @@
+"""Writing a result's files: summary.json and path.csv, each atomically (temporary name, rename).
+
+A folder written here only ever holds complete files: an interrupted run leaves the previous
+complete file or none, and files of an earlier run that this run does not write are removed.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+OWNED_FILES = ("summary.json", "path.csv")
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def csv_text(header: list[str], rows: np.ndarray) -> str:
+    """CSV with a header line and rows printed to 15 significant digits."""
+    buffer = io.StringIO()
+    np.savetxt(buffer, rows, delimiter=",", fmt="%.15g", header=",".join(header), comments="")
+    return buffer.getvalue()
+
+
+def path_table(result) -> tuple[list[str], np.ndarray]:
+    """path.csv's columns s, q1..qn, x, y, z and its rows."""
+    s, q, xyz = result.samples()
+    n = q.shape[1]
+    return ["s", *[f"q{j + 1}" for j in range(n)], "x", "y", "z"], np.column_stack([s, q, xyz])
+
+
+def write_results(result, folder) -> Path:
+    """Write summary.json and path.csv of ``result`` into ``folder`` (created if needed)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {
+        "path.csv": csv_text(*path_table(result)),
+        "summary.json": json.dumps(result.summary(), indent=2) + "\n",
+    }
+    for name, text in files.items():
+        write_atomic(folder / name, text)
+    for name in OWNED_FILES:
+        if name not in files:
+            (folder / name).unlink(missing_ok=True)
+    return folder

@@ -1,0 +1,75 @@
+"""Joint paths q(s), s in [0, 1]: callables ``path(s, order)`` returning (len(s), n) arrays.
+
+:class:`BezierPath` is the piecewise polynomial that collocation optimises: N uniform intervals,
+each a Bezier curve of degree d whose control points lie inside the joint limits, so by the convex
+hull property the whole path does too, not only its nodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb, factorial
+
+import numpy as np
+
+
+def bernstein(degree: int, tau: np.ndarray) -> np.ndarray:
+    """Bernstein basis B_{r,d}(tau), shape (len(tau), d + 1)."""
+    tau = np.asarray(tau, dtype=float)[:, None]
+    r = np.arange(degree + 1)[None, :]
+    binom = np.array([comb(degree, k) for k in range(degree + 1)], dtype=float)
+    return binom * tau**r * (1 - tau) ** (degree - r)
+
+
+def bezier_basis(degree: int, tau: np.ndarray, order: int = 0) -> np.ndarray:
+    """Matrix A with A @ b = d^order/dtau^order of the Bezier curve with control points b."""
+    if order > degree:
+        return np.zeros((len(np.atleast_1d(tau)), degree + 1))
+    difference = np.diff(np.eye(degree + 1), n=order, axis=0)
+    scale = factorial(degree) / factorial(degree - order)
+    return scale * bernstein(degree - order, tau) @ difference
+
+
+@dataclass(frozen=True)
+class BezierPath:
+    """C0 piecewise Bezier path: ``control`` (n, N d + 1), interval k uses columns kd..kd+d."""
+
+    control: np.ndarray
+    degree: int
+
+    @property
+    def intervals(self) -> int:
+        return (self.control.shape[1] - 1) // self.degree
+
+    @property
+    def dof(self) -> int:
+        return self.control.shape[0]
+
+    def __call__(self, s, order: int = 0) -> np.ndarray:
+        """d^order q / ds^order at s (scalar or array in [0, 1]), shape (len(s), n)."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
+        n_int, d = self.intervals, self.degree
+        k = np.minimum((s * n_int).astype(int), n_int - 1)
+        tau = s * n_int - k
+        out = np.empty((len(s), self.dof))
+        for interval in np.unique(k):
+            rows = k == interval
+            basis = bezier_basis(d, tau[rows], order) * n_int**order
+            out[rows] = basis @ self.control[:, interval * d: interval * d + d + 1].T
+        return out
+
+    @classmethod
+    def from_samples(cls, samples: np.ndarray, degree: int) -> "BezierPath":
+        """The path through samples (N d + 1, n) taken at s = m / (N d), interpolating on each interval."""
+        n_int = (len(samples) - 1) // degree
+        to_control = np.linalg.inv(bernstein(degree, np.linspace(0, 1, degree + 1)))
+        control = np.empty((samples.shape[1], len(samples)))
+        for k in range(n_int):
+            block = samples[k * degree: k * degree + degree + 1]
+            control[:, k * degree: k * degree + degree + 1] = (to_control @ block).T
+        return cls(control, degree)
+
+
+def joint_linear(start: np.ndarray, goal: np.ndarray) -> BezierPath:
+    """The joint-space straight line from start to goal: the paper's traditional baseline."""
+    return BezierPath(np.stack([np.asarray(start, float), np.asarray(goal, float)], axis=1), 1)

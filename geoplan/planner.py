@@ -1,0 +1,60 @@
+"""``plan(problem)``: the geodesic by direct collocation, from every initial guess, keeping the best."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .collocation import build_nlp
+from .guesses import straight_line_ik
+from .kinematics import kinematics
+from .measures import end_effector_length, energy, limit_violation
+from .path import BezierPath, joint_linear
+from .problem import Problem
+from .result import Result, Start
+
+
+def plan(problem: Problem) -> Result:
+    """Plan the geodesic of ``problem``: a Result with status "solved" or "failed", never an exception."""
+    p = problem
+    robot, kin = p.robot, kinematics(p.robot)
+    nlp = build_nlp(robot, p.metric, p.active, p.intervals, p.degree)
+
+    guesses = {}
+    nodes = np.linspace(0.0, 1.0, nlp.columns)
+    line = straight_line_ik(kin, p.start, p.goal, p.active, nodes)
+    if line is not None:
+        guesses["straight_line_ik"] = BezierPath.from_samples(line, p.degree)
+    guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
+
+    starts, paths = [], []
+    for name, guess in guesses.items():
+        solution = nlp.solve(p.start, p.goal, guess, p.regularization)
+        starts.append(Start(name, solution.success, solution.status, solution.iterations,
+                            solution.solve_time_s, solution.objective))
+        paths.append(solution.path)
+
+    converged = [i for i, start in enumerate(starts) if start.success]
+    pool = converged or range(len(starts))
+    best = min(pool, key=lambda i: starts[i].objective if np.isfinite(starts[i].objective) else np.inf)
+    path, chosen = paths[best], starts[best]
+    if converged:
+        status, message = "solved", f"IPOPT: {chosen.status} from the {chosen.guess} guess"
+    else:
+        status = "failed"
+        message = "IPOPT did not converge from any initial guess: " + ", ".join(
+            f"{s.guess}: {s.status}" for s in starts)
+
+    p0 = np.asarray(kin.position(p.start)).ravel()
+    p1 = np.asarray(kin.position(p.goal)).ravel()
+    return Result(
+        problem=p,
+        status=status,
+        message=message,
+        path=path,
+        chosen=chosen,
+        starts=tuple(starts),
+        straight_line_m=float(np.linalg.norm(p1 - p0)),
+        path_length_m=end_effector_length(kin, path),
+        sqrt_energy=float(np.sqrt(max(energy(robot, p.metric, p.active, path), 0.0))),
+        max_limit_violation_rad=limit_violation(robot, path),
+    )

@@ -1,0 +1,214 @@
+"""Problems: the validated :class:`Problem` dataclass, and reading it from YAML problem files.
+
+Every key is checked before anything is solved: type, shape, range and consistency. An error is a
+:class:`~geoplan.errors.ProblemError` whose one-line message names the file, the key path (such as
+``start[2]`` or ``collocation.intervals``), the value and what is allowed. The keys are documented
+in ``problems/README.md``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import expressions
+from .errors import ProblemError
+from .metrics import METRICS
+from .robot import BUILTIN_ROBOTS, Robot
+
+MAX_INTERVALS = 5000
+MAX_SAMPLES = 100_000
+DEGREES = (3, 8)             # allowed polynomial degrees of the collocation
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated planning problem. Angles [rad], joints 0-based inside (1-based in files)."""
+
+    name: str
+    robot: Robot
+    metric: object
+    start: np.ndarray                 # (n,) full start configuration [rad]
+    goal: np.ndarray                  # (n,) full goal configuration [rad]
+    active: tuple[int, ...]           # joints the metric plans, 0-based
+    description: str = ""
+    intervals: int = 50               # collocation intervals N
+    degree: int = 4                   # polynomial degree d of each interval
+    regularization: float = 1e-10     # joint-space term eps |q'|^2 added to the metric
+    samples: int = 201                # rows of path.csv
+    source: str | None = field(default=None, compare=False)  # the problem file, if any
+
+
+def load_problem(path) -> Problem:
+    """Read and validate the YAML problem file at ``path``; raises ProblemError."""
+    file = str(path)
+    return problem_from_dict(read_yaml(file), file=file)
+
+
+def problem_from_dict(data, file: str | None = None) -> Problem:
+    """A Problem from a mapping with the problem-file keys; raises ProblemError."""
+    r = _Reader(file)
+    r.mapping(data, "", required=("name", "robot", "metric", "start", "goal", "active"),
+              optional=("description", "collocation", "regularization", "output"))
+    name = r.text(data["name"], "name")
+    if not NAME_PATTERN.match(name):
+        r.fail("name", name, "must be 1-100 letters, digits, '_', '.' or '-' (it names the results folder)")
+    robot = r.choice(data["robot"], "robot", BUILTIN_ROBOTS)
+    metric = r.choice(data["metric"], "metric", METRICS)
+    n = robot.dof
+    start = r.vector(data["start"], "start", n, r.angle)
+    goal = r.vector(data["goal"], "goal", n, r.angle)
+    for key, q in (("start", start), ("goal", goal)):
+        for j in range(n):
+            if not robot.lower[j] <= q[j] <= robot.upper[j]:
+                r.fail(f"{key}[{j + 1}]", float(q[j]), f"outside joint {j + 1}'s limits "
+                       f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
+    active = r.joints(data["active"], "active", n)
+    collocation = data.get("collocation", {})
+    r.mapping(collocation, "collocation", optional=("intervals", "degree"))
+    output = data.get("output", {})
+    r.mapping(output, "output", optional=("samples",))
+    return Problem(
+        name=name,
+        description=r.text(data.get("description", ""), "description"),
+        robot=robot,
+        metric=metric,
+        start=start,
+        goal=goal,
+        active=active,
+        intervals=r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS),
+        degree=r.integer(collocation.get("degree", 4), "collocation.degree", *DEGREES),
+        regularization=r.number(data.get("regularization", 1e-10), "regularization", low=0.0),
+        samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),
+        source=file,
+    )
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, but a key given twice is an error, not a silent overwrite."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key '{key}' given twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def read_yaml(file: str):
+    """The document in a YAML file, safely loaded (no tags that build objects); ProblemError."""
+    try:
+        text = Path(file).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProblemError("no such file", file=file) from None
+    except IsADirectoryError:
+        raise ProblemError("is a directory, not a problem file", file=file) from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ProblemError(f"cannot be read ({error.__class__.__name__})", file=file) from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(error, "problem", None) or "malformed"
+        raise ProblemError(f"invalid YAML{where}: {problem}", file=file) from None
+    if data is None:
+        raise ProblemError("the file is empty; expected a mapping of problem keys", file=file)
+    return data
+
+
+class _Reader:
+    """Typed access to a parsed document, raising ProblemError with the key path."""
+
+    def __init__(self, file: str | None):
+        self.file = file
+
+    def fail(self, key: str, value, what: str):
+        raise ProblemError(what, file=self.file, key=key or None, value=value, has_value=True)
+
+    def mapping(self, data, key: str, required=(), optional=()):
+        if not isinstance(data, dict):
+            self.fail(key, data, "expected a mapping of keys")
+        allowed = tuple(required) + tuple(optional)
+        for name in data:
+            if name not in allowed:
+                close = difflib.get_close_matches(str(name), allowed, n=1)
+                hint = f"did you mean '{close[0]}'? " if close else ""
+                raise ProblemError(f"unknown key; {hint}allowed: {', '.join(allowed)}",
+                                   file=self.file, key=_join(key, str(name)))
+        for name in required:
+            if name not in data:
+                raise ProblemError("missing required key", file=self.file, key=_join(key, name))
+
+    def text(self, value, key: str) -> str:
+        if not isinstance(value, str):
+            self.fail(key, value, "expected a string")
+        return value
+
+    def choice(self, value, key: str, options: dict):
+        if not isinstance(value, str) or value not in options:
+            self.fail(key, value, f"expected one of: {', '.join(options)}")
+        return options[value]
+
+    def number(self, value, key: str, low=None, high=None, low_open=False, unit="") -> float:
+        """A finite number; strings such as '1e-8' (PyYAML's reading of 1e-8) are coerced."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            self.fail(key, value, "expected a number")
+        if isinstance(value, str):
+            try:
+                value = expressions.evaluate(value)
+            except ValueError:
+                self.fail(key, value, "expected a number")
+        x = float(value)
+        if not math.isfinite(x):
+            self.fail(key, value, "expected a finite number")
+        if low is not None and (x <= low if low_open else x < low):
+            self.fail(key, value, f"must be {'>' if low_open else '>='} {low:g}{unit}")
+        if high is not None and x > high:
+            self.fail(key, value, f"must be <= {high:g}{unit}")
+        return x
+
+    def angle(self, value, key: str) -> float:
+        """A number or a safe expression such as 'pi/6' [rad]."""
+        if isinstance(value, str):
+            try:
+                value = expressions.evaluate(value)
+            except ValueError as error:
+                self.fail(key, value, f"{error}; expected {expressions.ALLOWED}")
+        return self.number(value, key)
+
+    def integer(self, value, key: str, low: int, high: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, value, f"expected a whole number from {low} to {high}")
+        if not low <= value <= high:
+            self.fail(key, value, f"must be from {low} to {high}")
+        return value
+
+    def vector(self, value, key: str, length: int, element) -> np.ndarray:
+        if not isinstance(value, list) or len(value) != length:
+            self.fail(key, value, f"expected a list of {length} values")
+        return np.array([element(v, f"{key}[{i + 1}]") for i, v in enumerate(value)], dtype=float)
+
+    def joints(self, value, key: str, n: int) -> tuple[int, ...]:
+        """1-based joint numbers, distinct, within 1..n; returned 0-based, in the given order."""
+        if not isinstance(value, list) or not value:
+            self.fail(key, value, f"expected a non-empty list of joint numbers 1..{n}")
+        for i, j in enumerate(value):
+            self.integer(j, f"{key}[{i + 1}]", 1, n)
+        if len(set(value)) != len(value):
+            self.fail(key, value, "a joint is listed twice")
+        return tuple(j - 1 for j in value)
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key

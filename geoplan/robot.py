@@ -1,0 +1,87 @@
+"""Serial arms described by the product of exponentials (Zhang & Zhou, eqs. 3-11).
+
+A :class:`Robot` holds, for every revolute joint, its axis and one point on it in the reference
+configuration (theta = 0), the tool frame g_st(0), the joint limits and the physical data later
+issues need. Units: [m], [rad], [kg], [rad/s], [N m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A serial arm of n revolute joints; compared by identity, so it can key caches."""
+
+    name: str
+    axes: np.ndarray            # (n, 3) unit axis omega_i of each joint at theta = 0
+    points: np.ndarray          # (n, 3) a point q_i on each axis at theta = 0 [m]
+    home: np.ndarray            # (4, 4) tool frame g_st(0)
+    lower: np.ndarray           # (n,) joint lower limits [rad]
+    upper: np.ndarray           # (n,) joint upper limits [rad]
+    velocity_limits: np.ndarray  # (n,) [rad/s]
+    acceleration_limits: np.ndarray  # (n,) [rad/s^2]
+    torque_limits: np.ndarray   # (n,) [N m]
+    masses: np.ndarray | None = None        # (n,) mass of the link each joint moves [kg]
+    centers_of_mass: np.ndarray | None = None  # (n, 3) link CoM at theta = 0 [m]
+    link_radius: float = 0.03   # [m] radius of the cylinder each link is modelled as (inertia)
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def dof(self) -> int:
+        """Number of joints n."""
+        return len(self.lower)
+
+    @property
+    def twists(self) -> np.ndarray:
+        """(n, 6) twists xi_i = (v_i, omega_i) with v_i = -omega_i x q_i (eq. 3)."""
+        v = -np.cross(self.axes, self.points)
+        return np.hstack([v, self.axes])
+
+    @property
+    def reach(self) -> float:
+        """Upper bound on the tool's distance from the first joint's point [m]."""
+        chain = np.vstack([self.points, self.home[:3, 3]])
+        return float(np.sum(np.linalg.norm(np.diff(chain, axis=0), axis=1)))
+
+
+# Zhang & Zhou, Table I.
+YOUBOT_LINKS = (0.075, 0.155, 0.135, 0.081, 0.137)       # l1..l5 [m]
+YOUBOT_COM = (0.038, 0.078, 0.068, 0.041, 0.069)          # CoM along each link [m]
+YOUBOT_MASSES = (1.39, 1.32, 0.82, 0.77, 0.69)            # [kg]
+YOUBOT_LOWER = (-2.95, -1.13, -2.64, -1.79, -2.92)        # [rad]
+YOUBOT_UPPER = (2.95, 1.57, 2.55, 1.79, 2.92)             # [rad]
+
+
+def _youbot() -> Robot:
+    l1, l2, l3, l4, l5 = YOUBOT_LINKS
+    z = np.array([0.0, 0.0, 1.0])
+    y = np.array([0.0, 1.0, 0.0])
+    base = np.cumsum((0.0,) + YOUBOT_LINKS)  # height of each link's proximal end at theta = 0
+    home = np.eye(4)
+    home[2, 3] = base[-1]
+    com = np.array([[0.0, 0.0, base[i] + YOUBOT_COM[i]] for i in range(5)])
+    return Robot(
+        name="youbot",
+        axes=np.array([z, y, y, y, z]),
+        # Joint 5's point is taken on its axis at the wrist, l1+..+l4 (the paper's q5 = 0 gives
+        # the same twist); it is where the stick figure draws the joint.
+        points=np.array([[0, 0, 0], [0, 0, l1], [0, 0, l1 + l2], [0, 0, l1 + l2 + l3],
+                         [0, 0, l1 + l2 + l3 + l4]], dtype=float),
+        home=home,
+        lower=np.array(YOUBOT_LOWER),
+        upper=np.array(YOUBOT_UPPER),
+        velocity_limits=np.full(5, np.pi / 2),        # youBot URDF
+        acceleration_limits=np.full(5, 2.0),          # our choice: none is published
+        torque_limits=np.array([9.5, 9.5, 6.0, 2.0, 1.0]),  # youBot URDF efforts
+        masses=np.array(YOUBOT_MASSES),
+        centers_of_mass=com,
+        notes={"source": "Zhang & Zhou, Table I; limits of velocity and torque: youBot URDF"},
+    )
+
+
+YOUBOT = _youbot()
+BUILTIN_ROBOTS = {"youbot": YOUBOT}
