@@ -97,9 +97,9 @@ class CollocationNLP:
         energy = ca.dot(quad, density.map(intervals * d)(q_all, v_active, eps))
 
         self.columns = columns
-        self.solver = ca.nlpsol("geodesic", "ipopt",
-                                {"x": ca.vec(control), "p": ca.vertcat(start, goal, eps),
-                                 "f": energy}, IPOPT_OPTIONS)
+        self.problem_definition = {"x": ca.vec(control), "p": ca.vertcat(start, goal, eps),
+                                   "f": energy}
+        self.solver = ca.nlpsol("geodesic", "ipopt", self.problem_definition, IPOPT_OPTIONS)
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
         self._lbx = np.repeat(lower[:, None], columns, axis=1)
         self._ubx = np.repeat(upper[:, None], columns, axis=1)

@@ -1,0 +1,36 @@
+"""Shared fixtures: the paper example planned once, and helpers to write problem files."""
+
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).parent))  # the oracle module
+
+import geoplan  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_FILE = ROOT / "problems" / "youbot_paper.yaml"
+
+
+def paper_document(**changes) -> dict:
+    """The paper example as a dict, with top-level keys replaced by ``changes``."""
+    data = yaml.safe_load(PAPER_FILE.read_text())
+    data.update(changes)
+    return data
+
+
+@pytest.fixture(scope="session")
+def paper_result():
+    return geoplan.plan(geoplan.load_problem(PAPER_FILE))
+
+
+@pytest.fixture
+def write_problem(tmp_path):
+    """write_problem(text_or_dict, name='p.yaml') -> path of a problem file in a temp folder."""
+    def write(content, name="p.yaml"):
+        path = tmp_path / name
+        path.write_text(content if isinstance(content, str) else yaml.safe_dump(content))
+        return path
+    return write

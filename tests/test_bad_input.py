@@ -1,0 +1,98 @@
+"""Invalid problem files: exit 2, one line on stderr naming the file and the key, nothing written."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import PAPER_FILE
+from geoplan.cli import main
+
+PAPER = PAPER_FILE.read_text()
+
+
+def edit(old, new):
+    assert old in PAPER
+    return PAPER.replace(old, new)
+
+
+BAD = {
+    "missing_key": (edit("metric: arc_length", ""), "metric"),
+    "unknown_key": (PAPER + "colour: red\n", "colour"),
+    "typo_in_nested_key": (edit("intervals: 50", "interval: 50"), "collocation.interval"),
+    "wrong_length": (edit("start: [0, pi/6, pi/3, pi/2, 0]", "start: [0, pi/6, pi/3]"), "start"),
+    "start_outside_limits": (edit("start: [0, pi/6, pi/3, pi/2, 0]", "start: [0, pi/6, 3, pi/2, 0]"),
+                             "start[3]"),
+    "bad_expression": (edit("goal: [pi/18,", "goal: [pi/,"), "goal[1]"),
+    "function_call": (edit("goal: [pi/18,", "goal: [\"__import__('os').system('touch HACKED')\","),
+                      "goal[1]"),
+    "unknown_robot": (edit("robot: youbot", "robot: youbat"), "robot"),
+    "unknown_metric": (edit("metric: arc_length", "metric: shortest"), "metric"),
+    "malformed_yaml": (edit("active: [1, 2, 3]", "active: [1, 2, 3"), "invalid YAML"),
+    "python_tag": (edit("name: youbot_paper",
+                        "name: !!python/object/apply:os.system ['touch HACKED']"), "invalid YAML"),
+    "active_repeated": (edit("active: [1, 2, 3]", "active: [1, 2, 2]"), "active"),
+    "active_out_of_range": (edit("active: [1, 2, 3]", "active: [1, 2, 6]"), "active[3]"),
+    "intervals_zero": (edit("intervals: 50", "intervals: 0"), "collocation.intervals"),
+    "intervals_too_many": (edit("intervals: 50", "intervals: 100000"), "collocation.intervals"),
+    "intervals_float": (edit("intervals: 50", "intervals: 50.5"), "collocation.intervals"),
+    "not_finite": (edit("goal: [pi/18,", "goal: [.nan,"), "goal[1]"),
+    "duplicate_key": (PAPER + "metric: arc_length\n", "given twice"),
+    "not_a_mapping": ("- just\n- a list\n", "expected a mapping"),
+    "empty_file": ("", "empty"),
+    "bad_name": (edit("name: youbot_paper", "name: ../../etc"), "name"),
+    "negative_regularization": (PAPER + "regularization: -1\n", "regularization"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_problem_file(case, tmp_path, capsys, monkeypatch):
+    """Exit 2, exactly one stderr line naming the file and the key, and no file written."""
+    text, key = BAD[case]
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(text)
+    code = main(["run", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert str(path) in lines[0] and key in lines[0]
+    assert not (tmp_path / "out").exists() and not (tmp_path / "results").exists()
+    assert not (tmp_path / "HACKED").exists()
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "nowhere.yaml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_folder_without_problems(tmp_path, capsys):
+    assert main(["run", str(tmp_path)]) == 2
+    assert "no problem files" in capsys.readouterr().err
+
+
+def test_console_script_prints_no_traceback(tmp_path):
+    """The installed command itself: exit 2 and no traceback for a bad file."""
+    path = tmp_path / "bad.yaml"
+    path.write_text(BAD["unknown_key"][0])
+    run = subprocess.run([sys.executable, "-m", "geoplan.cli", "run", str(path)],
+                         capture_output=True, text=True, cwd=tmp_path, env=dict(os.environ))
+    assert run.returncode == 2
+    assert "Traceback" not in run.stderr and "colour" in run.stderr
+
+
+def test_api_raises_the_same_message(tmp_path):
+    """geoplan.load_problem raises ProblemError with the CLI's message."""
+    import geoplan
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(BAD["unknown_metric"][0])
+    with pytest.raises(geoplan.ProblemError, match="metric.*shortest.*arc_length"):
+        geoplan.load_problem(path)
+
+
+def test_check_validates_without_solving(tmp_path, capsys):
+    assert main(["check", str(PAPER_FILE)]) == 0
+    assert "ok" in capsys.readouterr().out

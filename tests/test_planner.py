@@ -1,0 +1,99 @@
+"""The planner on many problems: the straight line whenever it is reachable, limits always kept."""
+
+import numpy as np
+import pytest
+
+import geoplan
+import oracle
+from conftest import paper_document
+from geoplan.kinematics import kinematics
+from geoplan.measures import end_effector_length
+from geoplan.path import joint_linear
+from geoplan.robot import YOUBOT
+
+
+def reachable_pairs(count, seed=7):
+    """Seeded start/goal pairs whose straight line's exact IK stays inside the limits (5 % margin)
+    and away from both singularities (|H| > 0.03 m, |sin gamma| > 0.1), and ends at the goal."""
+    rng = np.random.default_rng(seed)
+    pairs = []
+    while len(pairs) < count:
+        start = rng.uniform(oracle.LOWER * 0.95, oracle.UPPER * 0.95)
+        start[3], start[4] = np.pi / 2, 0.0
+        target = oracle.position(start) + rng.uniform(-0.2, 0.2, 3)
+        goal, margin = oracle.ik(target, oracle.branch(start), start[0])
+        if np.isnan(goal).any() or margin < 0.1:
+            continue
+        inside, margin, ends = oracle.line_margin(start, goal, samples=401)
+        if inside and ends and margin > 0.03 and np.linalg.norm(target - oracle.position(start)) > 0.02:
+            pairs.append((start, goal))
+    return pairs
+
+
+def problem(start, goal, **changes):
+    doc = paper_document(start=[float(x) for x in start], goal=[float(x) for x in goal], **changes)
+    return geoplan.problem_from_dict(doc)
+
+
+@pytest.mark.parametrize("start,goal", reachable_pairs(20))
+def test_reachable_straight_line_is_found(start, goal):
+    """Whenever the straight line is reachable inside the limits, the planner returns it:
+    length ratio <= 1 + 1e-6 and the end-effector within 1e-6 m of the line."""
+    result = geoplan.plan(problem(start, goal))
+    summary = result.summary()
+    assert summary["status"] == "solved"
+    assert summary["length_ratio"] <= 1 + 1e-6
+    assert summary["length_ratio"] >= 1 - 1e-9  # no path is shorter than the line
+    _, _, xyz = result.samples()
+    a, b = oracle.position(start), oracle.position(goal)
+    assert oracle.distance_to_line(xyz, a, b).max() <= 1e-6
+
+
+LIMIT_START = np.array([-1.566, -0.401, 0.139, np.pi / 2, 0.0])
+LIMIT_GOAL = np.array([-1.066, 0.039, 1.704, np.pi / 2, 0.0])
+
+
+def test_limit_example_really_breaks_a_limit():
+    """The straight line of the next test leaves joint 2's limits (so that test is not vacuous)."""
+    q = oracle.line_ik(LIMIT_START, LIMIT_GOAL, np.linspace(0, 1, 401))
+    assert np.allclose(q[-1], LIMIT_GOAL, atol=1e-9)
+    assert (oracle.LOWER[1] - q[:, 1]).max() > 0.3
+
+
+def test_limits_kept_on_the_whole_path(tmp_path):
+    """Where the straight line breaks a limit: every path.csv sample within the limits (1e-9 rad),
+    the path longer than the line and shorter than the joint-space straight line's."""
+    from geoplan.cli import main
+
+    path = tmp_path / "limit.yaml"
+    import yaml
+    doc = paper_document(name="limit", start=LIMIT_START.tolist(), goal=LIMIT_GOAL.tolist())
+    path.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
+    table = np.genfromtxt(tmp_path / "out" / "path.csv", delimiter=",", skip_header=1)
+    q = table[:, 1:6]
+    assert (q - oracle.UPPER).max() <= 1e-9 and (oracle.LOWER - q).max() <= 1e-9
+    result = geoplan.plan(problem(LIMIT_START, LIMIT_GOAL))
+    linear = end_effector_length(kinematics(YOUBOT), joint_linear(LIMIT_START, LIMIT_GOAL))
+    assert result.straight_line_m < result.path_length_m < linear
+    # The dense check of the limits, between samples too (20 per interval).
+    assert result.max_limit_violation_rad <= 1e-9
+
+
+def test_result_on_failure_is_data():
+    """A solver that runs out of iterations gives status 'failed' with IPOPT's status, not an error."""
+    from geoplan import collocation
+
+    nlp = collocation.build_nlp(YOUBOT, geoplan.problem.METRICS["arc_length"], (0, 1, 2), 50, 4)
+    saved = dict(collocation.IPOPT_OPTIONS)
+    try:
+        nlp.solver = collocation.ca.nlpsol("geodesic", "ipopt", nlp.problem_definition,
+                                           {**saved, "ipopt.max_iter": 1})
+        result = geoplan.plan(problem(oracle.PAPER_START, oracle.PAPER_GOAL))
+    finally:
+        nlp.solver = collocation.ca.nlpsol("geodesic", "ipopt", nlp.problem_definition, saved)
+    summary = result.summary()
+    assert summary["status"] == "failed"
+    assert summary["solver_status"] == "Maximum_Iterations_Exceeded"
+    assert summary["starts_converged"] == 0
+    assert np.isfinite(summary["path_length_m"])
