@@ -19,6 +19,8 @@ _LAZY = {
     "problem_from_dict": "problem",
     "Problem": "problem",
     "plan": "planner",
+    "shoot": "shooting",
+    "solve_shooting": "shooting",
     "Result": "result",
     "write_results": "outputs",
     "YOUBOT": "robot",

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-OWNED_FILES = ("summary.json", "path.csv")
+OWNED_FILES = ("summary.json", "path.csv", "shooting.csv")
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -36,9 +36,9 @@ def csv_text(header: list[str], rows: np.ndarray) -> str:
     return buffer.getvalue()
 
 
-def path_table(result) -> tuple[list[str], np.ndarray]:
-    """path.csv's columns s, q1..qn, x, y, z and its rows."""
-    s, q, xyz = result.samples()
+def path_table(result, path=None) -> tuple[list[str], np.ndarray]:
+    """path.csv's columns s, q1..qn, x, y, z and rows, of ``path`` (default the planned one)."""
+    s, q, xyz = result.samples(path=path)
     n = q.shape[1]
     return ["s", *[f"q{j + 1}" for j in range(n)], "x", "y", "z"], np.column_stack([s, q, xyz])
 
@@ -49,6 +49,8 @@ def write_results(result, folder) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     files = {
         "path.csv": csv_text(*path_table(result)),
+        **{f"{name}.csv": csv_text(*path_table(result, path))
+           for name, path in result.alternatives.items() if name == "shooting"},
         "summary.json": json.dumps(result.summary(), indent=2) + "\n",
     }
     for name, text in files.items():

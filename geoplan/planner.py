@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .collocation import build_nlp
+from .compare import compare_methods
 from .guesses import straight_line_ik
 from .kinematics import kinematics
 from .measures import end_effector_length, energy, limit_violation
@@ -46,7 +49,7 @@ def plan(problem: Problem) -> Result:
 
     p0 = np.asarray(kin.position(p.start)).ravel()
     p1 = np.asarray(kin.position(p.goal)).ravel()
-    return Result(
+    result = Result(
         problem=p,
         status=status,
         message=message,
@@ -58,3 +61,5 @@ def plan(problem: Problem) -> Result:
         sqrt_energy=float(np.sqrt(max(energy(robot, p.metric, p.active, path), 0.0))),
         max_limit_violation_rad=limit_violation(robot, path),
     )
+    methods, paths = compare_methods(p, result)
+    return replace(result, extras={"methods": methods}, alternatives=paths)

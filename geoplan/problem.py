@@ -19,6 +19,7 @@ import yaml
 
 from . import expressions
 from .errors import ProblemError
+from .compare import METHODS as COMPARE
 from .metrics import METRICS
 from .robot import BUILTIN_ROBOTS, Robot
 
@@ -40,9 +41,10 @@ class Problem:
     active: tuple[int, ...]           # joints the metric plans, 0-based
     description: str = ""
     intervals: int = 50               # collocation intervals N
-    degree: int = 4                   # polynomial degree d of each interval
+    degree: int = 5                   # polynomial degree d of each interval
     regularization: float = 1e-10     # joint-space term eps |q'|^2 added to the metric
     samples: int = 201                # rows of path.csv
+    compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation
     source: str | None = field(default=None, compare=False)  # the problem file, if any
 
 
@@ -56,7 +58,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
     """A Problem from a mapping with the problem-file keys; raises ProblemError."""
     r = _Reader(file)
     r.mapping(data, "", required=("name", "robot", "metric", "start", "goal", "active"),
-              optional=("description", "collocation", "regularization", "output"))
+              optional=("description", "collocation", "regularization", "output", "compare"))
     name = r.text(data["name"], "name")
     if not NAME_PATTERN.match(name):
         r.fail("name", name, "must be 1-100 letters, digits, '_', '.' or '-' (it names the results folder)")
@@ -84,9 +86,10 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         goal=goal,
         active=active,
         intervals=r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS),
-        degree=r.integer(collocation.get("degree", 4), "collocation.degree", *DEGREES),
+        degree=r.integer(collocation.get("degree", 5), "collocation.degree", *DEGREES),
         regularization=r.number(data.get("regularization", 1e-10), "regularization", low=0.0),
         samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),
+        compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
         source=file,
     )
 
@@ -198,6 +201,17 @@ class _Reader:
         if not isinstance(value, list) or len(value) != length:
             self.fail(key, value, f"expected a list of {length} values")
         return np.array([element(v, f"{key}[{i + 1}]") for i, v in enumerate(value)], dtype=float)
+
+    def names(self, value, key: str, allowed) -> tuple[str, ...]:
+        """A list of distinct names, each one of ``allowed`` (may be empty)."""
+        if not isinstance(value, list):
+            self.fail(key, value, f"expected a list of names from: {', '.join(allowed)}")
+        for i, name in enumerate(value):
+            if name not in allowed:
+                self.fail(f"{key}[{i + 1}]", name, f"expected one of: {', '.join(allowed)}")
+        if len(set(value)) != len(value):
+            self.fail(key, value, "a name is listed twice")
+        return tuple(value)
 
     def joints(self, value, key: str, n: int) -> tuple[int, ...]:
         """1-based joint numbers, distinct, within 1..n; returned 0-based, in the given order."""

@@ -37,15 +37,17 @@ class Result:
     sqrt_energy: float                # sqrt(int q'^T G q' ds), = length at constant speed
     max_limit_violation_rad: float    # on a dense resample [rad]
     extras: dict = field(default_factory=dict)  # blocks added by later stages (methods, timing)
+    alternatives: dict = field(default_factory=dict)  # other methods' paths: shooting, joint_linear
 
     @property
     def solved(self) -> bool:
         return self.status == "solved"
 
-    def samples(self, count: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(s, q, xyz) at ``count`` uniform s (default: the problem's ``samples``) [rad], [m]."""
+    def samples(self, count: int | None = None, path=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, q, xyz) of ``path`` (default the planned one) at ``count`` uniform s (default: the
+        problem's ``samples``) [rad], [m]."""
         s = np.linspace(0.0, 1.0, count or self.problem.samples)
-        q = self.path(s)
+        q = (path or self.path)(s)
         return s, q, kinematics(self.problem.robot).position_many(q)
 
     def summary(self) -> dict:

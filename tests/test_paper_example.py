@@ -77,10 +77,11 @@ def test_summary_contract_keys(written):
 
 
 def test_inactive_joints_are_interpolated(paper_result):
-    """Joint 4 stays at pi/2 and joint 5 at 0: start and goal agree there."""
+    """Joint 4 stays at pi/2 and joint 5 at 0: start and goal agree there (to the rounding of the
+    Bernstein basis' partition of unity, a few ulp)."""
     s = np.linspace(0, 1, 101)
     q = paper_result.path(s)
-    assert np.all(q[:, 3] == np.pi / 2) and np.all(q[:, 4] == 0)
+    assert np.abs(q[:, 3] - np.pi / 2).max() <= 1e-15 and np.all(q[:, 4] == 0)
 
 
 def test_error_shrinks_with_intervals():

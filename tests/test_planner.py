@@ -80,20 +80,19 @@ def test_limits_kept_on_the_whole_path(tmp_path):
     assert result.max_limit_violation_rad <= 1e-9
 
 
-def test_result_on_failure_is_data():
-    """A solver that runs out of iterations gives status 'failed' with IPOPT's status, not an error."""
+def test_result_on_failure_is_data(monkeypatch):
+    """IPOPT stopped after one iteration: status 'failed' with IPOPT's own status, the last
+    iterate kept as the path, no exception."""
     from geoplan import collocation
 
-    nlp = collocation.build_nlp(YOUBOT, geoplan.problem.METRICS["arc_length"], (0, 1, 2), 50, 4)
-    saved = dict(collocation.IPOPT_OPTIONS)
+    monkeypatch.setitem(collocation.IPOPT_OPTIONS, "ipopt.max_iter", 1)
+    collocation.build_nlp.cache_clear()
     try:
-        nlp.solver = collocation.ca.nlpsol("geodesic", "ipopt", nlp.problem_definition,
-                                           {**saved, "ipopt.max_iter": 1})
-        result = geoplan.plan(problem(oracle.PAPER_START, oracle.PAPER_GOAL))
+        result = geoplan.plan(problem(oracle.PAPER_START, oracle.PAPER_GOAL, compare=[]))
     finally:
-        nlp.solver = collocation.ca.nlpsol("geodesic", "ipopt", nlp.problem_definition, saved)
+        collocation.build_nlp.cache_clear()
     summary = result.summary()
     assert summary["status"] == "failed"
     assert summary["solver_status"] == "Maximum_Iterations_Exceeded"
-    assert summary["starts_converged"] == 0
+    assert summary["starts_converged"] == 0 and summary["starts_tried"] == 2
     assert np.isfinite(summary["path_length_m"])

@@ -1,0 +1,242 @@
+"""The geodesic equation (eqs. 1-2) by automatic differentiation, and its flow.
+
+Christoffel symbols come from G by CasADi AD, never from hand-derived formulas:
+Gamma^i_kj = 1/2 g^im (d_k g_jm + d_j g_km - d_m g_kj). The geodesic equation is the first-order
+system y = (q_a, v), y' = (v, -Gamma(q)[v, v] - G^-1 (dG/ds)_explicit v) in s, where the last term
+appears only when inactive joints move (they are interpolated linearly in s, which makes G depend
+on s explicitly); with inactive joints at rest it is exactly eq. 1.
+
+The flow is integrated by the Dormand-Prince 5(4) pair (the method of MATLAB's ODE45) with
+adaptive steps and its 4th-order dense output. The variational equation dS/ds = (df/dy) S is
+integrated alongside with the same steps, so S(1) is the exact derivative of the computed flow
+with respect to the initial velocity: the Jacobian Newton's method needs for the boundary-value
+problem (see :mod:`geoplan.shooting`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from .robot import Robot
+
+# Dormand & Prince (1980) RK5(4)7M; dense output coefficients of Shampine (1986), as in scipy.
+_C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1])
+_A = [[], [1 / 5], [3 / 40, 9 / 40], [44 / 45, -56 / 15, 32 / 9],
+      [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729],
+      [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+      [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]]
+_B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0])
+_E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+_P = np.array([
+    [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0, 0, 0, 0],
+    [0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
+
+
+def christoffel_symbols(robot: Robot, metric, active: tuple[int, ...], q) -> list[ca.SX]:
+    """Gamma[i] = the (k, k) matrix Gamma^i_kj at the full configuration q (eq. 2), symbolic."""
+    a = list(active)
+    g = metric.inner_product_matrix(robot, q, active)
+    k = len(a)
+    dg = [ca.jacobian(g[:, m], q)[:, a] for m in range(k)]  # dg[m][j, l] = d_l g_jm
+    g_inv = ca.inv(g) if k <= 3 else ca.solve(g, ca.SX.eye(k))
+    # first[m][l, j] = 1/2 (d_l g_jm + d_j g_lm - d_m g_lj): Christoffel symbols of the first kind.
+    dgm = [_matrix_derivative(g, q[a[m]]) for m in range(k)]  # dgm[m] = d_m g
+    first = [0.5 * (dg[m].T + dg[m] - dgm[m]) for m in range(k)]
+    return [sum(g_inv[i, m] * first[m] for m in range(k)) for i in range(k)]
+
+
+def _matrix_derivative(g: ca.SX, x: ca.SX) -> ca.SX:
+    """dG/dx of a square matrix G with respect to a scalar x."""
+    k = g.shape[0]
+    return ca.reshape(ca.jacobian(ca.vec(g), x), k, k)
+
+
+@dataclass(frozen=True)
+class GeodesicEquation:
+    """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`)."""
+
+    robot: Robot
+    active: tuple[int, ...]
+    christoffel: ca.Function   # q (n,) -> (k, k*k): [Gamma^1 | Gamma^2 | ...]
+    rhs: ca.Function           # (y (2k,), s, start (n,), goal (n,)) -> y' (2k,)
+    step: ca.Function          # (y, S, s, h, start, goal) -> (y_new, S_new, error, stages (2k, 7))
+
+    def christoffel_array(self, q: np.ndarray) -> np.ndarray:
+        """Gamma[i, k, j] = Gamma^i_kj at q, shape (k, k, k)."""
+        k = len(self.active)
+        return np.asarray(self.christoffel(q)).reshape(k, k, k).transpose(1, 0, 2)
+
+    def residual(self, path, s: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """q_a'' - (the geodesic equation's acceleration) along ``path`` at s, (len(s), k)."""
+        a = list(self.active)
+        y = np.hstack([path(s)[:, a], path(s, 1)[:, a]])
+        acc = np.asarray(self.rhs.map(len(s))(y.T, s[None, :], start, goal))[len(a):].T
+        return path(s, 2)[:, a] - acc
+
+
+@cache
+def geodesic_equation(robot: Robot, metric, active: tuple[int, ...]) -> GeodesicEquation:
+    """The geodesic equation of ``metric`` on ``active`` joints, built once."""
+    a = list(active)
+    n, k = robot.dof, len(a)
+    q_sym = ca.SX.sym("q", n)
+    g = metric.inner_product_matrix(robot, q_sym, active)
+    christoffel = ca.Function("christoffel", [q_sym],
+                              [ca.horzcat(*christoffel_symbols(robot, metric, active, q_sym))])
+
+    # Eq. 1 in its Euler-Lagrange form, the same equation at a fraction of the cost of all
+    # k^3 symbols: G q_a'' = -(dG/ds) q_a' + 1/2 grad_a(q_a'^T G q_a'), where dG/ds includes the
+    # motion of the inactive joints (tests check it against -Gamma(q_a', q_a')).
+    w, q_dot = ca.SX.sym("w", k), ca.SX.sym("q_dot", n)
+    force = (-ca.jtimes(ca.mtimes(g, w), q_sym, q_dot)
+             + 0.5 * ca.gradient(ca.bilin(g, w, w), q_sym)[a])
+    acceleration = ca.Function("acceleration", [q_sym, w, q_dot], [ca.solve(g, force)])
+
+    qa, v, s = ca.SX.sym("q", k), ca.SX.sym("v", k), ca.SX.sym("s")
+    start, goal = ca.SX.sym("start", n), ca.SX.sym("goal", n)
+    q = ca.vertcat(*[qa[a.index(j)] if j in a else start[j] + s * (goal[j] - start[j])
+                     for j in range(n)])
+    velocity = ca.vertcat(*[v[a.index(j)] if j in a else goal[j] - start[j] for j in range(n)])
+    acc = acceleration(q, v, velocity)
+    y = ca.vertcat(qa, v)
+    rhs = ca.Function("geodesic_rhs", [y, s, start, goal], [ca.vertcat(v, acc)])
+    return GeodesicEquation(robot, tuple(active), christoffel, rhs,
+                            _dormand_prince_step(rhs, y, s, start, goal))
+
+
+def _dormand_prince_step(rhs: ca.Function, y, s, start, goal) -> ca.Function:
+    """One Dormand-Prince step of the state and of its sensitivity to the initial velocity."""
+    dim = y.shape[0]
+    k = dim // 2
+    sens = ca.SX.sym("S", dim, k)
+    h = ca.SX.sym("h")
+    seeds = ca.SX.sym("seeds", dim, k)
+    tangent = ca.Function("rhs_tangent", [y, seeds, s, start, goal],
+                          [ca.jtimes(rhs(y, s, start, goal), y, seeds)])  # forward mode, k seeds
+    stages, sens_stages = [], []
+    for i in range(7):
+        yi = y + h * sum(_A[i][j] * stages[j] for j in range(i)) if i else y
+        si = sens + h * sum(_A[i][j] * sens_stages[j] for j in range(i)) if i else sens
+        si_s = s + _C[i] * h
+        stages.append(rhs(yi, si_s, start, goal))
+        sens_stages.append(tangent(yi, si, si_s, start, goal))
+    y_new = y + h * sum(_B[i] * stages[i] for i in range(7))
+    s_new = sens + h * sum(_B[i] * sens_stages[i] for i in range(7))
+    error = h * sum(_E[i] * stages[i] for i in range(7))
+    return ca.Function("dopri_step", [y, sens, s, h, start, goal],
+                       [y_new, s_new, error, ca.horzcat(*stages)])
+
+
+@dataclass(frozen=True)
+class Flow:
+    """The integrated geodesic: a callable path with dense output, and how the integration went."""
+
+    active: tuple[int, ...]
+    start: np.ndarray           # (n,) [rad]; inactive joints move linearly to goal
+    goal: np.ndarray
+    knots: np.ndarray           # (m + 1,) step boundaries in s
+    states: np.ndarray          # (m + 1, 2k) y at the knots
+    stages: np.ndarray          # (m, 2k, 7) Runge-Kutta stages of each step
+    sensitivity: np.ndarray     # (2k, k) dy(1)/dv(0)
+    success: bool
+    message: str
+
+    def __call__(self, s, order: int = 0) -> np.ndarray:
+        """Full-configuration q, q' or q'' at s, (len(s), n): dense output (4th order)."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), self.knots[0], self.knots[-1])
+        a, k = list(self.active), len(self.active)
+        step = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
+        h = np.diff(self.knots)[step]
+        x = (s - self.knots[step]) / h
+        out = np.zeros((len(s), len(self.start)))
+        delta = self.goal - self.start
+        inactive = [j for j in range(len(self.start)) if j not in a]
+        if order == 0:
+            powers = np.stack([x, x**2, x**3, x**4], axis=1)
+            y = self.states[step] + h[:, None] * np.einsum("mdr,rc,mc->md", self.stages[step], _P, powers)
+            out[:, a] = y[:, :k]
+            out[:, inactive] = self.start[inactive] + s[:, None] * delta[inactive]
+        elif order == 1:
+            y = self.states[step] + h[:, None] * np.einsum("mdr,rc,mc->md", self.stages[step], _P,
+                                                          np.stack([x, x**2, x**3, x**4], axis=1))
+            out[:, a] = y[:, k:]
+            out[:, inactive] = delta[inactive]
+        elif order == 2:
+            powers = np.stack([np.ones_like(x), 2 * x, 3 * x**2, 4 * x**3], axis=1)
+            dy = np.einsum("mdr,rc,mc->md", self.stages[step], _P, powers)
+            out[:, a] = dy[:, k:]
+        else:
+            raise ValueError("order must be 0, 1 or 2")
+        return out
+
+
+def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
+              goal: np.ndarray | None = None, rtol: float = 1e-10, atol: float = 1e-12,
+              max_steps: int = 20000) -> Flow:
+    """Integrate the geodesic from q(0) = start with q_a'(0) = velocity over s in [0, 1].
+
+    start, goal: full configurations [rad] (goal only moves the inactive joints; default start);
+    velocity: (k,) initial q_a' [rad per unit s]. Never raises for numerical trouble: a Flow with
+    success False and the reason, holding what was integrated so far.
+    """
+    a = list(eq.active)
+    start = np.asarray(start, dtype=float)
+    goal = start if goal is None else np.asarray(goal, dtype=float)
+    k = len(a)
+    y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
+    sens = np.vstack([np.zeros((k, k)), np.eye(k)])
+    s, knots, states, stages = 0.0, [0.0], [y], []
+    f0 = np.asarray(eq.rhs(y, 0.0, start, goal)).ravel()
+    h = _initial_step(y, f0, rtol, atol)
+    success, message = True, "reached s = 1"
+    while s < 1.0:
+        if len(stages) >= max_steps:
+            success, message = False, f"more than {max_steps} steps before s = 1 (stopped at s = {s:.6g})"
+            break
+        h = min(h, 1.0 - s)
+        y_new, s_new, error, kk = (np.asarray(z) for z in eq.step(y, sens, s, h, start, goal))
+        y_new = y_new.ravel()
+        scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
+        norm = np.sqrt(np.mean((error.ravel() / scale) ** 2))
+        if not np.isfinite(norm) or not np.all(np.isfinite(y_new)):
+            h *= 0.1
+            if h < 1e-14:
+                success, message = False, (f"the geodesic equation is singular near s = {s:.6g} "
+                                           "(G is not invertible there)")
+                break
+            continue
+        if norm <= 1.0:
+            s += h
+            y, sens = y_new, s_new
+            knots.append(s)
+            states.append(y)
+            stages.append(kk)
+            h *= min(5.0, max(0.2, 0.9 * norm ** -0.2)) if norm > 0 else 5.0
+        else:
+            h *= max(0.2, 0.9 * norm ** -0.2)
+            if h < 1e-14:
+                success, message = False, f"step size underflow near s = {s:.6g} (singular metric?)"
+                break
+    if len(knots) < 2:  # keep a callable path even when the first step failed
+        knots.append(1.0)
+        states.append(states[0])
+        stages.append(np.zeros((2 * k, 7)))
+    return Flow(tuple(eq.active), start, goal, np.array(knots), np.array(states),
+                np.array(stages), sens, success, message)
+
+
+def _initial_step(y: np.ndarray, f: np.ndarray, rtol: float, atol: float) -> float:
+    """A first step of the size whose error would be about the tolerance (Hairer, II.4)."""
+    scale = atol + rtol * np.abs(y)
+    d0, d1 = np.sqrt(np.mean((y / scale) ** 2)), np.sqrt(np.mean((f / scale) ** 2))
+    h = 0.01 * d0 / d1 if d0 > 1e-5 and d1 > 1e-5 else 1e-6
+    return float(min(h, 0.1))

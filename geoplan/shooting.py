@@ -1,0 +1,116 @@
+"""The paper's method: the geodesic from initial conditions, and the boundary-value problem by shooting.
+
+:func:`shoot` integrates the geodesic equation from q(0) and q_a'(0), as the paper does with ODE45.
+:func:`solve_shooting` finds q_a'(0) so that the geodesic reaches the goal, by Newton's method on
+q_a(1; v0) - goal_a with the exact sensitivity dq_a(1)/dv0 of the computed flow, halving the step
+while the miss does not shrink.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geodesic import Flow, geodesic_equation, integrate
+
+ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
+MAX_ITERATIONS = 30
+STEP_BUDGET = 4000           # integration steps over all of Newton's attempts (~50 per attempt)
+
+
+@dataclass(frozen=True)
+class ShootingResult:
+    """The shooting solution of a boundary-value problem (``path`` is the last flow tried)."""
+
+    status: str                  # "solved" or "failed"
+    message: str
+    path: Flow
+    initial_velocity: np.ndarray  # (k,) q_a'(0) [rad per unit s], in the order of ``active``
+    endpoint_error_rad: float    # |q_a(1) - goal_a|, infinity norm [rad]
+    iterations: int
+    solve_time_s: float
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+
+def shoot(robot, metric, active, start, velocity, goal=None, rtol: float = 1e-10,
+          atol: float = 1e-12) -> Flow:
+    """The geodesic of ``metric`` from q(0) = start [rad] with q_a'(0) = velocity [rad per unit s].
+
+    ``active`` are 0-based joint indices; inactive joints move linearly from start to ``goal``
+    (default: stay at start). The returned Flow is a callable path ``flow(s, order)`` on [0, 1]
+    with ``success`` and ``message``.
+    """
+    eq = geodesic_equation(robot, metric, tuple(active))
+    return integrate(eq, np.asarray(start, float), velocity, goal, rtol=rtol, atol=atol)
+
+
+def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float = 1e-10,
+                   atol: float = 1e-12) -> ShootingResult:
+    """Find the geodesic from start to goal (full configurations [rad]) by Newton shooting.
+
+    ``guess`` is the initial q_a'(0); default goal_a - start_a, the slope of the joint-linear path.
+    A guess whose geodesic fails to integrate (it runs into a singularity) is halved until it
+    integrates, then Newton continues from there. Never raises for numerical trouble: a failed
+    result says why.
+    """
+    clock = time.perf_counter()
+    a = list(active)
+    eq = geodesic_equation(robot, metric, tuple(active))
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    v0 = np.asarray(goal[a] - start[a] if guess is None else guess, dtype=float)
+    k = len(a)
+
+    budget = [STEP_BUDGET]
+
+    def attempt(velocity):
+        flow = integrate(eq, start, velocity, goal, rtol=rtol, atol=atol, max_steps=budget[0])
+        budget[0] -= len(flow.knots) - 1
+        miss = flow.states[-1][:k] - goal[a] if flow.success else np.full(k, np.inf)
+        return flow, miss
+
+    flow, miss = attempt(v0)
+    for _ in range(10):  # a guess that runs into a singularity: shorten it until it integrates
+        if flow.success or budget[0] <= 0:
+            break
+        v0 = v0 / 2
+        flow, miss = attempt(v0)
+    iterations, message = 0, ""
+    while True:
+        error = float(np.abs(miss).max())
+        if flow.success and error <= ENDPOINT_TOLERANCE:
+            status, message = "solved", f"Newton converged in {iterations} iterations"
+            break
+        if not flow.success:
+            status, message = "failed", f"integration failed: {flow.message}"
+            break
+        if iterations >= MAX_ITERATIONS:
+            status, message = "failed", f"Newton did not converge in {MAX_ITERATIONS} iterations"
+            break
+        jac = flow.sensitivity[:k]
+        try:
+            step = np.linalg.solve(jac, miss)
+        except np.linalg.LinAlgError:
+            status, message = "failed", "the flow's sensitivity is singular (conjugate point?)"
+            break
+        iterations += 1
+        for _ in range(10):  # backtracking: halve the step until the miss shrinks
+            trial_flow, trial_miss = attempt(v0 - step)
+            if trial_flow.success and np.abs(trial_miss).max() < error or budget[0] <= 0:
+                break
+            step = step / 2
+        else:
+            status, message = "failed", "Newton's step did not reduce the miss (diverging)"
+            break
+        if budget[0] <= 0:
+            status = "failed"
+            message = (f"gave up after {STEP_BUDGET} integration steps in {iterations} Newton "
+                       "iterations (the geodesic equation is stiff or singular near this path)")
+            break
+        v0, flow, miss = v0 - step, trial_flow, trial_miss
+    return ShootingResult(status, message, flow, v0, float(np.abs(miss).max()), iterations,
+                          time.perf_counter() - clock)

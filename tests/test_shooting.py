@@ -1,0 +1,135 @@
+"""The paper's method: Christoffel symbols by AD, ODE shooting, and its agreement with collocation."""
+
+import numpy as np
+import pytest
+
+import geoplan
+import oracle
+from conftest import paper_document
+from geoplan.cli import main
+from geoplan.compare import geodesic_residual
+from geoplan.geodesic import geodesic_equation
+from geoplan.kinematics import kinematics
+from geoplan.metrics import ArcLength, JointSpace
+from geoplan.robot import YOUBOT
+
+RNG = np.random.default_rng(3)
+CONFIGS = RNG.uniform(YOUBOT.lower, YOUBOT.upper, size=(20, 5))
+CONFIGS[:, 3] = np.pi / 2
+
+
+def exact_initial_velocity():
+    """theta'(0) = Jp(start)^-1 (p(goal) - p(start)), notes/math.md."""
+    jac = np.asarray(kinematics(YOUBOT).jacobian(oracle.PAPER_START))[:, :3]
+    return np.linalg.solve(jac, oracle.position(oracle.PAPER_GOAL) - oracle.position(oracle.PAPER_START))
+
+
+@pytest.mark.parametrize("q", CONFIGS)
+def test_christoffel_symbols_match_notes(q):
+    """Gamma^1_13 and Gamma^1_12 (and their symmetric twins) equal the corrected closed forms (1e-10)."""
+    gamma = geodesic_equation(YOUBOT, ArcLength(), (0, 1, 2)).christoffel_array(q)
+    assert gamma[0, 0, 2] == pytest.approx(oracle.christoffel_1_13(q), abs=1e-10)
+    assert gamma[0, 2, 0] == pytest.approx(oracle.christoffel_1_13(q), abs=1e-10)
+    assert gamma[0, 0, 1] == pytest.approx(oracle.christoffel_1_12(q), abs=1e-10)
+
+
+@pytest.mark.parametrize("q", CONFIGS[:8])
+def test_integrated_form_is_eq1(q):
+    """The right-hand side the integrator uses is -Gamma(v, v) of eq. 2 (1e-12)."""
+    eq = geodesic_equation(YOUBOT, ArcLength(), (0, 1, 2))
+    v = RNG.normal(size=3)
+    acc = np.asarray(eq.rhs(np.concatenate([q[:3], v]), 0.0, q, q)).ravel()[3:]
+    expected = -np.einsum("ikj,k,j->i", eq.christoffel_array(q), v, v)
+    assert np.abs(acc - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())
+
+
+def test_initial_value_shooting_traces_a_straight_line():
+    """From any initial conditions (away from singularities) the arc-length geodesic moves the
+    end-effector on a straight line at constant speed: p(s) = p(0) + s Jp(q0) v0 (1e-9 m)."""
+    kin = kinematics(YOUBOT)
+    for q0 in CONFIGS[:5]:
+        direction = RNG.normal(size=3)
+        jac = np.asarray(kin.jacobian(q0))[:, :3]
+        v0 = np.linalg.solve(jac, 0.05 * direction / np.linalg.norm(direction))
+        flow = geoplan.shoot(YOUBOT, ArcLength(), (0, 1, 2), q0, v0)
+        if not flow.success:
+            continue
+        s = np.linspace(0, 1, 41)
+        p = kin.position_many(flow(s))
+        expected = oracle.position(q0) + np.outer(s, jac @ v0)
+        assert np.abs(p - expected).max() <= 1e-9
+
+
+def test_shooting_recovers_exact_initial_velocity(paper_result):
+    """Paper example: v0 to 1e-8, endpoint error <= 1e-9 rad, within 1e-6 rad of collocation,
+    equal lengths to 1e-9 m."""
+    shooting = paper_result.summary()["methods"]["shooting"]
+    assert shooting["status"] == "solved"
+    assert np.abs(np.array(shooting["initial_velocity"]) - exact_initial_velocity()).max() <= 1e-8
+    assert shooting["endpoint_error_rad"] <= 1e-9
+    assert shooting["max_deviation_rad"] <= 1e-6
+    assert abs(shooting["path_length_m"] - paper_result.path_length_m) <= 1e-9
+
+
+def test_shooting_without_collocation_guess():
+    """Started from the documented default (the joint-linear slope) Newton still converges."""
+    shot = geoplan.solve_shooting(YOUBOT, ArcLength(), (0, 1, 2), oracle.PAPER_START, oracle.PAPER_GOAL)
+    assert shot.solved and shot.iterations >= 2
+    assert np.abs(shot.initial_velocity - exact_initial_velocity()).max() <= 1e-8
+
+
+def test_geodesic_residual_is_small_and_shrinks():
+    """Residual of eq. 1 on the collocation path <= 1e-5 at 50 intervals, decreasing with N."""
+    residuals = []
+    for n in (25, 50, 100):
+        result = geoplan.plan(geoplan.problem_from_dict(
+            paper_document(collocation={"intervals": n}, compare=[])))
+        residuals.append(geodesic_residual(result.problem, result.path))
+    assert residuals[1] <= 1e-5
+    assert residuals[0] > residuals[1] > residuals[2]
+
+
+def test_identity_metric_gives_joint_linear_path():
+    """With G = I both collocation and shooting give the joint-space straight line (1e-9 rad)."""
+    doc = paper_document(metric="joint_space")
+    result = geoplan.plan(geoplan.problem_from_dict(doc))
+    s = np.linspace(0, 1, 101)
+    line = oracle.PAPER_START + np.outer(s, oracle.PAPER_GOAL - oracle.PAPER_START)
+    assert np.abs(result.path(s) - line).max() <= 1e-9
+    assert result.summary()["methods"]["shooting"]["status"] == "solved"
+    assert np.abs(result.alternatives["shooting"](s) - line).max() <= 1e-9
+
+
+def test_shooting_failure_near_joint1_axis_is_a_result(tmp_path, capsys):
+    """A straight line through the joint-1 axis, where theta1 must flip by pi (g11 = 0 there):
+    shooting fails with a reason, collocation is solved, exit code 0, no shooting.csv."""
+    start, _ = oracle.ik(np.array([0.15, 0.05, 0.2]), (1, 1), 0.3)
+    goal, _ = oracle.ik(np.array([-0.15, -0.05, 0.25]), (1, 1), -2.8)
+    p0, p1 = oracle.position(start), oracle.position(goal)
+    axis_s = -p0[0] / (p1[0] - p0[0])
+    assert np.hypot(*(p0 + axis_s * (p1 - p0))[:2]) < 1e-12  # the line meets the axis
+    import yaml
+    path = tmp_path / "axis.yaml"
+    path.write_text(yaml.safe_dump(paper_document(name="axis", start=start.tolist(), goal=goal.tolist())))
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
+    import json
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "solved"
+    assert summary["methods"]["shooting"]["status"] == "failed"
+    assert summary["methods"]["shooting"]["message"]
+    assert not (tmp_path / "out" / "shooting.csv").exists()
+
+
+def test_shooting_csv_has_path_columns(tmp_path):
+    """shooting.csv: the columns of path.csv, and it ends at the goal (1e-9 rad)."""
+    from conftest import PAPER_FILE
+    assert main(["run", str(PAPER_FILE), "--out", str(tmp_path)]) == 0
+    table = np.genfromtxt(tmp_path / "shooting.csv", delimiter=",", names=True)
+    assert table.dtype.names == ("s", "q1", "q2", "q3", "q4", "q5", "x", "y", "z")
+    end = np.array([table[f"q{j}"][-1] for j in range(1, 6)])
+    assert np.abs(end - oracle.PAPER_GOAL).max() <= 1e-9
+
+
+def test_compare_can_be_switched_off():
+    result = geoplan.plan(geoplan.problem_from_dict(paper_document(compare=[])))
+    assert set(result.summary()["methods"]) == {"collocation"}
