@@ -21,6 +21,8 @@ _LAZY = {
     "plan": "planner",
     "shoot": "shooting",
     "solve_shooting": "shooting",
+    "retime": "timing",
+    "Limits": "timing",
     "Result": "result",
     "write_results": "outputs",
     "YOUBOT": "robot",

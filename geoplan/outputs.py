@@ -1,4 +1,6 @@
-"""Writing a result's files: summary.json and path.csv, each atomically (temporary name, rename).
+"""Writing a result's files (summary.json, path.csv, shooting.csv, trajectory.csv) atomically.
+
+Each file goes to a temporary name and is renamed; summary.json comes last.
 
 A folder written here only ever holds complete files: an interrupted run leaves the previous
 complete file or none, and files of an earlier run that this run does not write are removed.
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-OWNED_FILES = ("summary.json", "path.csv", "shooting.csv")
+OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "trajectory.csv")
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -43,6 +45,14 @@ def path_table(result, path=None) -> tuple[list[str], np.ndarray]:
     return ["s", *[f"q{j + 1}" for j in range(n)], "x", "y", "z"], np.column_stack([s, q, xyz])
 
 
+def trajectory_table(trajectory) -> tuple[list[str], np.ndarray]:
+    """trajectory.csv's columns t, q1..qn, qd1..qdn, qdd1..qdn and its rows."""
+    n = trajectory.positions.shape[1]
+    header = ["t", *[f"{prefix}{j + 1}" for prefix in ("q", "qd", "qdd") for j in range(n)]]
+    return header, np.column_stack([trajectory.times, trajectory.positions,
+                                    trajectory.velocities, trajectory.accelerations])
+
+
 def write_results(result, folder) -> Path:
     """Write summary.json and path.csv of ``result`` into ``folder`` (created if needed)."""
     folder = Path(folder)
@@ -53,6 +63,9 @@ def write_results(result, folder) -> Path:
            for name, path in result.alternatives.items() if name == "shooting"},
         "summary.json": json.dumps(result.summary(), indent=2) + "\n",
     }
+    if result.trajectory is not None and result.trajectory.solved:
+        files["trajectory.csv"] = csv_text(*trajectory_table(result.trajectory))
+    files["summary.json"] = files.pop("summary.json")  # last: its presence means the rest is complete
     for name, text in files.items():
         write_atomic(folder / name, text)
     for name in OWNED_FILES:

@@ -8,12 +8,14 @@ import numpy as np
 
 from .collocation import build_nlp
 from .compare import compare_methods
+from .dynamics import dynamics
 from .guesses import straight_line_ik
 from .kinematics import kinematics
 from .measures import end_effector_length, energy, limit_violation
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .result import Result, Start
+from .timing import Trajectory, retime
 
 
 def plan(problem: Problem) -> Result:
@@ -62,4 +64,21 @@ def plan(problem: Problem) -> Result:
         max_limit_violation_rad=limit_violation(robot, path),
     )
     methods, paths = compare_methods(p, result)
-    return replace(result, extras={"methods": methods}, alternatives=paths)
+    extras, trajectory = {"methods": methods}, None
+    if p.timing is not None:
+        trajectory = retime_problem_path(p, path)
+        extras["timing"] = trajectory.summary()
+        for name, other in paths.items():
+            methods[name]["duration_s"] = retime_problem_path(p, other).duration_s
+        methods["collocation"]["duration_s"] = trajectory.duration_s
+        if result.solved and not trajectory.solved:
+            status, message = "failed", f"retiming failed: {trajectory.message}"
+            result = replace(result, status=status, message=message)
+    return replace(result, extras=extras, alternatives=paths, trajectory=trajectory)
+
+
+def retime_problem_path(problem: Problem, path) -> Trajectory:
+    """Retime ``path`` under the problem's ``timing`` section (torques by the robot's dynamics)."""
+    settings = problem.timing
+    torques = dynamics(problem.robot).torques if settings.torque else None
+    return retime(path, settings.limits, settings.sample_period, torques)

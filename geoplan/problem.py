@@ -22,6 +22,7 @@ from .errors import ProblemError
 from .compare import METHODS as COMPARE
 from .metrics import METRICS
 from .robot import BUILTIN_ROBOTS, Robot
+from .timing import Limits, TimingSettings
 
 MAX_INTERVALS = 5000
 MAX_SAMPLES = 100_000
@@ -45,6 +46,7 @@ class Problem:
     regularization: float = 1e-10     # joint-space term eps |q'|^2 added to the metric
     samples: int = 201                # rows of path.csv
     compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation
+    timing: TimingSettings | None = None  # retime with TOPP-RA when given
     source: str | None = field(default=None, compare=False)  # the problem file, if any
 
 
@@ -58,7 +60,8 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
     """A Problem from a mapping with the problem-file keys; raises ProblemError."""
     r = _Reader(file)
     r.mapping(data, "", required=("name", "robot", "metric", "start", "goal", "active"),
-              optional=("description", "collocation", "regularization", "output", "compare"))
+              optional=("description", "collocation", "regularization", "output", "compare",
+                        "timing"))
     name = r.text(data["name"], "name")
     if not NAME_PATTERN.match(name):
         r.fail("name", name, "must be 1-100 letters, digits, '_', '.' or '-' (it names the results folder)")
@@ -90,7 +93,38 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         regularization=r.number(data.get("regularization", 1e-10), "regularization", low=0.0),
         samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),
         compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
+        timing=_timing(r, data["timing"], robot) if "timing" in data else None,
         source=file,
+    )
+
+
+def _timing(r: "_Reader", data, robot: Robot) -> TimingSettings:
+    """The ``timing`` section; limits default to the robot's."""
+    data = {} if data is None else data
+    r.mapping(data, "timing", optional=("velocity", "acceleration", "torque", "torque_limits",
+                                        "sample_period"))
+    n = robot.dof
+
+    def limits(key, default, unit):
+        if key not in data:
+            return default.copy()
+        return r.vector(data[key], f"timing.{key}", n,
+                        lambda v, k: r.number(v, k, low=0.0, low_open=True, unit=unit))
+
+    torque = data.get("torque", False)
+    if not isinstance(torque, bool):
+        r.fail("timing.torque", torque, "expected true or false")
+    if torque and robot.masses is None:
+        r.fail("timing.torque", torque, f"robot '{robot.name}' has no masses for its dynamics")
+    return TimingSettings(
+        limits=Limits(
+            velocity=limits("velocity", robot.velocity_limits, " rad/s"),
+            acceleration=limits("acceleration", robot.acceleration_limits, " rad/s^2"),
+            torque=limits("torque_limits", robot.torque_limits, " N m") if torque else None,
+        ),
+        torque=torque,
+        sample_period=r.number(data.get("sample_period", 0.01), "timing.sample_period",
+                               low=0.0, low_open=True, high=10.0, unit=" s"),
     )
 
 

@@ -38,6 +38,7 @@ class Result:
     max_limit_violation_rad: float    # on a dense resample [rad]
     extras: dict = field(default_factory=dict)  # blocks added by later stages (methods, timing)
     alternatives: dict = field(default_factory=dict)  # other methods' paths: shooting, joint_linear
+    trajectory: object = None         # timing.Trajectory when the problem asks for retiming
 
     @property
     def solved(self) -> bool:

@@ -9,3 +9,8 @@ goal: [pi/18, pi/12, pi/18, pi/2, 0]   # full configuration [rad]
 active: [1, 2, 3]                      # joints the metric plans, numbered 1..n as in the paper
 collocation:
   intervals: 50
+timing:                                # TOPP-RA retiming; limits default to the robot's
+  velocity: [pi/2, pi/2, pi/2, pi/2, pi/2]   # [rad/s] (youBot URDF)
+  acceleration: [2, 2, 2, 2, 2]              # [rad/s^2]
+  torque: true                               # also limit torques by the arm's dynamics
+  sample_period: 0.01                        # [s] between rows of trajectory.csv

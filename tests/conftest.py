@@ -15,8 +15,10 @@ PAPER_FILE = ROOT / "problems" / "youbot_paper.yaml"
 
 
 def paper_document(**changes) -> dict:
-    """The paper example as a dict, with top-level keys replaced by ``changes``."""
+    """The paper example as a dict, with top-level keys replaced by ``changes``; without its
+    ``timing`` section unless ``changes`` gives one (retiming is tested on its own)."""
     data = yaml.safe_load(PAPER_FILE.read_text())
+    data.pop("timing")
     data.update(changes)
     return data
 

@@ -1,0 +1,149 @@
+"""Time parameterisation by TOPP-RA: from a path q(s) to a time-optimal trajectory q(t).
+
+The path is sampled densely and handed to toppra as a C2 cubic spline in s, with joint velocity
+and acceleration limits (and optionally joint torque limits through the inverse dynamics), zero
+path velocity at both ends, and the "ParametrizeConstAccel" output, which keeps to the limits
+where toppra's default overshoots them. Every output is verified here on a dense resample and the
+largest ratio of |value| / limit is reported; toppra's None on failure becomes a status.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
+GRIDPOINTS = 401        # TOPP-RA's discretisation of s
+CHECK_SAMPLES = 5001    # dense resample on which limits are verified
+STILL = 1e-12           # [rad] a path that moves no joint further is not moving
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits for retiming: velocity [rad/s], acceleration [rad/s^2], torque [N m] or None."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    torque: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class TimingSettings:
+    """The ``timing`` section of a problem: limits, whether torques count, the output period."""
+
+    limits: Limits
+    torque: bool = False          # also limit joint torques by the robot's dynamics
+    sample_period: float = 0.01   # [s] between rows of trajectory.csv
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A retimed path: ``status`` "solved" or "failed"; on success, samples and dense evaluation."""
+
+    status: str
+    message: str
+    duration_s: float = float("nan")
+    times: np.ndarray | None = None      # (m,) at the sample period, last one at the duration [s]
+    positions: np.ndarray | None = None  # (m, n) [rad]
+    velocities: np.ndarray | None = None  # (m, n) [rad/s]
+    accelerations: np.ndarray | None = None  # (m, n) [rad/s^2]
+    max_velocity_ratio: float = float("nan")
+    max_acceleration_ratio: float = float("nan")
+    max_torque_ratio: float | None = None
+    retime_time_s: float = 0.0
+    evaluate: object = None              # evaluate(t, order) -> (len(t), n), the dense trajectory
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    def summary(self) -> dict:
+        out = {"status": self.status, "message": self.message, "duration_s": self.duration_s,
+               "max_velocity_ratio": self.max_velocity_ratio,
+               "max_acceleration_ratio": self.max_acceleration_ratio,
+               "retime_time_s": self.retime_time_s}
+        if self.max_torque_ratio is not None:
+            out["max_torque_ratio"] = self.max_torque_ratio
+        return out
+
+
+def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> Trajectory:
+    """Time-optimal trajectory along ``path`` (callable q(s), s in [0, 1]) under ``limits``.
+
+    ``torques(q, qd, qdd) -> tau``, all (m, n) arrays [rad, rad/s, rad/s^2 -> N m], is the inverse
+    dynamics, needed when ``limits.torque`` is given (for instance ``dynamics(robot).torques``).
+    Never raises for an infeasible problem: the Trajectory's status is "failed" with the reason.
+    """
+    clock = time.perf_counter()
+    s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
+    waypoints = path(s)
+    n = waypoints.shape[1]
+    if np.abs(waypoints - waypoints[0]).max() <= STILL:  # start = goal: nothing to move
+        zeros = np.zeros((1, n))
+        return Trajectory("solved", "zero-length path", 0.0, np.zeros(1), waypoints[:1], zeros,
+                          zeros, 0.0, 0.0, 0.0 if limits.torque is not None else None,
+                          time.perf_counter() - clock, lambda t, order=0: np.repeat(
+                              waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0))
+    import toppra
+    import toppra.algorithm as algorithm
+    import toppra.constraint as constraint
+
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    spline = toppra.SplineInterpolator(s, waypoints)
+    constraints = [
+        constraint.JointVelocityConstraint(np.column_stack([-limits.velocity, limits.velocity])),
+        constraint.JointAccelerationConstraint(
+            np.column_stack([-limits.acceleration, limits.acceleration])),
+    ]
+    if limits.torque is not None:
+        def one(q, qd, qdd):
+            return torques(q[None, :], qd[None, :], qdd[None, :])[0]
+        constraints.append(constraint.JointTorqueConstraint(
+            one, np.column_stack([-limits.torque, limits.torque]), np.zeros(n)))
+    solver = algorithm.TOPPRA(constraints, spline, gridpoints=np.linspace(0, 1, GRIDPOINTS),
+                              solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+    try:
+        out = solver.compute_trajectory(0, 0)
+    except Exception as error:  # toppra signals some infeasibilities by raising
+        out, reason = None, f"{error.__class__.__name__}: {error}"
+    else:
+        reason = "no feasible parameterisation under these limits"
+    if out is None:
+        return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock)
+
+    duration = float(out.duration)
+    evaluate = _evaluator(out)
+    times = np.append(np.arange(0.0, duration, sample_period), duration)
+    if len(times) > 1 and duration - times[-2] < 1e-9:
+        times = np.delete(times, -2)
+    dense = np.linspace(0.0, duration, CHECK_SAMPLES)
+    qd, qdd = evaluate(dense, 1), evaluate(dense, 2)
+    torque_ratio = None
+    if limits.torque is not None:
+        tau = torques(evaluate(dense), qd, qdd)
+        torque_ratio = float(np.max(np.abs(tau) / limits.torque))
+    return Trajectory(
+        status="solved",
+        message="TOPP-RA: time-optimal under the limits",
+        duration_s=duration,
+        times=times,
+        positions=evaluate(times),
+        velocities=evaluate(times, 1),
+        accelerations=evaluate(times, 2),
+        max_velocity_ratio=float(np.max(np.abs(qd) / limits.velocity)),
+        max_acceleration_ratio=float(np.max(np.abs(qdd) / limits.acceleration)),
+        max_torque_ratio=torque_ratio,
+        retime_time_s=time.perf_counter() - clock,
+        evaluate=evaluate,
+    )
+
+
+def _evaluator(trajectory):
+    """evaluate(t, order) of a toppra trajectory, t clipped to [0, duration]."""
+    def evaluate(t, order: int = 0) -> np.ndarray:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, trajectory.duration)
+        return np.atleast_2d(trajectory(t, order))
+    return evaluate

@@ -1,0 +1,171 @@
+"""TOPP-RA retiming: limits kept on a dense resample, time-optimal, on the path, failures reported."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+import geoplan
+import oracle
+from conftest import PAPER_FILE, paper_document
+from geoplan.cli import main
+from geoplan.dynamics import dynamics
+from geoplan.path import joint_linear
+from geoplan.robot import YOUBOT
+from geoplan.timing import Limits, retime
+
+VEL = np.full(5, np.pi / 2)
+ACC = np.full(5, 2.0)
+
+
+@pytest.fixture(scope="module")
+def paper_trajectory(paper_result):
+    """The shipped paper problem retimes with torque limits on."""
+    assert paper_result.problem.timing.torque
+    return paper_result.trajectory
+
+
+def test_limits_hold_on_dense_resample(paper_trajectory):
+    """Velocity and acceleration ratios <= 1.005, torque <= 1.01, recomputed here on 20001 samples."""
+    traj = paper_trajectory
+    assert traj.solved
+    t = np.linspace(0, traj.duration_s, 20001)
+    q, qd, qdd = traj.evaluate(t), traj.evaluate(t, 1), traj.evaluate(t, 2)
+    assert np.max(np.abs(qd) / VEL) <= 1.005
+    assert np.max(np.abs(qdd) / ACC) <= 1.005
+    tau = dynamics(YOUBOT).torques(q, qd, qdd)
+    assert np.max(np.abs(tau) / YOUBOT.torque_limits) <= 1.01
+    assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
+
+
+def test_rest_at_both_ends(paper_trajectory):
+    """Velocity zero at both ends (1e-6 rad/s)."""
+    qd = paper_trajectory.evaluate([0.0, paper_trajectory.duration_s], 1)
+    assert np.abs(qd).max() <= 1e-6
+
+
+def test_motion_stays_on_the_path(paper_result, paper_trajectory):
+    """Every trajectory sample lies within 1e-6 rad of the planned path at some s (projection on a
+    20001-point polyline of the path, whose chord error is ~1e-10 rad)."""
+    s = np.linspace(0, 1, 20001)
+    polyline = paper_result.path(s)
+    for q in paper_trajectory.positions:
+        i = np.argmin(np.linalg.norm(polyline - q, axis=1))
+        best = np.inf
+        for j in (max(i - 1, 0), min(i, len(s) - 2)):
+            a, b = polyline[j], polyline[j + 1]
+            u = np.clip(np.dot(q - a, b - a) / np.dot(b - a, b - a), 0, 1)
+            best = min(best, np.linalg.norm(q - (a + u * (b - a))))
+        assert best <= 1e-6
+
+
+def time_optimal_duration(path, vel, acc, samples=20001):
+    """Independent check: forward-backward integration of the phase plane (x = sdot^2) on a fine
+    grid under |q' sdot| <= vel and |q'' x + q' sddot| <= acc, rest at both ends."""
+    s = np.linspace(0, 1, samples)
+    ds = s[1] - s[0]
+    d1, d2 = path(s, 1), path(s, 2)
+    with np.errstate(divide="ignore"):
+        x_max = np.min(np.where(np.abs(d1) > 1e-12, (vel / np.abs(d1)) ** 2, np.inf), axis=1)
+
+    def u_range(i, x):  # admissible sddot at grid point i for x = sdot^2
+        lo, hi = -np.inf, np.inf
+        for j in range(len(vel)):
+            a, b = d1[i, j], d2[i, j] * x
+            if abs(a) < 1e-12:
+                continue
+            u1, u2 = (-acc[j] - b) / a, (acc[j] - b) / a
+            lo, hi = max(lo, min(u1, u2)), min(hi, max(u1, u2))
+        return lo, hi
+
+    x = np.array(x_max)
+    x[0] = 0.0
+    for i in range(samples - 1):  # forward: accelerate as hard as allowed
+        x[i + 1] = min(x[i + 1], max(x[i] + 2 * ds * u_range(i, x[i])[1], 0.0))
+    x[-1] = 0.0
+    for i in range(samples - 1, 0, -1):  # backward: brake as hard as allowed
+        x[i - 1] = min(x[i - 1], max(x[i] - 2 * ds * u_range(i, x[i])[0], 0.0))
+    v = np.sqrt(np.maximum(x, 0))
+    return float(np.sum(2 * ds / (v[1:] + v[:-1])))
+
+
+@pytest.mark.parametrize("which", ["geodesic", "joint_linear"])
+def test_duration_is_time_optimal(paper_result, which):
+    """TOPP-RA's duration within 1 % of the independent phase-plane check (velocity and
+    acceleration limits)."""
+    path = paper_result.path if which == "geodesic" else joint_linear(oracle.PAPER_START, oracle.PAPER_GOAL)
+    traj = retime(path, Limits(VEL, ACC))
+    assert traj.solved
+    reference = time_optimal_duration(path, VEL, ACC)
+    assert abs(traj.duration_s / reference - 1) <= 0.01
+
+
+def test_trajectory_csv(tmp_path):
+    """Header, last row at the final time, and positions differenced agree with the velocity
+    columns (trapezoid rule, 1e-3 relative to the peak speed)."""
+    assert main(["run", str(PAPER_FILE), "--out", str(tmp_path)]) == 0
+    table = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
+    names = ["t"] + [f"{p}{j}" for p in ("q", "qd", "qdd") for j in range(1, 6)]
+    assert list(table.dtype.names) == names
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert table["t"][-1] == pytest.approx(summary["timing"]["duration_s"], abs=1e-12)
+    assert np.allclose(np.diff(table["t"])[:-1], 0.01, atol=1e-12)
+    for j in range(1, 6):
+        q, qd, t = table[f"q{j}"], table[f"qd{j}"], table["t"]
+        diff = np.diff(q) / np.diff(t)
+        mean = (qd[1:] + qd[:-1]) / 2
+        assert np.abs(diff - mean).max() <= 1e-3 * max(np.abs(qd).max(), 1e-9) + 1e-12
+
+
+def test_durations_of_every_method(paper_result):
+    """Geodesic, shooting and joint-linear paths are retimed alike: each method has a duration,
+    and here the joint-linear motion is faster although longer in space (both can happen)."""
+    methods = paper_result.summary()["methods"]
+    for name in ("collocation", "shooting", "joint_linear"):
+        assert methods[name]["duration_s"] > 0
+    assert methods["joint_linear"]["path_length_m"] > methods["collocation"]["path_length_m"]
+    assert methods["joint_linear"]["duration_s"] < methods["collocation"]["duration_s"]
+
+
+def test_infeasible_torque_limit_exits_3(tmp_path, capsys):
+    """A joint-2 torque limit below the torque that holds the arm against gravity at the start:
+    exit 3, the reason on stderr and in summary.json, no trajectory.csv."""
+    hold = dynamics(YOUBOT).torques(oracle.PAPER_START[None], np.zeros((1, 5)), np.zeros((1, 5)))[0]
+    limit = abs(hold[1]) / 2
+    doc = paper_document(timing={"torque": True, "torque_limits": [9.5, float(limit), 6, 2, 1]})
+    path = tmp_path / "weak.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 3
+    assert "TOPP-RA" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["timing"]["status"] == "failed"
+    assert "TOPP-RA" in summary["message"]
+    assert not (tmp_path / "out" / "trajectory.csv").exists()
+
+
+@pytest.mark.parametrize("key,value", [("velocity", [1, 1, 0, 1, 1]), ("acceleration", [2, 2, 2, -1, 2]),
+                                       ("torque_limits", [9.5, 9.5, 6, 2, 0]), ("sample_period", 0)])
+def test_non_positive_limits_are_invalid(tmp_path, capsys, key, value):
+    """Non-positive limits: exit 2, one line naming timing.<key>."""
+    timing = {"torque": True, key: value}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(paper_document(timing=timing)))
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"timing.{key}" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_retime_any_path_and_zero_length():
+    """The API retimes any callable path; a path that does not move takes zero time."""
+    traj = retime(joint_linear(oracle.PAPER_START, oracle.PAPER_GOAL), Limits(VEL, ACC))
+    assert traj.solved and traj.duration_s > 0
+    still = retime(joint_linear(oracle.PAPER_START, oracle.PAPER_START), Limits(VEL, ACC))
+    assert still.solved and still.duration_s == 0.0
+
+
+def test_no_timing_section_plans_path_only():
+    result = geoplan.plan(geoplan.problem_from_dict(
+        {k: v for k, v in paper_document().items() if k != "timing"}))
+    assert result.trajectory is None and "timing" not in result.summary()
