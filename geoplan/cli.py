@@ -42,7 +42,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR",
                      help="for one problem file: its results folder (default results/<name>); "
                           "otherwise the folder that receives <name>/ for each (default results)")
+    run.add_argument("--report", action="store_true",
+                     help="also write each problem's report.md with figures, and the index")
     run.set_defaults(command=_run)
+    rep = sub.add_parser("report", help="write reports from the results of earlier runs")
+    rep.add_argument("results", nargs="?", default="results", metavar="RESULTS_DIR",
+                     help="folder of <name>/summary.json folders (default results)")
+    rep.set_defaults(command=_report)
     check = sub.add_parser("check", help="validate problem files without solving")
     check.add_argument("paths", nargs="+", metavar="PROBLEM")
     check.set_defaults(command=_check)
@@ -95,6 +101,19 @@ def _check(args) -> int:
     return EXIT_OK
 
 
+def _report(args) -> int:
+    from .report import report
+
+    results = Path(args.results)
+    if not any(results.glob("*/summary.json")):
+        print(f"geoplan: error: {results}: no results to report (no <name>/summary.json); "
+              "run 'geoplan run' first", file=sys.stderr)
+        return EXIT_INVALID
+    pages = report(results)
+    print(f"{len(pages)} reports, index {results / 'README.md'}")
+    return EXIT_OK
+
+
 def _run(args) -> int:
     from .errors import ProblemError
     from .outputs import write_results
@@ -124,6 +143,12 @@ def _run(args) -> int:
             failed += 1
             print(f"geoplan: {problem.name}: failed: {result.message} -> {folder}/summary.json",
                   file=sys.stderr)
+        if args.report:
+            from .report import problem_report
+            problem_report(folder)
+    if args.report and not (single and args.out):
+        from .report import write_index
+        print(f"reports: {write_index(Path(args.out or 'results'))}")
     if len(problems) > 1:
         print(f"{len(problems) - failed} solved, {failed} failed")
     return EXIT_FAILED if failed else EXIT_OK

@@ -12,7 +12,7 @@ import numpy as np
 
 from .geodesic import geodesic_equation
 from .kinematics import kinematics
-from .measures import end_effector_length
+from .measures import end_effector_length, limit_violation
 from .path import joint_linear
 from .shooting import solve_shooting
 
@@ -63,6 +63,8 @@ def compare_methods(problem, result) -> tuple[dict, dict]:
         if shot.solved:
             block["max_deviation_rad"] = float(np.abs(shot.path(s) - result.path(s)).max())
             block["path_length_m"] = end_effector_length(kin, shot.path)
+            # Shooting knows nothing of joint limits: say whether its geodesic keeps to them.
+            block["max_limit_violation_rad"] = limit_violation(p.robot, shot.path)
             paths["shooting"] = shot.path
         methods["shooting"] = block
     if "joint_linear" in p.compare:

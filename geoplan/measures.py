@@ -51,6 +51,6 @@ def energy(robot, metric, active: tuple[int, ...], path) -> float:
 
 def limit_violation(robot, path, per_interval: int = 20) -> float:
     """Largest excursion beyond a joint limit on a dense resample [rad]; 0 inside."""
-    count = getattr(path, "intervals", 50) * per_interval + 1
+    count = getattr(path, "intervals", 100) * per_interval + 1
     q = path(np.linspace(0.0, 1.0, count))
     return float(max(0.0, np.max(robot.lower - q), np.max(q - robot.upper)))

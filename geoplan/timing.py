@@ -60,6 +60,8 @@ class Trajectory:
     def solved(self) -> bool:
         return self.status == "solved"
 
+    limits: Limits | None = None
+
     def summary(self) -> dict:
         out = {"status": self.status, "message": self.message, "duration_s": self.duration_s,
                "max_velocity_ratio": self.max_velocity_ratio,
@@ -67,6 +69,11 @@ class Trajectory:
                "retime_time_s": self.retime_time_s}
         if self.max_torque_ratio is not None:
             out["max_torque_ratio"] = self.max_torque_ratio
+        if self.limits is not None:
+            out["velocity_limits"] = self.limits.velocity.tolist()
+            out["acceleration_limits"] = self.limits.acceleration.tolist()
+            if self.limits.torque is not None:
+                out["torque_limits"] = self.limits.torque.tolist()
         return out
 
 
@@ -86,7 +93,8 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         return Trajectory("solved", "zero-length path", 0.0, np.zeros(1), waypoints[:1], zeros,
                           zeros, 0.0, 0.0, 0.0 if limits.torque is not None else None,
                           time.perf_counter() - clock, lambda t, order=0: np.repeat(
-                              waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0))
+                              waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
+                          limits)
     import toppra
     import toppra.algorithm as algorithm
     import toppra.constraint as constraint
@@ -112,7 +120,8 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
     else:
         reason = "no feasible parameterisation under these limits"
     if out is None:
-        return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock)
+        return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
+                          limits=limits)
 
     duration = float(out.duration)
     evaluate = _evaluator(out)
@@ -138,6 +147,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         max_torque_ratio=torque_ratio,
         retime_time_s=time.perf_counter() - clock,
         evaluate=evaluate,
+        limits=limits,
     )
 
 

@@ -1,0 +1,329 @@
+"""Reports: figures and tables from what ``geoplan run`` wrote, one page per problem and an index.
+
+Reads only the results folder (summary.json and the CSV files), so a report can be remade at any
+time. Figures are matplotlib Figures on an Agg canvas (headless, no pyplot state), 1100 x 650 px.
+Each method keeps one colour across every figure.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .outputs import write_atomic
+
+COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "joint_linear": "#2ca02c",
+          "straight_line": "#000000"}
+LABELS = {"collocation": "geodesic (collocation)", "shooting": "geodesic (ODE shooting, paper)",
+          "joint_linear": "joint-linear (traditional)", "straight_line": "straight line"}
+FIGSIZE, DPI = (11, 6.5), 100
+FIGURES = ("joints.png", "end_effector.png", "timing.png", "deviation.png")
+
+
+def _figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, format="png")
+    tmp.replace(path)
+
+
+def _read_csv(path: Path) -> np.ndarray | None:
+    if not path.exists():
+        return None
+    return np.genfromtxt(path, delimiter=",", names=True)
+
+
+def _columns(table, prefix: str) -> np.ndarray:
+    names = [n for n in table.dtype.names if n.startswith(prefix) and n[len(prefix):].isdigit()]
+    return np.column_stack([table[n] for n in names])
+
+
+def _robot(summary: dict):
+    from .robot import BUILTIN_ROBOTS
+
+    return BUILTIN_ROBOTS.get(summary["robot"])
+
+
+def joints_figure(summary, path_t, shooting_t, out: Path) -> None:
+    """Joint angles against s for every method (the paper's Fig. 3, extended)."""
+    q = _columns(path_t, "q")
+    n = q.shape[1]
+    fig = _figure()
+    cols = 3 if n > 4 else 2
+    rows = -(-n // cols)
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    start, goal = np.array(summary["start"]), np.array(summary["goal"])
+    s = path_t["s"]
+    for j in range(n):
+        ax = axes[j]
+        ax.plot(s, start[j] + s * (goal[j] - start[j]), color=COLORS["joint_linear"],
+                label=LABELS["joint_linear"])
+        ax.plot(s, q[:, j], color=COLORS["collocation"], lw=2.5, label=LABELS["collocation"])
+        if shooting_t is not None:
+            ax.plot(s, _columns(shooting_t, "q")[:, j], color=COLORS["shooting"], ls="--", lw=1.5,
+                    label=LABELS["shooting"])
+        if np.ptp(q[:, j]) < 1e-6:  # a joint at rest: show its value, not rounding noise
+            ax.set_ylim(q[0, j] - 0.1, q[0, j] + 0.1)
+        active = j + 1 in summary["active"]
+        ax.set_title(f"joint {j + 1}" + ("" if active else " (not planned: interpolated)"))
+        ax.set_xlabel("path parameter s [1]")
+        ax.set_ylabel(f"q{j + 1} [rad]")
+        ax.grid(alpha=0.3)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3)
+    fig.suptitle(f"{summary['name']}: joint angles along the path")
+    _save(fig, out)
+
+
+def end_effector_figure(summary, path_t, shooting_t, out: Path) -> None:
+    """End-effector paths in 3-D with the straight line and the arm at start and goal (Fig. 4)."""
+    from .kinematics import kinematics
+
+    fig = _figure()
+    ax = fig.add_subplot(projection="3d")
+    xyz = np.column_stack([path_t["x"], path_t["y"], path_t["z"]])
+    p0, p1 = np.array(summary["start_position_m"]), np.array(summary["goal_position_m"])
+    everything = [xyz, p0[None], p1[None]]
+    robot = _robot(summary)
+    if robot is not None:
+        kin = kinematics(robot)
+        start, goal = np.array(summary["start"]), np.array(summary["goal"])
+        s = np.linspace(0, 1, 201)[:, None]
+        linear = kin.position_many(start + s * (goal - start))
+        ax.plot(*linear.T, color=COLORS["joint_linear"], lw=1.5, label=LABELS["joint_linear"])
+        everything.append(linear)
+        for q, shade, name in ((start, "0.55", "arm at start"), (goal, "0.2", "arm at goal")):
+            chain = kin.chain_points(q)
+            ax.plot(*chain.T, color=shade, lw=4, marker="o", ms=5, alpha=0.8, label=name)
+            everything.append(chain)
+    ax.scatter(0, 0, 0, color="black", marker="s", s=60, label="base (joint 1)")
+    ax.plot(*np.stack([p0, p1]).T, color=COLORS["straight_line"], ls=":", lw=2,
+            label=LABELS["straight_line"])
+    ax.plot(*xyz.T, color=COLORS["collocation"], lw=3, label=LABELS["collocation"])
+    if shooting_t is not None:
+        ax.plot(shooting_t["x"], shooting_t["y"], shooting_t["z"], color=COLORS["shooting"],
+                ls="--", lw=1.5, label=LABELS["shooting"])
+    points = np.vstack(everything)
+    centre = (points.max(0) + points.min(0)) / 2
+    half = (points.max(0) - points.min(0)).max() / 2 * 1.05
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    ax.set_title(f"{summary['name']}: end-effector path (equal axis scales)")
+    _save(fig, out)
+
+
+def timing_figure(summary, traj_t, out: Path) -> None:
+    """TOPP-RA profiles: joint velocities and accelerations with limits, end-effector speed."""
+    from matplotlib import colormaps
+
+    from .kinematics import kinematics
+
+    timing = summary["timing"]
+    t = traj_t["t"]
+    qd, qdd = _columns(traj_t, "qd"), _columns(traj_t, "qdd")
+    n = qd.shape[1]
+    shades = colormaps["viridis"](np.linspace(0.0, 0.85, n))
+    fig = _figure()
+    ax_v, ax_a, ax_s = fig.subplots(3, 1, sharex=True)
+    for ax, values, limits, name, unit in (
+            (ax_v, qd, timing["velocity_limits"], "joint velocity", "rad/s"),
+            (ax_a, qdd, timing["acceleration_limits"], "joint acceleration", "rad/s²")):
+        for j in range(n):
+            ax.plot(t, values[:, j], color=shades[j], label=f"joint {j + 1}")
+        for j, limit in enumerate(limits):
+            if np.abs(values[:, j]).max() > 1e-9 or len(set(limits)) > 1:
+                ax.axhline(limit, color=shades[j], ls="--", lw=1)
+                ax.axhline(-limit, color=shades[j], ls="--", lw=1)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(alpha=0.3)
+    ax_v.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), title="dashed: limits")
+    robot = _robot(summary)
+    if robot is not None:
+        kin = kinematics(robot)
+        q = _columns(traj_t, "q")
+        jac = np.asarray(kin.jacobian.map(len(t))(q.T)).reshape(3, len(t), -1)
+        speed = np.linalg.norm(np.einsum("imj,mj->mi", jac, qd), axis=1)
+        ax_s.plot(t, speed, color=COLORS["collocation"], lw=2, label=LABELS["collocation"])
+        ax_s.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax_s.set_ylabel("end-effector speed [m/s]")
+    ax_s.set_xlabel("time t [s]")
+    ax_s.grid(alpha=0.3)
+    fig.suptitle(f"{summary['name']}: TOPP-RA time-optimal retiming, "
+                 f"duration {timing['duration_s']:.3f} s")
+    _save(fig, out)
+
+
+def deviation_figure(summary, path_t, shooting_t, out: Path) -> None:
+    """|collocation - shooting| against s per active joint, log scale."""
+    from matplotlib import colormaps
+
+    q, qs = _columns(path_t, "q"), _columns(shooting_t, "q")
+    active = summary["active"]
+    shades = colormaps["viridis"](np.linspace(0.0, 0.85, q.shape[1]))
+    fig = _figure()
+    ax = fig.add_subplot()
+    for j in active:
+        diff = np.maximum(np.abs(q[:, j - 1] - qs[:, j - 1]), 1e-17)
+        ax.semilogy(path_t["s"], diff, color=shades[j - 1], label=f"joint {j}")
+    ax.axhline(1e-6, color="0.4", ls=":", label="1e-6 rad")
+    ax.set_xlabel("path parameter s [1]")
+    ax.set_ylabel("|collocation − shooting| [rad]")
+    ax.set_ylim(bottom=1e-17)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(f"{summary['name']}: collocation minus ODE shooting "
+                 "(endpoints agree exactly; floor 1e-17 shown)")
+    _save(fig, out)
+
+
+def _fmt(value, digits=6, unit=""):
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "–"
+    return f"{value:.{digits}g}{unit}"
+
+
+def comparison_rows(summary: dict) -> list[list[str]]:
+    """Rows of the per-problem table: method, length, ratio, endpoint error, solve time, duration."""
+    methods, line = summary.get("methods", {}), summary["straight_line_m"]
+    rows = []
+    for name in ("collocation", "shooting", "joint_linear"):
+        if name not in methods:
+            continue
+        m = methods[name]
+        length = m.get("path_length_m")
+        ratio = length / line if length is not None and line > 0 else None
+        endpoint = 0.0 if name in ("collocation", "joint_linear") else m.get("endpoint_error_rad")
+        solve = m.get("solve_time_s")
+        status = m.get("status", "")
+        rows.append([LABELS[name] + (f" ({status})" if status == "failed" else ""),
+                     _fmt(length, 7, " m"), _fmt(ratio, 8), _fmt(endpoint, 3, " rad"),
+                     _fmt(None if solve is None else 1e3 * solve, 4, " ms"),
+                     _fmt(m.get("duration_s"), 4, " s")])
+    return rows
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def problem_report(folder: Path) -> Path:
+    """Write ``folder``/report.md and its figures from the files ``geoplan run`` wrote there."""
+    summary = json.loads((folder / "summary.json").read_text())
+    path_t = _read_csv(folder / "path.csv")
+    shooting_t = _read_csv(folder / "shooting.csv")
+    traj_t = _read_csv(folder / "trajectory.csv")
+    for name in FIGURES:  # figures of an earlier report that this one may not make
+        (folder / name).unlink(missing_ok=True)
+    lines = [f"# {summary['name']}", ""]
+    if summary.get("description"):
+        lines += [summary["description"], ""]
+    lines += [f"Robot `{summary['robot']}`, metric `{summary['metric']}`, active joints "
+              f"{summary['active']}; status **{summary['status']}**: {summary['message']}.", ""]
+    if summary["status"] != "solved":
+        lines += ["## What failed", "",
+                  f"- collocation: IPOPT returned `{summary['solver_status']}` after "
+                  f"{summary['iterations']} iterations ({summary['starts_converged']} of "
+                  f"{summary['starts_tried']} initial guesses converged)."]
+        if "timing" in summary and summary["timing"]["status"] != "solved":
+            lines.append(f"- retiming: {summary['timing']['message']}")
+        lines += ["", "The figures below show the solver's last iterate, not a solution.", ""]
+    lines += ["## Comparison", "",
+              f"Straight line from p(start) to p(goal): {summary['straight_line_m']:.7f} m "
+              "(no path can be shorter).", "",
+              _table(["method", "end-effector length", "ratio to straight line", "endpoint error",
+                      "solve time", "duration after retiming"], comparison_rows(summary)), ""]
+    methods = summary.get("methods", {})
+    facts = [f"- sqrt(energy) {summary['sqrt_energy']:.7f} (equals the length at constant speed)",
+             f"- largest joint-limit violation on a dense resample: "
+             f"{summary['max_limit_violation_rad']:.3g} rad"]
+    if "collocation" in methods:
+        facts.append(f"- geodesic-equation residual of the collocation path: "
+                     f"{methods['collocation']['geodesic_residual']:.3g} (0 for a free geodesic; "
+                     "large where the path rides on a joint limit)")
+    if "shooting" in methods:
+        shot = methods["shooting"]
+        if shot["status"] == "solved":
+            facts.append(f"- shooting: largest deviation from collocation "
+                         f"{shot['max_deviation_rad']:.3g} rad; {shot['message']}")
+            if shot.get("max_limit_violation_rad", 0) > 0:
+                facts.append(f"- **the shooting geodesic leaves the joint limits** by up to "
+                             f"{shot['max_limit_violation_rad']:.3g} rad: the ODE knows no limits, "
+                             "so it is not a feasible plan here")
+        else:
+            facts.append(f"- shooting failed: {shot['message']}")
+    if "timing" in summary and summary["timing"]["status"] == "solved":
+        timing = summary["timing"]
+        ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "
+                  f"{timing['max_acceleration_ratio']:.4f}")
+        if "max_torque_ratio" in timing:
+            ratios += f", torque {timing['max_torque_ratio']:.4f}"
+        facts.append(f"- retiming: largest |value| / limit on a dense resample: {ratios}")
+    lines += facts + ["", "## Figures", ""]
+    figures = [("joints.png", "Joint angles along the path", joints_figure, (summary, path_t, shooting_t)),
+               ("end_effector.png", "End-effector path", end_effector_figure, (summary, path_t, shooting_t))]
+    if traj_t is not None:
+        figures.append(("timing.png", "TOPP-RA profiles", timing_figure, (summary, traj_t)))
+    if shooting_t is not None:
+        figures.append(("deviation.png", "Collocation minus shooting", deviation_figure,
+                        (summary, path_t, shooting_t)))
+    for name, title, draw, args in figures:
+        draw(*args, folder / name)
+        lines += [f"### {title}", "", f"![{title}]({name})", ""]
+    report = folder / "report.md"
+    write_atomic(report, "\n".join(lines))
+    return report
+
+
+def index_rows(summaries: list[dict]) -> list[list[str]]:
+    """Rows of the index: name (linked), robot, metric, status, straight line, length, ratio,
+    duration, solve time."""
+    rows = []
+    for s in summaries:
+        duration = s.get("timing", {}).get("duration_s")
+        rows.append([f"[{s['name']}]({s['name']}/report.md)", s["robot"], s["metric"], s["status"],
+                     _fmt(s["straight_line_m"], 7, " m"), _fmt(s["path_length_m"], 7, " m"),
+                     _fmt(s["length_ratio"], 8), _fmt(duration, 4, " s"),
+                     _fmt(1e3 * s["solve_time_s"], 4, " ms")])
+    return rows
+
+
+def report(results: Path) -> list[Path]:
+    """Write every problem's report under ``results`` and the index ``results``/README.md."""
+    results = Path(results)
+    pages = [problem_report(p.parent) for p in sorted(results.glob("*/summary.json"))]
+    write_index(results)
+    return pages
+
+
+def write_index(results: Path) -> Path:
+    """Write ``results``/README.md: one row per problem folder holding a summary.json."""
+    folders = sorted(p.parent for p in Path(results).glob("*/summary.json"))
+    summaries = [json.loads((f / "summary.json").read_text()) for f in folders]
+    header = ["problem", "robot", "metric", "status", "straight line", "path length", "ratio",
+              "duration", "solve time"]
+    text = "\n".join([
+        "# geoplan results", "",
+        "Generated by `geoplan run problems/ --report`; each problem links its report.", "",
+        _table(header, index_rows(summaries)), ""])
+    write_atomic(Path(results) / "README.md", text)
+    return Path(results) / "README.md"

@@ -1,0 +1,12 @@
+# The straight line between these poses passes through the joint-1 axis, where the arc-length
+# metric is singular (g11 = H^2 = 0) and joint 1 would have to turn by pi in no time. The paper's
+# ODE shooting cannot follow it and reports its failure; collocation still returns a path.
+name: youbot_through_axis
+description: Straight line through the joint-1 axis (singular metric); shooting fails cleanly
+robot: youbot
+metric: arc_length
+start: [0.321751, -0.686554, 1.22106, pi/2, 0]          # end-effector at (0.15, 0.05, 0.20) m
+goal: [0.321751 - pi, -0.644753, 0.998523, pi/2, 0]     # end-effector at (-0.15, -0.05, 0.25) m
+active: [1, 2, 3]
+collocation:
+  intervals: 50

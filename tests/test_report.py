@@ -1,0 +1,116 @@
+"""Reports: pages, figures and index from the results folder; committed results kept fresh."""
+
+import json
+import re
+import struct
+
+import numpy as np
+import pytest
+import yaml
+
+import geoplan
+from conftest import PAPER_FILE, ROOT, paper_document
+from geoplan.cli import main
+
+
+def png_size(path):
+    """(width, height) of a PNG from its IHDR chunk; fails on anything that is not a PNG."""
+    data = path.read_bytes()[:24]
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def reported(tmp_path_factory):
+    """The paper problem and a failing one (torque limit below gravity), run with --report."""
+    root = tmp_path_factory.mktemp("reports")
+    problems = root / "problems"
+    problems.mkdir()
+    (problems / "paper.yaml").write_text(PAPER_FILE.read_text())
+    weak = paper_document(name="weak", timing={"torque": True, "torque_limits": [9.5, 0.5, 6, 2, 1]})
+    (problems / "weak.yaml").write_text(yaml.safe_dump(weak))
+    assert main(["run", str(problems), "--out", str(root / "results"), "--report"]) == 3
+    return root / "results"
+
+
+def test_every_page_and_image_exists(reported):
+    """README.md and each report.md exist; every image they link is a PNG of >= 800 x 500 px."""
+    index = (reported / "README.md").read_text()
+    pages = re.findall(r"\]\(([^)]+/report\.md)\)", index)
+    assert sorted(pages) == ["weak/report.md", "youbot_paper/report.md"]
+    for page in pages:
+        text = (reported / page).read_text()
+        images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
+        assert images
+        for image in images:
+            width, height = png_size(reported / page.split("/")[0] / image)
+            assert width >= 800 and height >= 500
+
+
+def test_paper_page_has_all_four_figures(reported):
+    text = (reported / "youbot_paper" / "report.md").read_text()
+    for name in ("joints.png", "end_effector.png", "timing.png", "deviation.png"):
+        assert f"({name})" in text
+
+
+def test_index_numbers_equal_the_summaries(reported):
+    """Each index row's numbers are the summary's, to the 7 significant digits printed."""
+    index = (reported / "README.md").read_text()
+    for name in ("youbot_paper", "weak"):
+        summary = json.loads((reported / name / "summary.json").read_text())
+        row = next(line for line in index.splitlines() if line.startswith(f"| [{name}]"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1:4] == [summary["robot"], summary["metric"], summary["status"]]
+        number = lambda text: float(text.split()[0])  # noqa: E731
+        assert number(cells[4]) == pytest.approx(summary["straight_line_m"], rel=1e-6)
+        assert number(cells[5]) == pytest.approx(summary["path_length_m"], rel=1e-6)
+        assert number(cells[6]) == pytest.approx(summary["length_ratio"], rel=1e-7)
+        assert number(cells[8]) == pytest.approx(1e3 * summary["solve_time_s"], rel=1e-3)
+        duration = summary["timing"]["duration_s"]
+        assert cells[7] == "–" if not np.isfinite(duration) else number(cells[7]) == pytest.approx(duration, rel=1e-3)
+
+
+def test_failed_problem_page_says_what_failed(reported):
+    """A failed run still gets a page: status failed, the retiming's reason, the figures it has."""
+    text = (reported / "weak" / "report.md").read_text()
+    assert "status **failed**" in text and "## What failed" in text
+    assert "retiming: TOPP-RA" in text
+    assert "(joints.png)" in text and "(timing.png)" not in text
+
+
+def test_report_command_without_results(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    assert "no results" in capsys.readouterr().err
+
+
+def _numbers(tree, prefix=""):
+    """Flatten a summary to {key path: number}, leaving out wall times and iteration counts,
+    which depend on the machine's load and floating-point details rather than on the answer."""
+    out = {}
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree)
+    for key, value in items:
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(value, (dict, list)):
+            out.update(_numbers(value, path))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not (str(key).endswith("time_s") or key == "iterations"):
+                out[path] = value
+    return out
+
+
+def test_committed_results_are_fresh():
+    """Re-planning youbot_paper reproduces the committed summary.json (1e-6)."""
+    committed = json.loads((ROOT / "results" / "youbot_paper" / "summary.json").read_text())
+    fresh = geoplan.plan(geoplan.load_problem(PAPER_FILE)).summary()
+    old, new = _numbers(committed), _numbers(fresh)
+    assert old.keys() == new.keys()
+    for key in old:
+        assert new[key] == pytest.approx(old[key], rel=1e-6, abs=1e-6), key
+
+
+def test_committed_results_cover_every_problem():
+    """results/ holds a folder with a report for every shipped problem file."""
+    for problem in sorted((ROOT / "problems").glob("*.yaml")):
+        name = geoplan.load_problem(problem).name
+        assert (ROOT / "results" / name / "summary.json").exists(), name
+        assert (ROOT / "results" / name / "report.md").exists(), name
