@@ -32,7 +32,8 @@ IPOPT_OPTIONS = {
     "ipopt.acceptable_tol": 1e-9,
     "ipopt.max_iter": 500,
     "ipopt.bound_relax_factor": 0.0,  # never step outside a joint limit, not even by 1e-8
-    "ipopt.mu_strategy": "adaptive",
+    "ipopt.mu_strategy": "monotone",
+    "ipopt.mu_init": 1e-6,            # starts are good guesses: begin near the solution
     "print_time": False,
     "record_time": True,
 }

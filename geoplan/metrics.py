@@ -1,7 +1,9 @@
 """Riemannian metrics on joint space: G(q) over the active joints.
 
 A metric is anything with a ``name`` and ``inner_product_matrix(robot, q, active)`` returning the
-symbolic (k, k) matrix G at the full configuration ``q`` (CasADi SX), k = len(active). The length
+symbolic (k, k) matrix G at the full configuration ``q`` (CasADi SX), k = len(active). It may
+also offer ``energy_lower_bound(robot, start, goal, active)``: a number no path's energy can go
+below, which lets the planner stop trying initial guesses once one reaches it. The length
 of a path in the metric is int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
 """
 
@@ -11,6 +13,7 @@ from dataclasses import dataclass
 from functools import cache
 
 import casadi as ca
+import numpy as np
 
 from .kinematics import tool_pose
 from .robot import Robot
@@ -27,6 +30,13 @@ class ArcLength:
         jp = ca.jacobian(p, q)[:, list(active)]
         return ca.mtimes(jp.T, jp)
 
+    def energy_lower_bound(self, robot: Robot, start, goal, active) -> float:
+        """|p(goal) - p(start)|^2: no end-effector path is shorter than the straight line [m^2]."""
+        from .kinematics import kinematics
+
+        kin = kinematics(robot)
+        return float(np.sum((np.asarray(kin.position(goal)) - np.asarray(kin.position(start))) ** 2))
+
 
 @dataclass(frozen=True)
 class JointSpace:
@@ -36,6 +46,11 @@ class JointSpace:
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         return ca.SX.eye(len(active))
+
+    def energy_lower_bound(self, robot: Robot, start, goal, active) -> float:
+        """|q_a(goal) - q_a(start)|^2, the energy of the straight line itself [rad^2]."""
+        a = list(active)
+        return float(np.sum((np.asarray(goal)[a] - np.asarray(start)[a]) ** 2))
 
 
 METRICS = {"arc_length": ArcLength(), "joint_space": JointSpace()}

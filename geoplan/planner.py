@@ -18,6 +18,11 @@ from .result import Result, Start
 from .timing import Trajectory, retime
 
 
+# Relative slack on the energy's lower bound that still counts as reaching it: the joint-space
+# regularisation adds about eps |q'|^2 / E ~ 1e-9 to the objective of the paper example.
+BOUND_SLACK = 1e-7
+
+
 def plan(problem: Problem) -> Result:
     """Plan the geodesic of ``problem``: a Result with status "solved" or "failed", never an exception."""
     p = problem
@@ -31,12 +36,16 @@ def plan(problem: Problem) -> Result:
         guesses["straight_line_ik"] = BezierPath.from_samples(line, p.degree)
     guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
 
+    bound = getattr(p.metric, "energy_lower_bound", None)
+    bound = bound(robot, p.start, p.goal, p.active) if bound else None
     starts, paths = [], []
     for name, guess in guesses.items():
         solution = nlp.solve(p.start, p.goal, guess, p.regularization)
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             solution.solve_time_s, solution.objective))
         paths.append(solution.path)
+        if solution.success and bound is not None and solution.objective <= bound * (1 + BOUND_SLACK):
+            break  # the lower bound is reached: no other start can do better
 
     converged = [i for i, start in enumerate(starts) if start.success]
     pool = converged or range(len(starts))
