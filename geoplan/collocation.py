@@ -58,7 +58,14 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class CollocationNLP:
-    """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`)."""
+    """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`).
+
+    The energy is a weighted sum over the Gauss points of phi(q, v) = v^T (G(q) + eps I) v, each
+    point's (q_a, v) linear in the control points. Its gradient and Hessian are assembled from
+    one small per-point function (value, gradient, Hessian in (q_a, v)) mapped over all points:
+    the Hessian's nonzeros are a fixed sparse linear map of the per-point Hessians. This costs a
+    fraction of CasADi's Hessian of the whole expression, to build and to evaluate.
+    """
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int):
         self.robot, self.metric, self.active = robot, metric, tuple(active)
@@ -66,41 +73,46 @@ class CollocationNLP:
         self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
         n, k, d = robot.dof, len(self.active), degree
         columns = intervals * d + 1
+        points = intervals * d
         tau, weights = gauss_legendre(d)
         h = 1.0 / intervals
 
         # Values and s-derivatives at every Gauss point, linear in the control points.
-        value = np.zeros((columns, intervals * d))
-        slope = np.zeros((columns, intervals * d))
+        value = np.zeros((columns, points))
+        slope = np.zeros((columns, points))
         b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1) / h
         for i in range(intervals):
             value[i * d: i * d + d + 1, i * d: i * d + d] = b0.T
             slope[i * d: i * d + d + 1, i * d: i * d + d] = b1.T
         s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
+        quad = np.tile(weights * h, intervals)
 
-        control = ca.SX.sym("control", k, columns)
-        start, goal, eps = ca.SX.sym("start", n), ca.SX.sym("goal", n), ca.SX.sym("eps")
+        value_of, gradient_of, hessian_of = _point_functions(robot, metric, self.active)
+        control = ca.MX.sym("control", k, columns)
+        start, goal, eps = ca.MX.sym("start", n), ca.MX.sym("goal", n), ca.MX.sym("eps")
         q_active = ca.mtimes(control, ca.DM(value))
         v_active = ca.mtimes(control, ca.DM(slope))
-        rows = []
-        s_row = ca.DM(s_points).T
-        for j in range(n):
-            if j in self.active:
-                rows.append(q_active[self.active.index(j), :])
-            else:
-                rows.append(start[j] + s_row * (goal[j] - start[j]))
-        q_all = ca.vertcat(*rows)
+        rest = [start[j] + ca.DM(s_points).T * (goal[j] - start[j]) for j in self.inactive]
+        q_rest = ca.vertcat(*rest) if rest else ca.MX(0, points)
+        args = (q_active, q_rest, v_active, ca.repmat(eps, 1, points))
+        w = ca.DM(quad).T
+        energy = ca.dot(w, value_of.map(points)(*args))
+        grad = gradient_of.map(points)(*args)
+        hess = hessian_of.map(points)(*args)
+        grad_control = (ca.mtimes(grad[:k, :], ca.DM(quad[:, None] * value.T))
+                        + ca.mtimes(grad[k:, :], ca.DM(quad[:, None] * slope.T)))
+        scatter, pattern = _hessian_scatter(value, slope, quad, k, d, intervals)
 
-        q, v = ca.SX.sym("q", n), ca.SX.sym("v", k)
-        g = metric.inner_product_matrix(robot, q, self.active)
-        density = ca.Function("density", [q, v, eps], [ca.bilin(g, v, v) + eps * ca.dot(v, v)])
-        quad = ca.DM(np.tile(weights * h, intervals)).T
-        energy = ca.dot(quad, density.map(intervals * d)(q_all, v_active, eps))
-
+        x, p = ca.vec(control), ca.vertcat(start, goal, eps)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
+        hessian = lam_f * ca.MX(pattern, ca.mtimes(scatter, ca.vec(hess)))
+        options = dict(IPOPT_OPTIONS)
+        options["grad_f"] = ca.Function("grad_f", [x, p], [energy, ca.vec(grad_control)])
+        options["hess_lag"] = ca.Function("hess_lag", [x, p, lam_f, lam_g], [hessian])
         self.columns = columns
-        self.problem_definition = {"x": ca.vec(control), "p": ca.vertcat(start, goal, eps),
-                                   "f": energy}
-        self.solver = ca.nlpsol("geodesic", "ipopt", self.problem_definition, IPOPT_OPTIONS)
+        self.problem_definition = {"x": x, "p": p, "f": energy}
+        self.options = options
+        self.solver = ca.nlpsol("geodesic", "ipopt", self.problem_definition, options)
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
         self._lbx = np.repeat(lower[:, None], columns, axis=1)
         self._ubx = np.repeat(upper[:, None], columns, axis=1)
@@ -135,6 +147,65 @@ class CollocationNLP:
         """``path`` (any callable path) as a Bezier path on this mesh, interpolating it."""
         s = np.linspace(0.0, 1.0, self.columns)
         return BezierPath.from_samples(path(s), self.degree)
+
+
+def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.Function, ...]:
+    """phi = v^T (G + eps I) v at one point, its gradient and its Hessian in (q_a, v), each a
+    function of (q_a, q_rest, v, eps)."""
+    n, k = robot.dof, len(active)
+    rest_joints = [j for j in range(n) if j not in active]
+    q_sym = ca.SX.sym("q", n)
+    g_of = ca.Function("G", [q_sym], [metric.inner_product_matrix(robot, q_sym, active)])
+    q_a, q_rest = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k)
+    v, eps = ca.SX.sym("v", k), ca.SX.sym("eps")
+    q = ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest_joints.index(j)]
+                     for j in range(n)])
+    phi = ca.bilin(g_of(q), v, v) + eps * ca.dot(v, v)
+    z = ca.vertcat(q_a, v)
+    hess, grad = ca.hessian(phi, z)
+    inputs = [q_a, q_rest, v, eps]
+    return (ca.Function("point_value", inputs, [phi]),
+            ca.Function("point_gradient", inputs, [grad]),
+            ca.Function("point_hessian", inputs, [ca.densify(hess)]))
+
+
+def _hessian_scatter(value: np.ndarray, slope: np.ndarray, quad: np.ndarray, k: int, d: int,
+                     intervals: int) -> tuple[ca.DM, ca.Sparsity]:
+    """The sparse map from the stacked per-point Hessians (2k x 2k per point, column-major) to
+    the nonzeros of the NLP Hessian's upper triangle, and that triangle's sparsity pattern."""
+    from scipy.sparse import coo_matrix
+
+    z = 2 * k
+    rows, cols, sources, coefs = [], [], [], []
+    local = np.arange(d + 1)
+    for i in range(intervals * d):
+        interval = i // d
+        m = interval * d + local                      # control columns this point depends on
+        coef = np.concatenate([np.tile(value[m, i], (k, 1)), np.tile(slope[m, i], (k, 1))])
+        joint = np.concatenate([np.arange(k), np.arange(k)])
+        index = joint[:, None] + k * m[None, :]       # (2k, d + 1) positions in vec(control)
+        for a in range(z):
+            for b in range(z):
+                rr, cc = np.meshgrid(index[a], index[b], indexing="ij")
+                cf = quad[i] * np.outer(coef[a], coef[b])
+                keep = rr <= cc
+                rows.append(rr[keep])
+                cols.append(cc[keep])
+                coefs.append(cf[keep])
+                sources.append(np.full(keep.sum(), a + z * (i * z + b)))
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    sources, coefs = np.concatenate(sources), np.concatenate(coefs)
+    size = k * (intervals * d + 1)
+    keys = cols * size + rows                         # column-major order = CasADi's nonzero order
+    unique = np.unique(keys)
+    targets = np.searchsorted(unique, keys)
+    pattern = ca.Sparsity.triplet(size, size, (unique % size).tolist(), (unique // size).tolist())
+    scatter = coo_matrix((coefs, (targets, sources)), shape=(pattern.nnz(), z * z * intervals * d))
+    scatter = scatter.tocsc()
+    scatter.sum_duplicates()
+    sparsity = ca.Sparsity(scatter.shape[0], scatter.shape[1], scatter.indptr.tolist(),
+                           scatter.indices.tolist())
+    return ca.DM(sparsity, scatter.data), pattern
 
 
 @cache

@@ -33,8 +33,7 @@ class Dynamics:
 
     def torques(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques (m, n) [N m] along samples (m, n) of position, velocity, acceleration."""
-        f = self.inverse_dynamics.map(len(q))
-        return np.asarray(f(q.T, qd.T, qdd.T)).T
+        return np.asarray(self.inverse_dynamics(q.T, qd.T, qdd.T)).T
 
 
 def link_inertia(robot: Robot, i: int) -> tuple[np.ndarray, np.ndarray]:

@@ -79,7 +79,7 @@ class GeodesicEquation:
         """q_a'' - (the geodesic equation's acceleration) along ``path`` at s, (len(s), k)."""
         a = list(self.active)
         y = np.hstack([path(s)[:, a], path(s, 1)[:, a]])
-        acc = np.asarray(self.rhs.map(len(s))(y.T, s[None, :], start, goal))[len(a):].T
+        acc = np.asarray(self.rhs(y.T, s[None, :], start, goal))[len(a):].T
         return path(s, 2)[:, a] - acc
 
 

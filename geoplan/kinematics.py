@@ -63,7 +63,7 @@ class Kinematics:
 
     def position_many(self, qs: np.ndarray) -> np.ndarray:
         """End-effector positions (m, 3) [m] of configurations qs (m, n)."""
-        return np.asarray(self.position.map(len(qs))(np.asarray(qs).T)).T
+        return np.asarray(self.position(np.asarray(qs).T)).T
 
     def chain_points(self, q: np.ndarray) -> np.ndarray:
         """(n + 1, 3) positions of every joint's point and of the tool [m] at q."""

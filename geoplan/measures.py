@@ -30,7 +30,7 @@ def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndar
 def end_effector_speeds(kin: Kinematics, path, s: np.ndarray) -> np.ndarray:
     """|dp/ds| [m per unit s] at s."""
     q, dq = path(s), path(s, 1)
-    jac = np.asarray(kin.jacobian.map(len(s))(q.T)).reshape(3, len(s), -1)
+    jac = np.asarray(kin.jacobian(q.T)).reshape(3, len(s), -1)
     return np.linalg.norm(np.einsum("imj,mj->mi", jac, dq), axis=1)
 
 
@@ -44,7 +44,7 @@ def energy(robot, metric, active: tuple[int, ...], path) -> float:
     """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
     s, w = quadrature_grid(path)
     q, v = path(s), path(s, 1)[:, list(active)]
-    g = np.asarray(metric_function(robot, metric, active).map(len(s))(q.T))
+    g = np.asarray(metric_function(robot, metric, active)(q.T))
     g = g.reshape(len(active), len(s), len(active))
     return float(w @ np.einsum("mi,imj,mj->m", v, g, v))
 

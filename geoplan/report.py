@@ -159,7 +159,7 @@ def timing_figure(summary, traj_t, out: Path) -> None:
     if robot is not None:
         kin = kinematics(robot)
         q = _columns(traj_t, "q")
-        jac = np.asarray(kin.jacobian.map(len(t))(q.T)).reshape(3, len(t), -1)
+        jac = np.asarray(kin.jacobian(q.T)).reshape(3, len(t), -1)
         speed = np.linalg.norm(np.einsum("imj,mj->mi", jac, qd), axis=1)
         ax_s.plot(t, speed, color=COLORS["collocation"], lw=2, label=LABELS["collocation"])
         ax_s.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -107,10 +107,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
             np.column_stack([-limits.acceleration, limits.acceleration])),
     ]
     if limits.torque is not None:
-        def one(q, qd, qdd):
-            return torques(q[None, :], qd[None, :], qdd[None, :])[0]
-        constraints.append(constraint.JointTorqueConstraint(
-            one, np.column_stack([-limits.torque, limits.torque]), np.zeros(n)))
+        constraints.append(_torque_constraint(torques, limits.torque))
     solver = algorithm.TOPPRA(constraints, spline, gridpoints=np.linspace(0, 1, GRIDPOINTS),
                               solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
     try:
@@ -149,6 +146,28 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         evaluate=evaluate,
         limits=limits,
     )
+
+
+def _torque_constraint(torques, limit: np.ndarray):
+    """toppra's joint-torque constraint, its coefficients from three vectorised calls.
+
+    tau(s) = a(s) sddot + b(s) sdot^2 + c(s) with c = ID(q, 0, 0), a = ID(q, 0, q') - c and
+    b = ID(q, q', q'') - c, exactly as toppra's JointTorqueConstraint computes them point by point.
+    """
+    from toppra.constraint import JointTorqueConstraint
+
+    class VectorisedTorqueConstraint(JointTorqueConstraint):
+        def compute_constraint_params(self, path, gridpoints):
+            q, dq, ddq = path(gridpoints), path(gridpoints, 1), path(gridpoints, 2)
+            zero = np.zeros_like(q)
+            c = torques(q, zero, zero)
+            a = torques(q, zero, dq) - c
+            b = torques(q, dq, ddq) - c
+            n = q.shape[1]
+            f = np.vstack([np.eye(n), -np.eye(n)])
+            return a, b, c, f, np.concatenate([limit, limit]), None, None
+
+    return VectorisedTorqueConstraint(None, np.column_stack([-limit, limit]), np.zeros(len(limit)))
 
 
 def _evaluator(trajectory):
