@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -18,6 +19,7 @@ PROBLEM_SUFFIXES = (".yaml", ".yml")
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # kill: clean up like Ctrl-C
     try:
         return args.command(args)
     except KeyboardInterrupt:
@@ -30,6 +32,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"geoplan: internal error: {error.__class__.__name__}: {error} "
               "(set GEOPLAN_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _parser() -> argparse.ArgumentParser:

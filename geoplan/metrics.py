@@ -3,7 +3,9 @@
 A metric is anything with a ``name`` and ``inner_product_matrix(robot, q, active)`` returning the
 symbolic (k, k) matrix G at the full configuration ``q`` (CasADi SX), k = len(active). It may
 also offer ``energy_lower_bound(robot, start, goal, active)``: a number no path's energy can go
-below, which lets the planner stop trying initial guesses once one reaches it. The length
+below, which lets the planner stop trying initial guesses once one reaches it, and ``rank``: the
+largest rank G can have (None: full), so that a problem with more active joints than that gets a
+regularisation large enough to make it well posed. The length
 of a path in the metric is int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
 """
 
@@ -24,6 +26,7 @@ class ArcLength:
     """End-effector arc length: G = Jp^T Jp, Jp = dp/dq_active (eq. 15) [m^2/rad^2]."""
 
     name: str = "arc_length"
+    rank: int = 3   # Jp has three rows
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         p = tool_pose(robot, q)[:3, 3]
@@ -43,6 +46,7 @@ class JointSpace:
     """The identity metric: geodesics are joint-space straight lines [1]."""
 
     name: str = "joint_space"
+    rank: int | None = None
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         return ca.SX.eye(len(active))

@@ -18,9 +18,9 @@ from .result import Result, Start
 from .timing import Trajectory, retime
 
 
-# Relative slack on the energy's lower bound that still counts as reaching it: the joint-space
-# regularisation adds about eps |q'|^2 / E ~ 1e-9 to the objective of the paper example.
-BOUND_SLACK = 1e-7
+# Relative slack on the energy's lower bound that still counts as reaching it: the collocation's
+# discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
+BOUND_SLACK = 1e-9
 
 
 def plan(problem: Problem) -> Result:
@@ -44,7 +44,8 @@ def plan(problem: Problem) -> Result:
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             solution.solve_time_s, solution.objective))
         paths.append(solution.path)
-        if solution.success and bound is not None and solution.objective <= bound * (1 + BOUND_SLACK):
+        if (solution.success and bound is not None
+                and energy(robot, p.metric, p.active, solution.path) <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
 
     converged = [i for i, start in enumerate(starts) if start.success]

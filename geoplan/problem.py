@@ -50,6 +50,16 @@ class Problem:
     source: str | None = field(default=None, compare=False)  # the problem file, if any
 
 
+REGULARIZATION = 1e-10           # default eps where G has full rank on the active joints
+REGULARIZATION_REDUNDANT = 1e-4  # default eps where it cannot (more active joints than its rank)
+
+
+def default_regularization(metric, active: tuple[int, ...]) -> float:
+    """1e-10, or 1e-4 when the metric's rank is below the number of active joints (G singular)."""
+    rank = getattr(metric, "rank", None)
+    return REGULARIZATION_REDUNDANT if rank is not None and len(active) > rank else REGULARIZATION
+
+
 def load_problem(path) -> Problem:
     """Read and validate the YAML problem file at ``path``; raises ProblemError."""
     file = str(path)
@@ -90,7 +100,8 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         active=active,
         intervals=r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS),
         degree=r.integer(collocation.get("degree", 5), "collocation.degree", *DEGREES),
-        regularization=r.number(data.get("regularization", 1e-10), "regularization", low=0.0),
+        regularization=r.number(data.get("regularization", default_regularization(metric, active)),
+                                "regularization", low=0.0),
         samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),
         compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
         timing=_timing(r, data["timing"], robot) if "timing" in data else None,

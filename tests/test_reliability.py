@@ -1,0 +1,148 @@
+"""Reliability: determinism, interrupted runs, and property-based tests of valid and invalid input."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import geoplan
+from conftest import PAPER_FILE, paper_document
+from geoplan.robot import YOUBOT
+
+PROPERTY = settings(max_examples=200, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+def test_same_problem_same_path():
+    """Two runs of one problem give the same path (1e-12 rad) and the same summary numbers."""
+    problem = geoplan.load_problem(PAPER_FILE)
+    s = np.linspace(0, 1, 1001)
+    first, second = geoplan.plan(problem), geoplan.plan(problem)
+    assert np.abs(first.path(s) - second.path(s)).max() <= 1e-12
+    assert first.path_length_m == second.path_length_m
+
+
+def _complete(folder):
+    """Every file in a results folder is whole: JSON parses, CSVs have their full row count."""
+    names = {p.name for p in folder.iterdir()}
+    assert not [n for n in names if n.endswith(".tmp")], names
+    if "summary.json" in names:
+        json.loads((folder / "summary.json").read_text())
+    for name in ("path.csv", "shooting.csv"):
+        if name in names:
+            table = np.genfromtxt(folder / name, delimiter=",", skip_header=1)
+            assert table.shape == (201, 9)
+    if "trajectory.csv" in names:
+        table = np.genfromtxt(folder / "trajectory.csv", delimiter=",", skip_header=1)
+        assert table.shape[1] == 16 and np.all(np.isfinite(table))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_leaves_no_partial_file(tmp_path, sig):
+    """geoplan run DIR interrupted mid-run: exit 130, one line on stderr, every file left whole."""
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    for i in range(6):
+        doc = paper_document(name=f"p{i}", timing={"torque": True})
+        (problems / f"p{i}.yaml").write_text(yaml.safe_dump(doc))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "geoplan.cli", "run", str(problems), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    while not (out / "p0" / "summary.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.3)  # somewhere inside the next problems
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err
+    assert not (out / "p5" / "summary.json").exists()  # it did stop early
+    for folder in out.iterdir():
+        _complete(folder)
+
+
+@st.composite
+def youbot_problems(draw):
+    """Start and goal anywhere inside the joint limits, 1 to 4 active joints."""
+    unit = st.floats(0.0, 1.0, allow_nan=False)
+    start = [float(min(hi, lo + draw(unit) * (hi - lo))) for lo, hi in zip(YOUBOT.lower, YOUBOT.upper)]
+    goal = [float(min(hi, lo + draw(unit) * (hi - lo))) for lo, hi in zip(YOUBOT.lower, YOUBOT.upper)]
+    active = draw(st.sampled_from([[1, 2, 3], [2, 3], [1, 2, 3, 4], [1]]))
+    return paper_document(start=start, goal=goal, active=active, compare=[],
+                          collocation={"intervals": 20})
+
+
+@PROPERTY
+@given(youbot_problems())
+def test_random_valid_problems_never_crash(doc):
+    """Solved with its properties verified, or failed with a status; never an exception."""
+    result = geoplan.plan(geoplan.problem_from_dict(doc))
+    summary = result.summary()
+    assert summary["status"] in ("solved", "failed")
+    assert summary["solver_status"]
+    if summary["status"] == "solved":
+        assert result.max_limit_violation_rad <= 1e-9
+        ends = result.path(np.array([0.0, 1.0]))
+        assert np.abs(ends[0] - doc_vector(doc["start"])).max() <= 1e-8
+        assert np.abs(ends[1] - doc_vector(doc["goal"])).max() <= 1e-8
+        assert result.path_length_m >= result.straight_line_m * (1 - 1e-9)
+
+
+def doc_vector(values):
+    return np.array(values, dtype=float)
+
+
+GARBAGE = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
+                    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
+                    st.lists(st.integers(-5, 5), max_size=6), st.dictionaries(st.text(max_size=5), st.integers(), max_size=3))
+
+
+@st.composite
+def broken_documents(draw):
+    """The paper document with keys removed, replaced by garbage, or added."""
+    doc = paper_document(timing={"torque": True})
+    keys = sorted(doc)
+    for _ in range(draw(st.integers(1, 3))):
+        action = draw(st.sampled_from(["drop", "replace", "add", "nested"]))
+        key = draw(st.sampled_from(keys))
+        if action == "drop":
+            doc.pop(key, None)
+        elif action == "replace":
+            doc[key] = draw(GARBAGE)
+        elif action == "add":
+            doc[draw(st.text(min_size=1, max_size=8))] = draw(GARBAGE)
+        else:
+            doc["timing" if draw(st.booleans()) else "collocation"] = {
+                draw(st.sampled_from(["velocity", "intervals", "torque", "degree", "sample_period", "x"])): draw(GARBAGE)}
+    return doc
+
+
+@PROPERTY
+@given(broken_documents())
+def test_random_invalid_documents_never_raise_anything_else(doc):
+    """Any document is either a valid Problem or a one-line ProblemError; nothing else escapes."""
+    try:
+        problem = geoplan.problem_from_dict(doc, file="doc.yaml")
+    except geoplan.ProblemError as error:
+        assert "\n" not in str(error) and str(error).startswith("doc.yaml")
+    else:
+        assert isinstance(problem, geoplan.Problem)
+
+
+@PROPERTY
+@given(text=st.text(max_size=200))
+def test_random_yaml_text_never_raises_anything_else(text, tmp_path_factory):
+    path = tmp_path_factory.mktemp("yaml") / "p.yaml"
+    path.write_text(text, encoding="utf-8")
+    try:
+        geoplan.load_problem(path)
+    except geoplan.ProblemError as error:
+        assert "\n" not in str(error)
