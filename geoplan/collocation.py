@@ -67,8 +67,10 @@ class CollocationNLP:
     fraction of CasADi's Hessian of the whole expression, to build and to evaluate.
     """
 
-    def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int):
+    def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
+                 free_ends: tuple[bool, bool] = (False, False)):
         self.robot, self.metric, self.active = robot, metric, tuple(active)
+        self.free_ends = tuple(free_ends)
         self.intervals, self.degree = intervals, degree
         self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
         n, k, d = robot.dof, len(self.active), degree
@@ -103,14 +105,30 @@ class CollocationNLP:
                         + ca.mtimes(grad[k:, :], ca.DM(quad[:, None] * slope.T)))
         scatter, pattern = _hessian_scatter(value, slope, quad, k, d, intervals)
 
-        x, p = ca.vec(control), ca.vertcat(start, goal, eps)
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
-        hessian = lam_f * ca.MX(pattern, ca.mtimes(scatter, ca.vec(hess)))
+        # Cartesian ends: an end whose configuration is free must put the tool at its target.
+        targets = ca.MX.sym("targets", 3, 2)
+        x, p = ca.vec(control), ca.vertcat(start, goal, eps, ca.vec(targets))
+        lam_f = ca.MX.sym("lam_f")
+        constraints, hessian_terms = [], []
+        end_position, end_hessian = _end_functions(robot, self.active)
+        lam_g = ca.MX.sym("lam_g", 3 * sum(self.free_ends))
+        for end, (column, fixed) in enumerate(((0, start), (columns - 1, goal))):
+            if not self.free_ends[end]:
+                continue
+            rest_end = fixed[list(self.inactive)] if self.inactive else ca.MX(0, 1)
+            constraints.append(end_position(control[:, column], rest_end) - targets[:, end])
+            lam = lam_g[3 * (len(constraints) - 1): 3 * len(constraints)]
+            block = end_hessian(control[:, column], rest_end, lam)
+            hessian_terms.append(ca.MX(pattern, ca.mtimes(_block_scatter(pattern, k * column, k),
+                                                          ca.vec(block))))
+        hessian = lam_f * ca.MX(pattern, ca.mtimes(scatter, ca.vec(hess))) + sum(hessian_terms)
         options = dict(IPOPT_OPTIONS)
         options["grad_f"] = ca.Function("grad_f", [x, p], [energy, ca.vec(grad_control)])
         options["hess_lag"] = ca.Function("hess_lag", [x, p, lam_f, lam_g], [hessian])
         self.columns = columns
         self.problem_definition = {"x": x, "p": p, "f": energy}
+        if constraints:
+            self.problem_definition["g"] = ca.vertcat(*constraints)
         self.options = options
         self.solver = ca.nlpsol("geodesic", "ipopt", self.problem_definition, options)
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
@@ -118,22 +136,34 @@ class CollocationNLP:
         self._ubx = np.repeat(upper[:, None], columns, axis=1)
 
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
-              regularization: float) -> CollocationSolution:
-        """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad]."""
+              regularization: float, targets: np.ndarray | None = None) -> CollocationSolution:
+        """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
+
+        A free end (see ``free_ends``) ignores the active joints of its configuration and puts
+        the tool at its column of ``targets`` (3, 2) [m] instead; its inactive joints stay given.
+        """
         a = list(self.active)
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
-        lbx[:, 0] = ubx[:, 0] = start[a]
-        lbx[:, -1] = ubx[:, -1] = goal[a]
+        if not self.free_ends[0]:
+            lbx[:, 0] = ubx[:, 0] = start[a]
+        if not self.free_ends[1]:
+            lbx[:, -1] = ubx[:, -1] = goal[a]
         x0 = np.clip(guess.control[a], lbx, ubx)
+        targets = np.zeros((3, 2)) if targets is None else np.asarray(targets, dtype=float)
         clock = time.perf_counter()
-        out = self.solver(x0=x0.ravel(order="F"), p=np.concatenate([start, goal, [regularization]]),
-                          lbx=lbx.ravel(order="F"), ubx=ubx.ravel(order="F"))
+        constraints = 3 * sum(self.free_ends)
+        out = self.solver(x0=x0.ravel(order="F"),
+                          p=np.concatenate([start, goal, [regularization], targets.ravel(order="F")]),
+                          lbx=lbx.ravel(order="F"), ubx=ubx.ravel(order="F"),
+                          lbg=np.zeros(constraints), ubg=np.zeros(constraints))
         wall = time.perf_counter() - clock
         stats = self.solver.stats()
         control = np.empty((self.robot.dof, self.columns))
         control[a] = np.asarray(out["x"]).reshape((len(a), self.columns), order="F")
         for j in self.inactive:
             control[j] = np.linspace(start[j], goal[j], self.columns)
+        if not np.all(np.isfinite(control)):  # a diverged iterate: keep a finite path
+            control = guess.control.copy()
         return CollocationSolution(
             path=BezierPath(control, self.degree),
             success=bool(stats["success"]),
@@ -167,6 +197,41 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     return (ca.Function("point_value", inputs, [phi]),
             ca.Function("point_gradient", inputs, [grad]),
             ca.Function("point_hessian", inputs, [ca.densify(hess)]))
+
+
+def _end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
+    """Tool position p(q_a, q_rest) [m] and the Hessian of lam^T p in q_a, for Cartesian ends."""
+    from .kinematics import tool_pose
+
+    n, k = robot.dof, len(active)
+    rest_joints = [j for j in range(n) if j not in active]
+    q_a, q_rest, lam = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("lam", 3)
+    q = ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest_joints.index(j)]
+                     for j in range(n)])
+    p = tool_pose(robot, q)[:3, 3]
+    hess = ca.hessian(ca.dot(lam, p), q_a)[0]
+    return (ca.Function("end_position", [q_a, q_rest], [p]),
+            ca.Function("end_hessian", [q_a, q_rest, lam], [ca.densify(hess)]))
+
+
+def _block_scatter(pattern: ca.Sparsity, offset: int, k: int) -> ca.DM:
+    """Map from a dense k x k block at rows and columns offset..offset+k (column-major) into the
+    nonzeros of the upper-triangular ``pattern`` (its lower half dropped)."""
+    from scipy.sparse import coo_matrix
+
+    rows, cols = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+    rows, cols = rows.ravel(order="F"), cols.ravel(order="F")
+    keep = rows <= cols
+    colind, row = np.array(pattern.colind()), np.array(pattern.row())
+    targets = []
+    for r, c in zip(rows[keep] + offset, cols[keep] + offset):
+        segment = row[colind[c]:colind[c + 1]]
+        targets.append(colind[c] + int(np.searchsorted(segment, r)))
+    scatter = coo_matrix((np.ones(len(targets)), (targets, np.flatnonzero(keep))),
+                         shape=(pattern.nnz(), k * k)).tocsc()
+    sparsity = ca.Sparsity(scatter.shape[0], scatter.shape[1], scatter.indptr.tolist(),
+                           scatter.indices.tolist())
+    return ca.DM(sparsity, scatter.data)
 
 
 def _hessian_scatter(value: np.ndarray, slope: np.ndarray, quad: np.ndarray, k: int, d: int,
@@ -209,7 +274,8 @@ def _hessian_scatter(value: np.ndarray, slope: np.ndarray, quad: np.ndarray, k: 
 
 
 @cache
-def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int,
-              degree: int) -> CollocationNLP:
-    """The NLP for this robot, metric, active joints and mesh, built once and then reused."""
-    return CollocationNLP(robot, metric, active, intervals, degree)
+def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
+              free_ends: tuple[bool, bool] = (False, False)) -> CollocationNLP:
+    """The NLP for this robot, metric, active joints, mesh and Cartesian ends, built once and
+    then reused for every start and goal."""
+    return CollocationNLP(robot, metric, active, intervals, degree, free_ends)

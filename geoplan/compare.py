@@ -13,6 +13,7 @@ import numpy as np
 from .geodesic import geodesic_equation
 from .kinematics import kinematics
 from .measures import end_effector_length, limit_violation
+from .metrics import Regularized
 from .path import joint_linear
 from .shooting import solve_shooting
 
@@ -29,7 +30,7 @@ def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -
 def geodesic_residual(problem, path) -> float:
     """The scaled geodesic-equation residual of ``path`` (see the module docstring)."""
     p = problem
-    eq = geodesic_equation(p.robot, p.metric, p.active)
+    eq = geodesic_equation(p.robot, Regularized(p.metric, p.regularization), p.active)
     s = interior_samples(getattr(path, "intervals", p.intervals))
     residual = eq.residual(path, s, p.start, p.goal)
     speed = np.abs(path(s, 1)[:, list(p.active)]).max()
@@ -49,8 +50,9 @@ def compare_methods(problem, result) -> tuple[dict, dict]:
     paths = {}
     if "shooting" in p.compare:
         a = list(p.active)
-        shot = solve_shooting(p.robot, p.metric, p.active, p.start, p.goal,
-                              guess=result.path(0.0, 1)[0, a])
+        # The geodesic of G + eps I, the metric collocation minimises (eps = regularization).
+        shot = solve_shooting(p.robot, Regularized(p.metric, p.regularization), p.active,
+                              p.start, p.goal, guess=result.path(0.0, 1)[0, a])
         s = np.linspace(0.0, 1.0, p.intervals * SAMPLES_PER_INTERVAL + 1)
         block = {
             "status": shot.status,

@@ -58,3 +58,19 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
         return None  # the line leads to another inverse-kinematics branch than the goal's
     # Redundant joints: the line's end differs from the goal by a self-motion; blend it in.
     return out + np.asarray(s)[:, None] * miss
+
+
+def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
+             active: tuple[int, ...]) -> np.ndarray:
+    """A configuration near ``seed`` putting the tool at ``target`` [m] by moving the active
+    joints (least-squares Newton steps); ``seed`` itself when Newton fails or leaves the limits."""
+    a, robot = list(active), kin.robot
+    q = np.asarray(seed, dtype=float).copy()
+    for _ in range(50):
+        residual = target - np.asarray(kin.position(q)).ravel()
+        if np.linalg.norm(residual) < IK_TOLERANCE:
+            inside = np.all(q >= robot.lower) and np.all(q <= robot.upper)
+            return q if inside else np.asarray(seed, dtype=float)
+        step = np.linalg.lstsq(np.asarray(kin.jacobian(q))[:, a], residual, rcond=None)[0]
+        q[a] += step / max(1.0, np.abs(step).max() / 0.5)  # at most 0.5 rad a step
+    return np.asarray(seed, dtype=float)

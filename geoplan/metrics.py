@@ -57,7 +57,60 @@ class JointSpace:
         return float(np.sum((np.asarray(goal)[a] - np.asarray(start)[a]) ** 2))
 
 
-METRICS = {"arc_length": ArcLength(), "joint_space": JointSpace()}
+@dataclass(frozen=True)
+class Pose:
+    """The gripper frame's motion: G = J^T W J, J the 6 x k body Jacobian (rotation rows first),
+    W = diag(w^2 I3, I3), w = ``rotation_weight`` [m/rad]. A rotation of 1 rad weighs as much as
+    w metres of travel; w -> 0 gives the arc-length metric (the translation part is Jp^T Jp)."""
+
+    rotation_weight: float = 0.1
+    name: str = "pose"
+    rank: int = 6
+
+    def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
+        g = tool_pose(robot, q)
+        rot, p = g[:3, :3], g[:3, 3]
+        rows = []
+        for j in active:
+            w_hat = ca.mtimes(rot.T, ca.reshape(ca.jacobian(ca.vec(rot), q[j]), 3, 3))
+            omega = ca.vertcat(w_hat[2, 1], w_hat[0, 2], w_hat[1, 0])
+            rows.append(ca.vertcat(self.rotation_weight * omega, ca.mtimes(rot.T, ca.jacobian(p, q[j]))))
+        jac = ca.horzcat(*rows)  # the weighted body Jacobian W^(1/2) J
+        return ca.mtimes(jac.T, jac)
+
+
+@dataclass(frozen=True)
+class KineticEnergy:
+    """Twice the kinetic energy: G = M(q) on the active joints, the joint-space inertia matrix of
+    geoplan.dynamics' model (cylinder links at Table I's masses and centres of mass) [kg m^2]."""
+
+    name: str = "kinetic_energy"
+    rank: int | None = None
+
+    def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
+        from .dynamics import mass_matrix_expr
+
+        a = list(active)
+        return mass_matrix_expr(robot, q)[a, a]
+
+
+@dataclass(frozen=True)
+class Regularized:
+    """G + eps I: the metric collocation actually minimises, for shooting the same problem."""
+
+    metric: object
+    eps: float
+
+    @property
+    def name(self) -> str:
+        return self.metric.name
+
+    def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
+        return self.metric.inner_product_matrix(robot, q, active) + self.eps * ca.SX.eye(len(active))
+
+
+METRICS = {"arc_length": ArcLength(), "joint_space": JointSpace(), "pose": Pose(),
+           "kinetic_energy": KineticEnergy()}
 
 
 @cache

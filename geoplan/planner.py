@@ -9,7 +9,7 @@ import numpy as np
 from .collocation import build_nlp
 from .compare import compare_methods
 from .dynamics import dynamics
-from .guesses import straight_line_ik
+from .guesses import point_ik, straight_line_ik
 from .kinematics import kinematics
 from .measures import end_effector_length, energy, limit_violation
 from .path import BezierPath, joint_linear
@@ -27,7 +27,14 @@ def plan(problem: Problem) -> Result:
     """Plan the geodesic of ``problem``: a Result with status "solved" or "failed", never an exception."""
     p = problem
     robot, kin = p.robot, kinematics(p.robot)
-    nlp = build_nlp(robot, p.metric, p.active, p.intervals, p.degree)
+    nlp = build_nlp(robot, p.metric, p.active, p.intervals, p.degree, p.free_ends)
+    targets = np.zeros((3, 2))
+    if p.start_position is not None:  # Cartesian ends: seed their configurations by IK
+        targets[:, 0] = p.start_position
+        p = replace(p, start=point_ik(kin, p.start, p.start_position, p.active))
+    if p.goal_position is not None:
+        targets[:, 1] = p.goal_position
+        p = replace(p, goal=point_ik(kin, p.start, p.goal_position, p.active))
 
     guesses = {}
     nodes = np.linspace(0.0, 1.0, nlp.columns)
@@ -37,10 +44,12 @@ def plan(problem: Problem) -> Result:
     guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
 
     bound = getattr(p.metric, "energy_lower_bound", None)
-    bound = bound(robot, p.start, p.goal, p.active) if bound else None
+    seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
+              for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
+    bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
     starts, paths = [], []
     for name, guess in guesses.items():
-        solution = nlp.solve(p.start, p.goal, guess, p.regularization)
+        solution = nlp.solve(p.start, p.goal, guess, p.regularization, targets)
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             solution.solve_time_s, solution.objective))
         paths.append(solution.path)
@@ -52,6 +61,8 @@ def plan(problem: Problem) -> Result:
     pool = converged or range(len(starts))
     best = min(pool, key=lambda i: starts[i].objective if np.isfinite(starts[i].objective) else np.inf)
     path, chosen = paths[best], starts[best]
+    if any(p.free_ends):  # the planner chose these: every later stage uses them
+        p = replace(p, start=path(0.0)[0], goal=path(1.0)[0])
     if converged:
         status, message = "solved", f"IPOPT: {chosen.status} from the {chosen.guess} guess"
     else:

@@ -20,7 +20,7 @@ import yaml
 from . import expressions
 from .errors import ProblemError
 from .compare import METHODS as COMPARE
-from .metrics import METRICS
+from .metrics import METRICS, Pose
 from .robot import BUILTIN_ROBOTS, Robot
 from .timing import Limits, TimingSettings
 
@@ -48,6 +48,13 @@ class Problem:
     compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation
     timing: TimingSettings | None = None  # retime with TOPP-RA when given
     source: str | None = field(default=None, compare=False)  # the problem file, if any
+    start_position: np.ndarray | None = None  # (3,) Cartesian start [m]: start is then a guess
+    goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
+
+    @property
+    def free_ends(self) -> tuple[bool, bool]:
+        """Whether the start and the goal configurations are chosen by the planner."""
+        return self.start_position is not None, self.goal_position is not None
 
 
 REGULARIZATION = 1e-10           # default eps where G has full rank on the active joints
@@ -71,15 +78,27 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
     r = _Reader(file)
     r.mapping(data, "", required=("name", "robot", "metric", "start", "goal", "active"),
               optional=("description", "collocation", "regularization", "output", "compare",
-                        "timing"))
+                        "timing", "rotation_weight"))
     name = r.text(data["name"], "name")
     if not NAME_PATTERN.match(name):
         r.fail("name", name, "must be 1-100 letters, digits, '_', '.' or '-' (it names the results folder)")
     robot = r.choice(data["robot"], "robot", BUILTIN_ROBOTS)
     metric = r.choice(data["metric"], "metric", METRICS)
+    if "rotation_weight" in data:
+        if metric.name != "pose":
+            r.fail("rotation_weight", data["rotation_weight"], "only the pose metric has a rotation weight")
+        metric = Pose(rotation_weight=r.number(data["rotation_weight"], "rotation_weight",
+                                               low=0.0, unit=" m/rad"))
+    if metric.name == "kinetic_energy" and robot.masses is None:
+        r.fail("metric", "kinetic_energy", f"robot '{robot.name}' has no masses")
     n = robot.dof
-    start = r.vector(data["start"], "start", n, r.angle)
-    goal = r.vector(data["goal"], "goal", n, r.angle)
+    ends = {key: _end(r, data[key], key, robot) for key in ("start", "goal")}
+    if ends["start"][0] is None and ends["goal"][0] is None:
+        r.fail("start", data["start"], "a Cartesian start needs a configuration goal or a 'guess' "
+               "(its inactive joints and the seed of its inverse kinematics)")
+    (start, start_position), (goal, goal_position) = ends["start"], ends["goal"]
+    start = start if start is not None else goal.copy()
+    goal = goal if goal is not None else start.copy()
     for key, q in (("start", start), ("goal", goal)):
         for j in range(n):
             if not robot.lower[j] <= q[j] <= robot.upper[j]:
@@ -106,7 +125,45 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
         timing=_timing(r, data["timing"], robot) if "timing" in data else None,
         source=file,
+        start_position=start_position,
+        goal_position=goal_position,
     )
+
+
+def _end(r: "_Reader", value, key: str, robot: Robot):
+    """(configuration or None, Cartesian position or None) of ``start`` or ``goal``."""
+    n = robot.dof
+    if not isinstance(value, dict):
+        return r.vector(value, key, n, r.angle), None
+    r.mapping(value, key, required=("position",), optional=("guess",))
+    position = r.vector(value["position"], f"{key}.position", 3,
+                        lambda v, k: r.number(v, k, unit=" m"))
+    centre, radius = reach(robot)
+    distance = float(np.linalg.norm(position - centre))
+    if distance > radius:
+        r.fail(f"{key}.position", value["position"],
+               f"beyond the arm's reach: {distance:.4f} m from {np.round(centre, 4).tolist()}, "
+               f"the arm reaches at most {radius:.4f} m")
+    guess = r.vector(value["guess"], f"{key}.guess", n, r.angle) if "guess" in value else None
+    return guess, position
+
+
+def reach(robot: Robot) -> tuple[np.ndarray, float]:
+    """(centre [m], radius [m]) of a ball that holds every tool position.
+
+    The centre is the last joint point that lies on the axes of all the joints before it (so it
+    never moves; the youBot's shoulder, joint 2); the radius is the chain length from there.
+    """
+    chain = np.vstack([robot.points, robot.home[:3, 3]])
+    first = 0
+    for i in range(1, robot.dof):
+        on_axes = all(np.linalg.norm(np.cross(robot.points[i] - robot.points[j], robot.axes[j])) < 1e-12
+                      for j in range(i))
+        if not on_axes:
+            break
+        first = i
+    radius = float(np.sum(np.linalg.norm(np.diff(chain[first:], axis=0), axis=1)))
+    return chain[first], radius
 
 
 def _timing(r: "_Reader", data, robot: Robot) -> TimingSettings:

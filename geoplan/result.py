@@ -83,5 +83,8 @@ class Result:
             "collocation": {"intervals": p.intervals, "degree": p.degree,
                             "regularization": p.regularization},
         }
+        for key, target in (("start_target_m", p.start_position), ("goal_target_m", p.goal_position)):
+            if target is not None:
+                out[key] = target.tolist()
         out.update(self.extras)
         return out

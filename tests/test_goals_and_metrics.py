@@ -1,0 +1,134 @@
+"""Beyond the paper, part 1: Cartesian goals, all five joints, the pose and kinetic-energy metrics."""
+
+import numpy as np
+import pytest
+
+import geoplan
+import oracle
+from conftest import ROOT, paper_document
+from geoplan.cli import main
+from geoplan.kinematics import kinematics
+from geoplan.measures import energy, quadrature_grid
+from geoplan.metrics import ArcLength, KineticEnergy, Pose, metric_function
+from geoplan.path import joint_linear
+from geoplan.robot import YOUBOT
+
+PAPER_TARGET = oracle.position(oracle.PAPER_GOAL)
+
+
+def plan(**changes):
+    return geoplan.plan(geoplan.problem_from_dict(paper_document(**changes)))
+
+
+def joint_motion(path):
+    """int |q'(s)| ds, the joint-space length of a path [rad]."""
+    s, w = quadrature_grid(path)
+    return float(w @ np.linalg.norm(path(s, 1), axis=1))
+
+
+def test_cartesian_goal_is_reached_on_the_straight_line():
+    """goal: {position: p(paper goal)}: the tool ends within 1e-8 m of it, on the straight line."""
+    result = plan(goal={"position": PAPER_TARGET.tolist()})
+    summary = result.summary()
+    assert summary["status"] == "solved"
+    assert np.abs(np.array(summary["goal_position_m"]) - PAPER_TARGET).max() <= 1e-8
+    assert summary["length_ratio"] <= 1 + 1e-6
+    assert summary["goal_target_m"] == pytest.approx(PAPER_TARGET.tolist(), abs=1e-15)
+
+
+def test_cartesian_start_and_goal():
+    """Both ends as positions (the start with a guess): both reached, straight line between."""
+    start = oracle.position(oracle.PAPER_START)
+    result = plan(start={"position": start.tolist(), "guess": [0, 0.4, 1.2, "pi/2", 0]},
+                  goal={"position": PAPER_TARGET.tolist()})
+    ends = kinematics(YOUBOT).position_many(result.path(np.array([0.0, 1.0])))
+    assert np.abs(ends - np.stack([start, PAPER_TARGET])).max() <= 1e-8
+    assert result.summary()["length_ratio"] <= 1 + 1e-6
+
+
+def test_target_beyond_reach_exits_2(write_problem, capsys):
+    """A target 0.625 m from the shoulder (reach 0.508 m): exit 2, the reach stated."""
+    path = write_problem(paper_document(goal={"position": [0.0, 0.0, 0.7]}))
+    assert main(["run", str(path), "--out", str(path.parent / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "goal.position" in err and "0.5080 m" in err
+
+
+def test_unreachable_target_inside_the_ball_exits_3(write_problem, capsys):
+    """Below the base, within 0.508 m of the shoulder but out of the joint limits: exit 3."""
+    path = write_problem(paper_document(goal={"position": [0.0, 0.0, -0.3]}))
+    assert main(["run", str(path), "--out", str(path.parent / "out")]) == 3
+    assert "Infeasible" in capsys.readouterr().err
+
+
+def test_five_active_joints_shortest_with_least_motion():
+    """All five joints with arc_length: ratio <= 1 + 1e-4, and no more joint motion than three."""
+    five, three = plan(active=[1, 2, 3, 4, 5]), plan(active=[1, 2, 3])
+    assert five.problem.regularization == 1e-4  # the documented default for a rank-3 metric
+    assert five.summary()["length_ratio"] <= 1 + 1e-4
+    assert joint_motion(five.path) <= joint_motion(three.path)
+
+
+GOAL_TURNING = [np.pi / 18, np.pi / 12, np.pi / 18, 1.2, 0.8]
+
+
+def test_pose_metric_tends_to_arc_length():
+    """As the rotation weight w falls, the pose geodesic's end-effector length falls towards the
+    arc-length geodesic's (the translation part of G is Jp^T Jp)."""
+    lengths = [plan(metric="pose", rotation_weight=w, active=[1, 2, 3, 4, 5], goal=GOAL_TURNING,
+                    compare=[]).path_length_m for w in (1.0, 0.3, 0.1)]
+    arc = plan(active=[1, 2, 3, 4, 5], goal=GOAL_TURNING, compare=[]).path_length_m
+    gaps = [length - arc for length in lengths]
+    assert gaps[0] > gaps[1] > gaps[2] > -1e-9
+    assert gaps[2] < 0.02 * gaps[0]
+
+
+def test_pose_metric_positive_definite_and_shooting_agrees():
+    """The shipped pose problem: G positive definite along the path (w > 0); shooting within
+    1e-6 rad of collocation."""
+    result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / "youbot_pose.yaml"))
+    g = metric_function(YOUBOT, Pose(0.1), (0, 1, 2, 3, 4))
+    for q in result.path(np.linspace(0, 1, 41)):
+        assert np.linalg.eigvalsh(np.asarray(g(q))).min() > 1e-8
+    shooting = result.summary()["methods"]["shooting"]
+    assert shooting["status"] == "solved" and shooting["max_deviation_rad"] <= 1e-6
+
+
+def test_kinetic_energy_geodesic_has_least_energy():
+    """int q'^T M q' ds of the kinetic-energy geodesic is below that of the joint-linear path and
+    of the arc-length geodesic between the same poses; shooting agrees within 1e-6 rad."""
+    kinetic = plan(metric="kinetic_energy")
+    arc = plan()
+    active = (0, 1, 2)
+    e_kinetic = energy(YOUBOT, KineticEnergy(), active, kinetic.path)
+    e_linear = energy(YOUBOT, KineticEnergy(), active, joint_linear(oracle.PAPER_START, oracle.PAPER_GOAL))
+    e_arc = energy(YOUBOT, KineticEnergy(), active, arc.path)
+    assert e_kinetic < e_linear and e_kinetic < e_arc
+    shooting = kinetic.summary()["methods"]["shooting"]
+    assert shooting["status"] == "solved" and shooting["max_deviation_rad"] <= 1e-6
+
+
+def test_metrics_share_one_pipeline():
+    """Each metric is only its G: the same planner, comparison and summary keys for all."""
+    keys = None
+    for metric in ("arc_length", "joint_space", "kinetic_energy"):
+        summary = plan(metric=metric).summary()
+        assert summary["status"] == "solved"
+        keys = keys or set(summary)
+        assert set(summary) == keys
+
+
+def test_rotation_weight_needs_pose_metric(write_problem, capsys):
+    path = write_problem(paper_document(rotation_weight=0.1))
+    assert main(["check", str(path)]) == 2
+    assert "rotation_weight" in capsys.readouterr().err
+
+
+def test_arc_length_is_pose_translation_part():
+    """G_pose(w = 0) equals G_arc exactly at random configurations (1e-14)."""
+    rng = np.random.default_rng(5)
+    active = (0, 1, 2, 3, 4)
+    for q in rng.uniform(YOUBOT.lower, YOUBOT.upper, size=(5, 5)):
+        g0 = np.asarray(metric_function(YOUBOT, Pose(0.0), active)(q))
+        ga = np.asarray(metric_function(YOUBOT, ArcLength(), active)(q))
+        assert np.abs(g0 - ga).max() <= 1e-14
