@@ -30,7 +30,7 @@ def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -
 def geodesic_residual(problem, path) -> float:
     """The scaled geodesic-equation residual of ``path`` (see the module docstring)."""
     p = problem
-    eq = geodesic_equation(p.robot, Regularized(p.metric, p.regularization), p.active)
+    eq = geodesic_equation(p.robot, Regularized(p.metric, p.solved_regularization), p.active)
     s = interior_samples(getattr(path, "intervals", p.intervals))
     residual = eq.residual(path, s, p.start, p.goal)
     speed = np.abs(path(s, 1)[:, list(p.active)]).max()
@@ -51,7 +51,7 @@ def compare_methods(problem, result) -> tuple[dict, dict]:
     if "shooting" in p.compare:
         a = list(p.active)
         # The geodesic of G + eps I, the metric collocation minimises (eps = regularization).
-        shot = solve_shooting(p.robot, Regularized(p.metric, p.regularization), p.active,
+        shot = solve_shooting(p.robot, Regularized(p.metric, p.solved_regularization), p.active,
                               p.start, p.goal, guess=result.path(0.0, 1)[0, a])
         s = np.linspace(0.0, 1.0, p.intervals * SAMPLES_PER_INTERVAL + 1)
         block = {

@@ -74,3 +74,24 @@ def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
         step = np.linalg.lstsq(np.asarray(kin.jacobian(q))[:, a], residual, rcond=None)[0]
         q[a] += step / max(1.0, np.abs(step).max() / 0.5)  # at most 0.5 rad a step
     return np.asarray(seed, dtype=float)
+
+
+def via_point_guesses(start: np.ndarray, goal: np.ndarray, active: tuple[int, ...],
+                      lower: np.ndarray, upper: np.ndarray) -> dict[str, "callable"]:
+    """Piecewise-linear paths start -> via -> goal, the via point the joint-space midpoint with one
+    active joint pushed by +-half of its half-range (clipped to the limits): elbow up or down,
+    joint 1 one way or the other. Two guesses per active joint, named 'via_q<j><+|->'."""
+    mid = (np.asarray(start, float) + np.asarray(goal, float)) / 2
+    guesses = {}
+    for j in active:
+        for sign, tag in ((1.0, "+"), (-1.0, "-")):
+            via = mid.copy()
+            via[j] = np.clip(mid[j] + sign * (upper[j] - lower[j]) / 4, lower[j], upper[j])
+
+            def path(s, order=0, via=via):
+                s = np.atleast_1d(np.asarray(s, dtype=float))[:, None]
+                first, second = s < 0.5, s >= 0.5
+                return (first * (start + 2 * s * (via - start)) + second * (via + (2 * s - 1) * (goal - via))
+                        if order == 0 else np.zeros((len(s), len(start))))
+            guesses[f"via_q{j + 1}{tag}"] = path
+    return guesses

@@ -40,13 +40,23 @@ def end_effector_length(kin: Kinematics, path) -> float:
     return float(w @ end_effector_speeds(kin, path, s))
 
 
-def energy(robot, metric, active: tuple[int, ...], path) -> float:
-    """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
-    s, w = quadrature_grid(path)
+def _squared_speeds(robot, metric, active, path, s) -> np.ndarray:
     q, v = path(s), path(s, 1)[:, list(active)]
     g = np.asarray(metric_function(robot, metric, active)(q.T))
     g = g.reshape(len(active), len(s), len(active))
-    return float(w @ np.einsum("mi,imj,mj->m", v, g, v))
+    return np.einsum("mi,imj,mj->m", v, g, v)
+
+
+def energy(robot, metric, active: tuple[int, ...], path) -> float:
+    """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
+    s, w = quadrature_grid(path)
+    return float(w @ _squared_speeds(robot, metric, active, path, s))
+
+
+def metric_length(robot, metric, active: tuple[int, ...], path) -> float:
+    """int sqrt(q_a'^T G(q) q_a') ds, the path's length in the metric (no regularisation)."""
+    s, w = quadrature_grid(path)
+    return float(w @ np.sqrt(np.maximum(_squared_speeds(robot, metric, active, path, s), 0.0)))
 
 
 def limit_violation(robot, path, per_interval: int = 20) -> float:

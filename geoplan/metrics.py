@@ -3,9 +3,7 @@
 A metric is anything with a ``name`` and ``inner_product_matrix(robot, q, active)`` returning the
 symbolic (k, k) matrix G at the full configuration ``q`` (CasADi SX), k = len(active). It may
 also offer ``energy_lower_bound(robot, start, goal, active)``: a number no path's energy can go
-below, which lets the planner stop trying initial guesses once one reaches it, and ``rank``: the
-largest rank G can have (None: full), so that a problem with more active joints than that gets a
-regularisation large enough to make it well posed. The length
+below, which lets the planner stop trying initial guesses once one reaches it. The length
 of a path in the metric is int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
 """
 
@@ -26,7 +24,6 @@ class ArcLength:
     """End-effector arc length: G = Jp^T Jp, Jp = dp/dq_active (eq. 15) [m^2/rad^2]."""
 
     name: str = "arc_length"
-    rank: int = 3   # Jp has three rows
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         p = tool_pose(robot, q)[:3, 3]
@@ -46,7 +43,6 @@ class JointSpace:
     """The identity metric: geodesics are joint-space straight lines [1]."""
 
     name: str = "joint_space"
-    rank: int | None = None
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         return ca.SX.eye(len(active))
@@ -65,7 +61,6 @@ class Pose:
 
     rotation_weight: float = 0.1
     name: str = "pose"
-    rank: int = 6
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         g = tool_pose(robot, q)
@@ -85,7 +80,6 @@ class KineticEnergy:
     geoplan.dynamics' model (cylinder links at Table I's masses and centres of mass) [kg m^2]."""
 
     name: str = "kinetic_energy"
-    rank: int | None = None
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         from .dynamics import mass_matrix_expr
@@ -118,3 +112,13 @@ def metric_function(robot: Robot, metric, active: tuple[int, ...]) -> ca.Functio
     """Numeric G: full configuration q (n,) -> (k, k) matrix, built once."""
     q = ca.SX.sym("q", robot.dof)
     return ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
+
+
+@cache
+def structural_rank(robot: Robot, metric, active: tuple[int, ...]) -> int:
+    """The largest rank of G at 8 seeded random configurations inside the limits: the rank G has
+    almost everywhere (3 for the youBot's arc length with any number of active joints)."""
+    rng = np.random.default_rng(0)
+    g = metric_function(robot, metric, active)
+    configs = rng.uniform(robot.lower, robot.upper, size=(8, robot.dof))
+    return max(int(np.linalg.matrix_rank(np.asarray(g(q)), tol=1e-9)) for q in configs)

@@ -9,9 +9,9 @@ import numpy as np
 from .collocation import build_nlp
 from .compare import compare_methods
 from .dynamics import dynamics
-from .guesses import point_ik, straight_line_ik
+from .guesses import point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
-from .measures import end_effector_length, energy, limit_violation
+from .measures import end_effector_length, energy, limit_violation, metric_length
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .result import Result, Start
@@ -21,6 +21,7 @@ from .timing import Trajectory, retime
 # Relative slack on the energy's lower bound that still counts as reaching it: the collocation's
 # discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
 BOUND_SLACK = 1e-9
+POLISHED_REGULARIZATION = 1e-8  # a larger regularisation is continued down to this one
 
 
 def plan(problem: Problem) -> Result:
@@ -42,6 +43,9 @@ def plan(problem: Problem) -> Result:
     if line is not None:
         guesses["straight_line_ik"] = BezierPath.from_samples(line, p.degree)
     guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
+    if p.multistart:
+        for name, via in via_point_guesses(p.start, p.goal, p.active, robot.lower, robot.upper).items():
+            guesses[name] = nlp.resample(via)
 
     bound = getattr(p.metric, "energy_lower_bound", None)
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
@@ -51,18 +55,26 @@ def plan(problem: Problem) -> Result:
     for name, guess in guesses.items():
         solution = nlp.solve(p.start, p.goal, guess, p.regularization, targets)
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
-                            solution.solve_time_s, solution.objective))
+                            solution.solve_time_s, solution.objective,
+                            end_effector_length(kin, solution.path)))
         paths.append(solution.path)
         if (solution.success and bound is not None
                 and energy(robot, p.metric, p.active, solution.path) <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
 
+    # The shortest in the metric, measured on a dense quadrature: the NLP's own objective sees
+    # the path only at the Gauss points and can underrate one that swings between them.
     converged = [i for i, start in enumerate(starts) if start.success]
     pool = converged or range(len(starts))
-    best = min(pool, key=lambda i: starts[i].objective if np.isfinite(starts[i].objective) else np.inf)
+    lengths = {i: metric_length(robot, p.metric, p.active, paths[i]) for i in pool}
+    best = min(pool, key=lambda i: lengths[i] if np.isfinite(lengths[i]) else np.inf)
     path, chosen = paths[best], starts[best]
+    final_eps = p.regularization
+    if converged and p.regularization > POLISHED_REGULARIZATION:
+        path, final_eps = _polish(nlp, p, path, targets)
     if any(p.free_ends):  # the planner chose these: every later stage uses them
         p = replace(p, start=path(0.0)[0], goal=path(1.0)[0])
+    p = replace(p, final_regularization=final_eps)
     if converged:
         status, message = "solved", f"IPOPT: {chosen.status} from the {chosen.guess} guess"
     else:
@@ -96,6 +108,21 @@ def plan(problem: Problem) -> Result:
             status, message = "failed", f"retiming failed: {trajectory.message}"
             result = replace(result, status=status, message=message)
     return replace(result, extras=extras, alternatives=paths, trajectory=trajectory)
+
+
+def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:
+    """Continue the solution to smaller regularisations, eps / 100 at a time down to 1e-8, each
+    solve warm-started from the last: a large eps makes a rank-deficient problem well posed but
+    bends the path by O(eps) (4e-5 m for the planar arm at 1e-4); its limit keeps the choice of
+    the least joint motion. Returns the last converged path and its eps."""
+    eps = problem.regularization
+    while eps > POLISHED_REGULARIZATION:
+        trial = max(eps / 100, POLISHED_REGULARIZATION)
+        solution = nlp.solve(problem.start, problem.goal, path, trial, targets)
+        if not solution.success:
+            break
+        path, eps = solution.path, trial
+    return path, eps
 
 
 def retime_problem_path(problem: Problem, path) -> Trajectory:

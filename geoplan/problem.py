@@ -8,19 +8,16 @@ in ``problems/README.md``.
 
 from __future__ import annotations
 
-import difflib
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from . import expressions
+from .documents import Reader, read_yaml
 from .errors import ProblemError
 from .compare import METHODS as COMPARE
-from .metrics import METRICS, Pose
+from .metrics import METRICS, Pose, structural_rank
 from .robot import BUILTIN_ROBOTS, Robot
 from .timing import Limits, TimingSettings
 
@@ -47,6 +44,13 @@ class Problem:
     samples: int = 201                # rows of path.csv
     compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation
     timing: TimingSettings | None = None  # retime with TOPP-RA when given
+    multistart: bool = True           # also try the via-point guesses (see geoplan.guesses)
+    final_regularization: float | None = None  # set by the planner: eps after polishing
+
+    @property
+    def solved_regularization(self) -> float:
+        """The eps of the returned path (regularization, or smaller after polishing)."""
+        return self.regularization if self.final_regularization is None else self.final_regularization
     source: str | None = field(default=None, compare=False)  # the problem file, if any
     start_position: np.ndarray | None = None  # (3,) Cartesian start [m]: start is then a guess
     goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
@@ -61,10 +65,10 @@ REGULARIZATION = 1e-10           # default eps where G has full rank on the acti
 REGULARIZATION_REDUNDANT = 1e-4  # default eps where it cannot (more active joints than its rank)
 
 
-def default_regularization(metric, active: tuple[int, ...]) -> float:
-    """1e-10, or 1e-4 when the metric's rank is below the number of active joints (G singular)."""
-    rank = getattr(metric, "rank", None)
-    return REGULARIZATION_REDUNDANT if rank is not None and len(active) > rank else REGULARIZATION
+def default_regularization(robot: Robot, metric, active: tuple[int, ...]) -> float:
+    """1e-10, or 1e-4 when G is singular everywhere on the active joints (rank below their number)."""
+    rank = structural_rank(robot, metric, active)
+    return REGULARIZATION_REDUNDANT if rank < len(active) else REGULARIZATION
 
 
 def load_problem(path) -> Problem:
@@ -75,14 +79,14 @@ def load_problem(path) -> Problem:
 
 def problem_from_dict(data, file: str | None = None) -> Problem:
     """A Problem from a mapping with the problem-file keys; raises ProblemError."""
-    r = _Reader(file)
+    r = Reader(file)
     r.mapping(data, "", required=("name", "robot", "metric", "start", "goal", "active"),
               optional=("description", "collocation", "regularization", "output", "compare",
-                        "timing", "rotation_weight"))
+                        "timing", "rotation_weight", "multistart"))
     name = r.text(data["name"], "name")
     if not NAME_PATTERN.match(name):
         r.fail("name", name, "must be 1-100 letters, digits, '_', '.' or '-' (it names the results folder)")
-    robot = r.choice(data["robot"], "robot", BUILTIN_ROBOTS)
+    robot = _robot(r, data["robot"], file)
     metric = r.choice(data["metric"], "metric", METRICS)
     if "rotation_weight" in data:
         if metric.name != "pose":
@@ -119,18 +123,32 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         active=active,
         intervals=r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS),
         degree=r.integer(collocation.get("degree", 5), "collocation.degree", *DEGREES),
-        regularization=r.number(data.get("regularization", default_regularization(metric, active)),
+        regularization=r.number(data.get("regularization", default_regularization(robot, metric, active)),
                                 "regularization", low=0.0),
         samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),
         compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
         timing=_timing(r, data["timing"], robot) if "timing" in data else None,
+        multistart=r.boolean(data.get("multistart", True), "multistart"),
         source=file,
         start_position=start_position,
         goal_position=goal_position,
     )
 
 
-def _end(r: "_Reader", value, key: str, robot: Robot):
+def _robot(r: "Reader", value, file: str | None) -> Robot:
+    """A built-in robot by name, or a robot file (*.yaml) relative to the problem file's folder."""
+    if isinstance(value, str) and value in BUILTIN_ROBOTS:
+        return BUILTIN_ROBOTS[value]
+    if isinstance(value, str) and value.endswith((".yaml", ".yml")):
+        from .robot_file import load_robot
+
+        base = Path(file).parent if file else Path(".")
+        return load_robot(base / value)
+    r.fail("robot", value, f"expected a built-in robot ({', '.join(BUILTIN_ROBOTS)}) or a robot "
+           "file (*.yaml, relative to the problem file)")
+
+
+def _end(r: "Reader", value, key: str, robot: Robot):
     """(configuration or None, Cartesian position or None) of ``start`` or ``goal``."""
     n = robot.dof
     if not isinstance(value, dict):
@@ -166,7 +184,7 @@ def reach(robot: Robot) -> tuple[np.ndarray, float]:
     return chain[first], radius
 
 
-def _timing(r: "_Reader", data, robot: Robot) -> TimingSettings:
+def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
     """The ``timing`` section; limits default to the robot's."""
     data = {} if data is None else data
     r.mapping(data, "timing", optional=("velocity", "acceleration", "torque", "torque_limits",
@@ -175,6 +193,9 @@ def _timing(r: "_Reader", data, robot: Robot) -> TimingSettings:
 
     def limits(key, default, unit):
         if key not in data:
+            if default is None:
+                raise ProblemError(f"missing: robot '{robot.name}' has no such limits; give them here",
+                                   file=r.file, key=f"timing.{key}")
             return default.copy()
         return r.vector(data[key], f"timing.{key}", n,
                         lambda v, k: r.number(v, k, low=0.0, low_open=True, unit=unit))
@@ -194,137 +215,3 @@ def _timing(r: "_Reader", data, robot: Robot) -> TimingSettings:
         sample_period=r.number(data.get("sample_period", 0.01), "timing.sample_period",
                                low=0.0, low_open=True, high=10.0, unit=" s"),
     )
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, but a key given twice is an error, not a silent overwrite."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"key '{key}' given twice", key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep)
-
-
-def read_yaml(file: str):
-    """The document in a YAML file, safely loaded (no tags that build objects); ProblemError."""
-    try:
-        text = Path(file).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProblemError("no such file", file=file) from None
-    except IsADirectoryError:
-        raise ProblemError("is a directory, not a problem file", file=file) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ProblemError(f"cannot be read ({error.__class__.__name__})", file=file) from None
-    try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(error, "problem", None) or "malformed"
-        raise ProblemError(f"invalid YAML{where}: {problem}", file=file) from None
-    if data is None:
-        raise ProblemError("the file is empty; expected a mapping of problem keys", file=file)
-    return data
-
-
-class _Reader:
-    """Typed access to a parsed document, raising ProblemError with the key path."""
-
-    def __init__(self, file: str | None):
-        self.file = file
-
-    def fail(self, key: str, value, what: str):
-        raise ProblemError(what, file=self.file, key=key or None, value=value, has_value=True)
-
-    def mapping(self, data, key: str, required=(), optional=()):
-        if not isinstance(data, dict):
-            self.fail(key, data, "expected a mapping of keys")
-        allowed = tuple(required) + tuple(optional)
-        for name in data:
-            if name not in allowed:
-                close = difflib.get_close_matches(str(name), allowed, n=1)
-                hint = f"did you mean '{close[0]}'? " if close else ""
-                raise ProblemError(f"unknown key; {hint}allowed: {', '.join(allowed)}",
-                                   file=self.file, key=_join(key, str(name)))
-        for name in required:
-            if name not in data:
-                raise ProblemError("missing required key", file=self.file, key=_join(key, name))
-
-    def text(self, value, key: str) -> str:
-        if not isinstance(value, str):
-            self.fail(key, value, "expected a string")
-        return value
-
-    def choice(self, value, key: str, options: dict):
-        if not isinstance(value, str) or value not in options:
-            self.fail(key, value, f"expected one of: {', '.join(options)}")
-        return options[value]
-
-    def number(self, value, key: str, low=None, high=None, low_open=False, unit="") -> float:
-        """A finite number; strings such as '1e-8' (PyYAML's reading of 1e-8) are coerced."""
-        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-            self.fail(key, value, "expected a number")
-        if isinstance(value, str):
-            try:
-                value = expressions.evaluate(value)
-            except ValueError:
-                self.fail(key, value, "expected a number")
-        x = float(value)
-        if not math.isfinite(x):
-            self.fail(key, value, "expected a finite number")
-        if low is not None and (x <= low if low_open else x < low):
-            self.fail(key, value, f"must be {'>' if low_open else '>='} {low:g}{unit}")
-        if high is not None and x > high:
-            self.fail(key, value, f"must be <= {high:g}{unit}")
-        return x
-
-    def angle(self, value, key: str) -> float:
-        """A number or a safe expression such as 'pi/6' [rad]."""
-        if isinstance(value, str):
-            try:
-                value = expressions.evaluate(value)
-            except ValueError as error:
-                self.fail(key, value, f"{error}; expected {expressions.ALLOWED}")
-        return self.number(value, key)
-
-    def integer(self, value, key: str, low: int, high: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(key, value, f"expected a whole number from {low} to {high}")
-        if not low <= value <= high:
-            self.fail(key, value, f"must be from {low} to {high}")
-        return value
-
-    def vector(self, value, key: str, length: int, element) -> np.ndarray:
-        if not isinstance(value, list) or len(value) != length:
-            self.fail(key, value, f"expected a list of {length} values")
-        return np.array([element(v, f"{key}[{i + 1}]") for i, v in enumerate(value)], dtype=float)
-
-    def names(self, value, key: str, allowed) -> tuple[str, ...]:
-        """A list of distinct names, each one of ``allowed`` (may be empty)."""
-        if not isinstance(value, list):
-            self.fail(key, value, f"expected a list of names from: {', '.join(allowed)}")
-        for i, name in enumerate(value):
-            if name not in allowed:
-                self.fail(f"{key}[{i + 1}]", name, f"expected one of: {', '.join(allowed)}")
-        if len(set(value)) != len(value):
-            self.fail(key, value, "a name is listed twice")
-        return tuple(value)
-
-    def joints(self, value, key: str, n: int) -> tuple[int, ...]:
-        """1-based joint numbers, distinct, within 1..n; returned 0-based, in the given order."""
-        if not isinstance(value, list) or not value:
-            self.fail(key, value, f"expected a non-empty list of joint numbers 1..{n}")
-        for i, j in enumerate(value):
-            self.integer(j, f"{key}[{i + 1}]", 1, n)
-        if len(set(value)) != len(value):
-            self.fail(key, value, "a joint is listed twice")
-        return tuple(j - 1 for j in value)
-
-
-def _join(prefix: str, key: str) -> str:
-    return f"{prefix}.{key}" if prefix else key

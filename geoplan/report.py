@@ -49,8 +49,16 @@ def _columns(table, prefix: str) -> np.ndarray:
 
 
 def _robot(summary: dict):
+    """The run's robot: built-in, or its robot file when that can still be read (else None)."""
+    from .errors import ProblemError
     from .robot import BUILTIN_ROBOTS
+    from .robot_file import load_robot
 
+    if summary.get("robot_file"):
+        try:
+            return load_robot(summary["robot_file"])
+        except ProblemError:
+            return None
     return BUILTIN_ROBOTS.get(summary["robot"])
 
 

@@ -14,12 +14,13 @@ from .problem import Problem
 class Start:
     """One solve of the collocation NLP from one initial guess."""
 
-    guess: str              # "straight_line_ik" or "joint_linear"
+    guess: str              # "straight_line_ik", "joint_linear" or "via_q<j><+|->"
     success: bool
     status: str             # IPOPT's return status
     iterations: int
     solve_time_s: float     # [s]
     objective: float        # discrete energy
+    path_length_m: float    # end-effector length of this start's solution [m]
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ class Result:
             "status": self.status,
             "message": self.message,
             "robot": p.robot.name,
+            "robot_file": p.robot.notes.get("file"),  # as resolved from the problem file
             "metric": p.metric.name,
             "active": [j + 1 for j in p.active],
             "start": p.start.tolist(),
@@ -81,7 +83,8 @@ class Result:
             "starts_converged": sum(start.success for start in self.starts),
             "starts": [vars(start) for start in self.starts],
             "collocation": {"intervals": p.intervals, "degree": p.degree,
-                            "regularization": p.regularization},
+                            "regularization": p.regularization,
+                            "final_regularization": p.solved_regularization},
         }
         for key, target in (("start_target_m", p.start_position), ("goal_target_m", p.goal_position)):
             if target is not None:

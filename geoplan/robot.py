@@ -22,12 +22,13 @@ class Robot:
     home: np.ndarray            # (4, 4) tool frame g_st(0)
     lower: np.ndarray           # (n,) joint lower limits [rad]
     upper: np.ndarray           # (n,) joint upper limits [rad]
-    velocity_limits: np.ndarray  # (n,) [rad/s]
-    acceleration_limits: np.ndarray  # (n,) [rad/s^2]
-    torque_limits: np.ndarray   # (n,) [N m]
+    velocity_limits: np.ndarray | None = None      # (n,) [rad/s]
+    acceleration_limits: np.ndarray | None = None  # (n,) [rad/s^2]
+    torque_limits: np.ndarray | None = None        # (n,) [N m]
     masses: np.ndarray | None = None        # (n,) mass of the link each joint moves [kg]
     centers_of_mass: np.ndarray | None = None  # (n, 3) link CoM at theta = 0 [m]
     link_radius: float = 0.03   # [m] radius of the cylinder each link is modelled as (inertia)
+    collision_radius: float = 0.04  # [m] radius of the spheres that cover each link (obstacles)
     notes: dict = field(default_factory=dict)
 
     @property

@@ -17,6 +17,9 @@ PAPER_TARGET = oracle.position(oracle.PAPER_GOAL)
 
 
 def plan(**changes):
+    """Plan the paper document with ``changes``; one start unless asked (metric properties do not
+    depend on the multi-start, which test_robots covers)."""
+    changes.setdefault("multistart", False)
     return geoplan.plan(geoplan.problem_from_dict(paper_document(**changes)))
 
 

@@ -94,5 +94,5 @@ def test_result_on_failure_is_data(monkeypatch):
     summary = result.summary()
     assert summary["status"] == "failed"
     assert summary["solver_status"] == "Maximum_Iterations_Exceeded"
-    assert summary["starts_converged"] == 0 and summary["starts_tried"] == 2
+    assert summary["starts_converged"] == 0 and summary["starts_tried"] == len(summary["starts"]) >= 2
     assert np.isfinite(summary["path_length_m"])

@@ -1,7 +1,6 @@
 """Reliability: determinism, interrupted runs, and property-based tests of valid and invalid input."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -76,8 +75,8 @@ def youbot_problems(draw):
     start = [float(min(hi, lo + draw(unit) * (hi - lo))) for lo, hi in zip(YOUBOT.lower, YOUBOT.upper)]
     goal = [float(min(hi, lo + draw(unit) * (hi - lo))) for lo, hi in zip(YOUBOT.lower, YOUBOT.upper)]
     active = draw(st.sampled_from([[1, 2, 3], [2, 3], [1, 2, 3, 4], [1]]))
-    return paper_document(start=start, goal=goal, active=active, compare=[],
-                          collocation={"intervals": 20})
+    return paper_document(start=start, goal=goal, active=active, compare=[], multistart=False,
+                          collocation={"intervals": 10})
 
 
 @PROPERTY

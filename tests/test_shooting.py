@@ -10,7 +10,7 @@ from geoplan.cli import main
 from geoplan.compare import geodesic_residual
 from geoplan.geodesic import geodesic_equation
 from geoplan.kinematics import kinematics
-from geoplan.metrics import ArcLength, JointSpace
+from geoplan.metrics import ArcLength
 from geoplan.robot import YOUBOT
 
 RNG = np.random.default_rng(3)

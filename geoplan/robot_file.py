@@ -1,0 +1,134 @@
+"""Robot files: an arm defined in YAML by its joint twists and g_st(0), as the paper does.
+
+Each joint is revolute, given either by ``twist: [v1, v2, v3, w1, w2, w3]`` (the paper's order,
+eq. 3: v = -w x q, w a unit vector, v perpendicular to w) or by ``axis`` and ``point``. Every key
+is validated like a problem file's; the keys are documented in problems/README.md.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .documents import Reader, read_yaml
+from .errors import ProblemError
+from .robot import Robot
+
+JOINT_KEYS = ("twist", "axis", "point", "limits", "velocity_limit", "acceleration_limit",
+              "torque_limit", "mass", "center_of_mass")
+
+
+def load_robot(path) -> Robot:
+    """The robot defined in the YAML file at ``path``; one Robot per file content, so that
+    problems sharing a robot file share its built NLPs. Raises ProblemError."""
+    file = str(path)
+    try:
+        text = Path(file).read_text(encoding="utf-8")
+    except OSError:
+        raise ProblemError("no such robot file", file=file) from None
+    return _load(file, text)
+
+
+@lru_cache(maxsize=32)
+def _load(file: str, text: str) -> Robot:
+    return robot_from_dict(read_yaml(file), file=file)
+
+
+def robot_from_dict(data, file: str | None = None) -> Robot:
+    """A Robot from a mapping with the robot-file keys; raises ProblemError."""
+    r = Reader(file)
+    r.mapping(data, "", required=("name", "joints", "home"),
+              optional=("source", "link_radius", "collision_radius"))
+    name = r.text(data["name"], "name")
+    joints = data["joints"]
+    if not isinstance(joints, list) or not joints:
+        r.fail("joints", joints, "expected a non-empty list of joints")
+    axes, points, lower, upper = [], [], [], []
+    optional = {key: [] for key in ("velocity_limit", "acceleration_limit", "torque_limit", "mass",
+                                    "center_of_mass")}
+    for i, joint in enumerate(joints):
+        key = f"joints[{i + 1}]"
+        r.mapping(joint, key, required=("limits",), optional=JOINT_KEYS)
+        axis, point = _axis_and_point(r, joint, key)
+        axes.append(axis)
+        points.append(point)
+        limits = r.vector(joint["limits"], f"{key}.limits", 2, r.angle)
+        if not limits[0] < limits[1]:
+            r.fail(f"{key}.limits", joint["limits"], "expected [lower, upper] with lower < upper [rad]")
+        lower.append(limits[0])
+        upper.append(limits[1])
+        for name in optional:
+            if name == "center_of_mass" and name in joint:
+                optional[name].append(r.vector(joint[name], f"{key}.{name}", 3,
+                                               lambda v, k: r.number(v, k, unit=" m")))
+            elif name in joint:
+                optional[name].append(r.number(joint[name], f"{key}.{name}", low=0.0, low_open=True))
+    n = len(joints)
+    given = {name: np.array(values) for name, values in optional.items() if values}
+    for name in given:
+        if len(given[name]) != n:
+            r.fail("joints", f"{name} on {len(given[name])} of {n} joints",
+                   f"give '{name}' for every joint or for none")
+    if ("mass" in given) != ("center_of_mass" in given):
+        r.fail("joints", "mass without center_of_mass", "give both mass and center_of_mass, or neither")
+    home = _home(r, data["home"])
+    return Robot(
+        name=name,
+        axes=np.array(axes),
+        points=np.array(points),
+        home=home,
+        lower=np.array(lower),
+        upper=np.array(upper),
+        velocity_limits=given.get("velocity_limit"),
+        acceleration_limits=given.get("acceleration_limit"),
+        torque_limits=given.get("torque_limit"),
+        masses=given.get("mass"),
+        centers_of_mass=given.get("center_of_mass"),
+        link_radius=r.number(data.get("link_radius", 0.03), "link_radius", low=0.0, low_open=True,
+                             unit=" m"),
+        collision_radius=r.number(data.get("collision_radius", 0.04), "collision_radius", low=0.0,
+                                  low_open=True, unit=" m"),
+        notes={"source": data.get("source", ""), "file": file},
+    )
+
+
+def _axis_and_point(r: Reader, joint: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """A revolute joint's unit axis and a point on it, from ``twist`` or ``axis`` + ``point``."""
+    number = lambda v, k: r.number(v, k)  # noqa: E731
+    if "twist" in joint:
+        if "axis" in joint or "point" in joint:
+            r.fail(f"{key}.twist", joint["twist"], "give either twist or axis and point, not both")
+        twist = r.vector(joint["twist"], f"{key}.twist", 6, number)
+        v, w = twist[:3], twist[3:]
+        _unit(r, w, f"{key}.twist", joint["twist"], "its w = twist[4:6]")
+        if abs(np.dot(v, w)) > 1e-9:
+            r.fail(f"{key}.twist", joint["twist"],
+                   "a revolute joint needs v perpendicular to w (pitch 0: v = -w x q)")
+        return w, np.cross(w, v)  # the point of the axis nearest the origin
+    for name in ("axis", "point"):
+        if name not in joint:
+            raise ProblemError("missing required key (or give twist)", file=r.file, key=f"{key}.{name}")
+    axis = r.vector(joint["axis"], f"{key}.axis", 3, number)
+    _unit(r, axis, f"{key}.axis", joint["axis"], "the axis")
+    return axis, r.vector(joint["point"], f"{key}.point", 3, number)
+
+
+def _unit(r: Reader, w: np.ndarray, key: str, value, what: str) -> None:
+    if abs(np.linalg.norm(w) - 1.0) > 1e-9:
+        r.fail(key, value, f"{what} must be a unit vector (norm {np.linalg.norm(w):.6g})")
+
+
+def _home(r: Reader, value) -> np.ndarray:
+    """g_st(0): a 4 x 4 rigid transformation (rotation orthonormal with det 1, last row 0 0 0 1)."""
+    if not isinstance(value, list) or len(value) != 4:
+        r.fail("home", value, "expected g_st(0) as 4 rows of 4 numbers")
+    rows = [r.vector(row, f"home[{i + 1}]", 4, lambda v, k: r.number(v, k)) for i, row in enumerate(value)]
+    g = np.array(rows)
+    rot = g[:3, :3]
+    if (np.abs(rot.T @ rot - np.eye(3)).max() > 1e-9 or abs(np.linalg.det(rot) - 1) > 1e-9
+            or np.abs(g[3] - [0, 0, 0, 1]).max() > 0):
+        r.fail("home", value, "not a rigid transformation: the rotation must be orthonormal with "
+               "determinant 1 and the last row 0 0 0 1")
+    return g

@@ -1,0 +1,168 @@
+"""Other arms from robot files (PoE twists), and the multi-start search for the shortest path."""
+
+import numpy as np
+import pytest
+import yaml
+
+import geoplan
+import oracle
+from conftest import ROOT, paper_document
+from geoplan.cli import main
+from geoplan.kinematics import kinematics
+from geoplan.robot_file import load_robot
+
+ROBOTS = ROOT / "problems" / "robots"
+
+
+def plan_doc(doc, where=ROOT / "problems" / "x.yaml"):
+    return geoplan.plan(geoplan.problem_from_dict(doc, file=str(where)))
+
+
+def test_youbot_file_gives_identical_results():
+    """The youBot robot file and the built-in model plan the same path (1e-12 rad)."""
+    built_in = plan_doc(paper_document(compare=[]))
+    from_file = plan_doc(paper_document(robot="robots/youbot.yaml", compare=[]))
+    s = np.linspace(0, 1, 1001)
+    assert np.abs(built_in.path(s) - from_file.path(s)).max() <= 1e-12
+    assert abs(built_in.path_length_m - from_file.path_length_m) <= 1e-12
+
+
+def test_ur5_twists_and_forward_kinematics_match_modern_robotics():
+    """UR5: the screw axes of Lynch & Park, Example 4.5, and their forward-kinematics example
+    theta = (0, -pi/2, 0, 0, pi/2, 0) -> T = [[0,-1,0,0.095],[1,0,0,0.109],[0,0,1,0.988]] (1e-12)."""
+    ur5 = load_robot(ROBOTS / "ur5.yaml")
+    w1, w2, l1, l2, h1, h2 = 0.109, 0.082, 0.425, 0.392, 0.089, 0.095
+    book = np.array([[0, 0, 0, 0, 0, 1], [-h1, 0, 0, 0, 1, 0], [-h1, 0, l1, 0, 1, 0],
+                     [-h1, 0, l1 + l2, 0, 1, 0], [-w1, l1 + l2, 0, 0, 0, -1],
+                     [h2 - h1, 0, l1 + l2, 0, 1, 0]])
+    assert np.abs(ur5.twists - book).max() <= 1e-12
+    g = np.asarray(kinematics(ur5).pose(np.array([0, -np.pi / 2, 0, 0, np.pi / 2, 0])))
+    expected = np.array([[0, -1, 0, 0.095], [1, 0, 0, 0.109], [0, 0, 1, 0.988], [0, 0, 0, 1]])
+    assert np.abs(g - expected).max() <= 1e-12
+
+
+PLANAR = dict(name="planar", robot="robots/planar3r.yaml", metric="arc_length")
+
+
+def planar_position(q, links=(0.3, 0.25, 0.15)):
+    angles = np.cumsum(q)
+    return np.array([np.dot(links, np.cos(angles)), np.dot(links, np.sin(angles)), 0.0])
+
+
+@pytest.mark.parametrize("q", np.random.default_rng(2).uniform(-2.8, 2.8, size=(10, 3)))
+def test_planar_forward_kinematics_is_analytic(q):
+    """x = sum l_i cos(theta_1 + .. + theta_i), y likewise, z = 0 (1e-12 m)."""
+    p = np.asarray(kinematics(load_robot(ROBOTS / "planar3r.yaml")).position(q)).ravel()
+    assert np.abs(p - planar_position(q)).max() <= 1e-12
+
+
+@pytest.mark.parametrize("active,goal", [([1, 2], [-0.4, 1.2, 0.9]), ([1, 2, 3], [-0.4, 1.2, 0.5])])
+def test_planar_straight_line(active, goal):
+    """Planar 3R with a reachable straight line: the path is the line (ratio and distance 1e-6),
+    with two joints (exact IK) and with all three (redundant, regularised)."""
+    result = plan_doc(dict(PLANAR, start=[0.3, 0.6, 0.9], goal=goal, active=active))
+    summary = result.summary()
+    assert summary["status"] == "solved" and summary["length_ratio"] <= 1 + 1e-6
+    _, _, xyz = result.samples()
+    a, b = planar_position(np.array([0.3, 0.6, 0.9])), planar_position(np.array(goal))
+    assert oracle.distance_to_line(xyz, a, b).max() <= 1e-6
+
+
+UR5 = dict(name="ur5", robot="robots/ur5.yaml", metric="arc_length", active=[1, 2, 3])
+
+
+def test_ur5_straight_line():
+    """UR5, joints 1-3 planned with the wrist held, as in the paper: the straight line (1e-6)."""
+    result = plan_doc(dict(UR5, start=[0, -1.2, 1.5, -1.9, -1.57, 0], goal=[0.6, -1.0, 1.0, -1.9, -1.57, 0]))
+    summary = result.summary()
+    assert summary["status"] == "solved" and abs(summary["length_ratio"] - 1) <= 1e-6
+    _, _, xyz = result.samples()
+    p = np.array([summary["start_position_m"], summary["goal_position_m"]])
+    assert oracle.distance_to_line(xyz, p[0], p[1]).max() <= 1e-6
+    assert result.path(np.array([0.5])).shape == (1, 6)
+
+
+def test_ur5_limits_respected_when_active(tmp_path):
+    """UR5 with joint 2 limited to [-1.3, -0.9] rad: the straight line would leave that range, the
+    plan keeps to it on a dense resample (1e-9 rad) and is longer than the line."""
+    robot = yaml.safe_load((ROBOTS / "ur5.yaml").read_text())
+    robot["joints"][1]["limits"] = [-1.3, -0.9]
+    (tmp_path / "ur5_tight.yaml").write_text(yaml.safe_dump(robot))
+    doc = dict(UR5, robot="ur5_tight.yaml", start=[0, -1.2, 1.5, -1.9, -1.57, 0],
+               goal=[0.6, -1.0, 0.4, -1.9, -1.57, 0])
+    result = plan_doc(doc, where=tmp_path / "p.yaml")
+    assert result.solved
+    q = result.path(np.linspace(0, 1, 2001))
+    assert q[:, 1].min() >= -1.3 - 1e-9 and q[:, 1].max() <= -0.9 + 1e-9
+    assert result.path_length_m > result.straight_line_m * (1 + 1e-4)
+
+
+def test_path_csv_has_n_joint_columns(tmp_path):
+    """For a 6-joint arm path.csv has s, q1..q6, x, y, z."""
+    path = tmp_path / "ur5.yaml"
+    doc = dict(UR5, robot=str(ROBOTS / "ur5.yaml"), start=[0, -1.2, 1.5, -1.9, -1.57, 0],
+               goal=[0.6, -1.0, 1.0, -1.9, -1.57, 0], compare=[])
+    path.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
+    header = (tmp_path / "out" / "path.csv").read_text().splitlines()[0]
+    assert header == "s,q1,q2,q3,q4,q5,q6,x,y,z"
+
+
+BAD_ROBOTS = {
+    "non_unit_axis": (("joints", 0, "axis"), [0, 0, 2], "joints[1].axis"),
+    "wrong_length": (("joints", 1, "point"), [0, 0], "joints[2].point"),
+    "missing_key": (("joints", 2, "limits"), None, "joints[3].limits"),
+    "bad_limits": (("joints", 3, "limits"), [1, -1], "joints[4].limits"),
+    "not_rigid_home": (("home",), [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.583], [0, 0, 0, 1]], "home"),
+    "unknown_key": (("joints", 0, "colour"), "red", "joints[1].colour"),
+    "negative_mass": (("joints", 4, "mass"), -1, "joints[5].mass"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ROBOTS))
+def test_bad_robot_file(case, tmp_path, capsys):
+    """A robot file with an error: exit 2, one line naming the robot file and the key."""
+    keys, value, named = BAD_ROBOTS[case]
+    robot = yaml.safe_load((ROBOTS / "youbot.yaml").read_text())
+    node = robot
+    for key in keys[:-1]:
+        node = node[key]
+    if value is None:
+        del node[keys[-1]]
+    else:
+        node[keys[-1]] = value
+    (tmp_path / "robot.yaml").write_text(yaml.safe_dump(robot))
+    problem = tmp_path / "p.yaml"
+    problem.write_text(yaml.safe_dump(paper_document(robot="robot.yaml")))
+    assert main(["check", str(problem)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "robot.yaml" in err and named in err
+
+
+def random_limit_active_problems(count, seed=11):
+    """Seeded youBot start/goal pairs whose straight line leaves the joint limits (oracle IK)."""
+    rng = np.random.default_rng(seed)
+    found = []
+    while len(found) < count:
+        start = rng.uniform(oracle.LOWER * 0.9, oracle.UPPER * 0.9)
+        goal = rng.uniform(oracle.LOWER * 0.9, oracle.UPPER * 0.9)
+        start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
+        q = oracle.line_ik(start, goal, np.linspace(0, 1, 201))
+        if np.isnan(q).any():
+            continue
+        if np.max(np.maximum(q - oracle.UPPER, oracle.LOWER - q)) > 0.05:
+            found.append((start, goal))
+    return found
+
+
+@pytest.mark.parametrize("start,goal", random_limit_active_problems(6))
+def test_multistart_keeps_the_shortest(start, goal):
+    """Joint-limit-active problems: the result is never longer than any converged start's, never
+    violates a limit, and starts_tried / starts_converged count them."""
+    result = plan_doc(paper_document(start=start.tolist(), goal=goal.tolist(), compare=[]))
+    summary = result.summary()
+    converged = [s for s in summary["starts"] if s["success"]]
+    assert summary["starts_tried"] == len(summary["starts"]) >= 7  # joint-linear + 2 via per joint
+    assert summary["starts_converged"] == len(converged)
+    assert all(result.path_length_m <= s["path_length_m"] * (1 + 1e-9) for s in converged)
+    assert result.max_limit_violation_rad <= 1e-9
