@@ -22,6 +22,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from .collision import link_spheres
 from .path import BezierPath, bezier_basis
 from .robot import Robot
 
@@ -68,9 +69,10 @@ class CollocationNLP:
     """
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
-                 free_ends: tuple[bool, bool] = (False, False)):
+                 free_ends: tuple[bool, bool] = (False, False), obstacles: tuple[int, bool] = (0, False)):
         self.robot, self.metric, self.active = robot, metric, tuple(active)
         self.free_ends = tuple(free_ends)
+        self.obstacle_structure = tuple(obstacles)
         self.intervals, self.degree = intervals, degree
         self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
         n, k, d = robot.dof, len(self.active), degree
@@ -92,8 +94,8 @@ class CollocationNLP:
         value_of, gradient_of, hessian_of = _point_functions(robot, metric, self.active)
         control = ca.MX.sym("control", k, columns)
         start, goal, eps = ca.MX.sym("start", n), ca.MX.sym("goal", n), ca.MX.sym("eps")
-        q_active = ca.mtimes(control, ca.DM(value))
-        v_active = ca.mtimes(control, ca.DM(slope))
+        q_active = ca.mtimes(control, _sparse(value))
+        v_active = ca.mtimes(control, _sparse(slope))
         rest = [start[j] + ca.DM(s_points).T * (goal[j] - start[j]) for j in self.inactive]
         q_rest = ca.vertcat(*rest) if rest else ca.MX(0, points)
         args = (q_active, q_rest, v_active, ca.repmat(eps, 1, points))
@@ -101,17 +103,26 @@ class CollocationNLP:
         energy = ca.dot(w, value_of.map(points)(*args))
         grad = gradient_of.map(points)(*args)
         hess = hessian_of.map(points)(*args)
-        grad_control = (ca.mtimes(grad[:k, :], ca.DM(quad[:, None] * value.T))
-                        + ca.mtimes(grad[k:, :], ca.DM(quad[:, None] * slope.T)))
+        grad_control = (ca.mtimes(grad[:k, :], _sparse(quad[:, None] * value.T))
+                        + ca.mtimes(grad[k:, :], _sparse(quad[:, None] * slope.T)))
         scatter, pattern = _hessian_scatter(value, slope, quad, k, d, intervals)
 
         # Cartesian ends: an end whose configuration is free must put the tool at its target.
         targets = ca.MX.sym("targets", 3, 2)
-        x, p = ca.vec(control), ca.vertcat(start, goal, eps, ca.vec(targets))
+        n_obstacles, with_floor = self.obstacle_structure
+        obstacle_par = ca.MX.sym("obstacles", 4, max(n_obstacles, 1))
+        floor, margin = ca.MX.sym("floor"), ca.MX.sym("margin")
+        x = ca.vec(control)
+        p = ca.vertcat(start, goal, eps, ca.vec(targets), ca.vec(obstacle_par), floor, margin)
         lam_f = ca.MX.sym("lam_f")
         constraints, hessian_terms = [], []
         end_position, end_hessian = _end_functions(robot, self.active)
-        lam_g = ca.MX.sym("lam_g", 3 * sum(self.free_ends))
+        # Clearance from obstacles at every mesh node and Gauss point.
+        check_value, s_check = _check_points(value, intervals, d, tau, h)
+        n_conditions = link_spheres(robot)[1] * (n_obstacles + with_floor)
+        self.check_points = len(s_check)
+        self.obstacle_constraints = n_conditions * len(s_check)
+        lam_g = ca.MX.sym("lam_g", 3 * sum(self.free_ends) + self.obstacle_constraints)
         for end, (column, fixed) in enumerate(((0, start), (columns - 1, goal))):
             if not self.free_ends[end]:
                 continue
@@ -121,6 +132,18 @@ class CollocationNLP:
             block = end_hessian(control[:, column], rest_end, lam)
             hessian_terms.append(ca.MX(pattern, ca.mtimes(_block_scatter(pattern, k * column, k),
                                                           ca.vec(block))))
+        if n_conditions:
+            clear_value, clear_hessian = _clearance_functions(robot, self.active, n_obstacles, with_floor)
+            q_check = ca.mtimes(control, _sparse(check_value))
+            rest = [start[j] + ca.DM(s_check).T * (goal[j] - start[j]) for j in self.inactive]
+            rest_check = ca.vertcat(*rest) if rest else ca.MX(0, len(s_check))
+            shared = (ca.repmat(ca.vec(obstacle_par), 1, len(s_check)), ca.repmat(floor, 1, len(s_check)),
+                      ca.repmat(margin, 1, len(s_check)))
+            constraints.append(ca.vec(clear_value.map(len(s_check))(q_check, rest_check, *shared)))
+            lam = ca.reshape(lam_g[3 * sum(self.free_ends):], n_conditions, len(s_check))
+            blocks = clear_hessian.map(len(s_check))(q_check, rest_check, *shared, lam)
+            hessian_terms.append(ca.MX(pattern, ca.mtimes(_value_scatter(check_value, k, pattern),
+                                                          ca.vec(blocks))))
         hessian = lam_f * ca.MX(pattern, ca.mtimes(scatter, ca.vec(hess))) + sum(hessian_terms)
         options = dict(IPOPT_OPTIONS)
         options["grad_f"] = ca.Function("grad_f", [x, p], [energy, ca.vec(grad_control)])
@@ -136,11 +159,14 @@ class CollocationNLP:
         self._ubx = np.repeat(upper[:, None], columns, axis=1)
 
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
-              regularization: float, targets: np.ndarray | None = None) -> CollocationSolution:
+              regularization: float, targets: np.ndarray | None = None,
+              obstacles=None, margin: float = 0.0) -> CollocationSolution:
         """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
 
         A free end (see ``free_ends``) ignores the active joints of its configuration and puts
         the tool at its column of ``targets`` (3, 2) [m] instead; its inactive joints stay given.
+        ``obstacles`` (a collision.Obstacles of this NLP's structure) must clear every link sphere
+        by ``margin`` [m] at every mesh node and Gauss point.
         """
         a = list(self.active)
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
@@ -151,11 +177,18 @@ class CollocationNLP:
         x0 = np.clip(guess.control[a], lbx, ubx)
         targets = np.zeros((3, 2)) if targets is None else np.asarray(targets, dtype=float)
         clock = time.perf_counter()
-        constraints = 3 * sum(self.free_ends)
-        out = self.solver(x0=x0.ravel(order="F"),
-                          p=np.concatenate([start, goal, [regularization], targets.ravel(order="F")]),
-                          lbx=lbx.ravel(order="F"), ubx=ubx.ravel(order="F"),
-                          lbg=np.zeros(constraints), ubg=np.zeros(constraints))
+        ends = 3 * sum(self.free_ends)
+        obstacle_par = np.zeros((4, max(self.obstacle_structure[0], 1)))
+        floor = 0.0
+        if obstacles is not None:
+            obstacle_par[:, :len(obstacles.radii)] = np.vstack([obstacles.centers.T, obstacles.radii])
+            floor = obstacles.floor if obstacles.floor is not None else 0.0
+        params = np.concatenate([start, goal, [regularization], targets.ravel(order="F"),
+                                 obstacle_par.ravel(order="F"), [floor, margin]])
+        lbg = np.zeros(ends + self.obstacle_constraints)
+        ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
+        out = self.solver(x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
+                          ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
         wall = time.perf_counter() - clock
         stats = self.solver.stats()
         control = np.empty((self.robot.dof, self.columns))
@@ -197,6 +230,79 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     return (ca.Function("point_value", inputs, [phi]),
             ca.Function("point_gradient", inputs, [grad]),
             ca.Function("point_hessian", inputs, [ca.densify(hess)]))
+
+
+def _sparse(matrix: np.ndarray) -> ca.DM:
+    """A constant matrix with its zeros left out of the sparsity pattern (ca.DM(array) keeps
+    them, which makes every product with it look dense to CasADi's derivatives)."""
+    return ca.sparsify(ca.DM(matrix))
+
+
+def _check_points(value: np.ndarray, intervals: int, d: int, tau: np.ndarray,
+                  h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Value basis (columns, checks) and s of the clearance checks: every mesh node and Gauss point."""
+    columns = value.shape[0]
+    basis, s_check = [], []
+    for i in range(intervals + 1):
+        node = np.zeros(columns)
+        node[min(i * d, columns - 1)] = 1.0
+        basis.append(node)
+        s_check.append(i * h)
+        if i < intervals:
+            basis.extend(value[:, i * d: i * d + d].T)
+            s_check.extend((i + tau) * h)
+    return np.array(basis).T, np.array(s_check)
+
+
+def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int,
+                         with_floor: bool) -> tuple[ca.Function, ca.Function]:
+    """Clearances at one configuration, and the Hessian of lam^T clearances in q_a."""
+    from .collision import clearances_expr
+
+    n, k = robot.dof, len(active)
+    rest_joints = [j for j in range(n) if j not in active]
+    q_a, q_rest = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k)
+    obstacles = ca.SX.sym("obstacles", 4, max(n_obstacles, 1))
+    floor, margin = ca.SX.sym("floor"), ca.SX.sym("margin")
+    q = ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest_joints.index(j)]
+                     for j in range(n)])
+    clear = clearances_expr(robot, q, obstacles, floor, n_obstacles, with_floor, margin)
+    lam = ca.SX.sym("lam", clear.shape[0])
+    inputs = [q_a, q_rest, ca.vec(obstacles), floor, margin]
+    hess = ca.hessian(ca.dot(lam, clear), q_a)[0]
+    return (ca.Function("clearance", inputs, [clear]),
+            ca.Function("clearance_hessian", inputs + [lam], [ca.densify(hess)]))
+
+
+def _value_scatter(check_value: np.ndarray, k: int, pattern: ca.Sparsity) -> ca.DM:
+    """Map from stacked k x k Hessians in q_a at the checks into the pattern's nonzeros."""
+    from scipy.sparse import coo_matrix
+
+    size = pattern.size1()
+    rows_p, cols_p = pattern.get_triplet()
+    keys_p = np.array(cols_p) * size + np.array(rows_p)
+    order = np.argsort(keys_p)
+    rows, cols, sources, coefs = [], [], [], []
+    for c in range(check_value.shape[1]):
+        m = np.flatnonzero(check_value[:, c])
+        coef = check_value[m, c]
+        for a in range(k):
+            for b in range(k):
+                rr, cc = np.meshgrid(a + k * m, b + k * m, indexing="ij")
+                keep = rr <= cc
+                rows.append(rr[keep])
+                cols.append(cc[keep])
+                coefs.append(np.outer(coef, coef)[keep])
+                sources.append(np.full(keep.sum(), a + k * (c * k + b)))
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    keys = cols * size + rows
+    targets = order[np.searchsorted(keys_p[order], keys)]
+    scatter = coo_matrix((np.concatenate(coefs), (targets, np.concatenate(sources))),
+                         shape=(pattern.nnz(), k * k * check_value.shape[1])).tocsc()
+    scatter.sum_duplicates()
+    sparsity = ca.Sparsity(scatter.shape[0], scatter.shape[1], scatter.indptr.tolist(),
+                           scatter.indices.tolist())
+    return ca.DM(sparsity, scatter.data)
 
 
 def _end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
@@ -275,7 +381,8 @@ def _hessian_scatter(value: np.ndarray, slope: np.ndarray, quad: np.ndarray, k: 
 
 @cache
 def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
-              free_ends: tuple[bool, bool] = (False, False)) -> CollocationNLP:
-    """The NLP for this robot, metric, active joints, mesh and Cartesian ends, built once and
-    then reused for every start and goal."""
-    return CollocationNLP(robot, metric, active, intervals, degree, free_ends)
+              free_ends: tuple[bool, bool] = (False, False),
+              obstacles: tuple[int, bool] = (0, False)) -> CollocationNLP:
+    """The NLP for this robot, metric, active joints, mesh, Cartesian ends and number of
+    obstacles (and floor), built once and then reused for every start, goal and obstacle place."""
+    return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles)

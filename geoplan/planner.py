@@ -28,7 +28,8 @@ def plan(problem: Problem) -> Result:
     """Plan the geodesic of ``problem``: a Result with status "solved" or "failed", never an exception."""
     p = problem
     robot, kin = p.robot, kinematics(p.robot)
-    nlp = build_nlp(robot, p.metric, p.active, p.intervals, p.degree, p.free_ends)
+    structure = (0, False) if p.obstacles is None else (len(p.obstacles.radii), p.obstacles.floor is not None)
+    nlp = build_nlp(robot, p.metric, p.active, p.intervals, p.degree, p.free_ends, structure)
     targets = np.zeros((3, 2))
     if p.start_position is not None:  # Cartesian ends: seed their configurations by IK
         targets[:, 0] = p.start_position
@@ -51,13 +52,14 @@ def plan(problem: Problem) -> Result:
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    starts, paths = [], []
+    starts, paths, margins = [], [], []
     for name, guess in guesses.items():
-        solution = nlp.solve(p.start, p.goal, guess, p.regularization, targets)
+        solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets)
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             solution.solve_time_s, solution.objective,
                             end_effector_length(kin, solution.path)))
         paths.append(solution.path)
+        margins.append(margin)
         if (solution.success and bound is not None
                 and energy(robot, p.metric, p.active, solution.path) <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
@@ -75,6 +77,11 @@ def plan(problem: Problem) -> Result:
     if any(p.free_ends):  # the planner chose these: every later stage uses them
         p = replace(p, start=path(0.0)[0], goal=path(1.0)[0])
     p = replace(p, final_regularization=final_eps)
+    obstacle_block = None
+    if p.obstacles is not None:
+        obstacle_block = {"count": len(p.obstacles.radii), "floor_m": p.obstacles.floor,
+                          "min_clearance_m": dense_clearance(p, path), "margin_m": margins[best],
+                          "collision_radius_m": robot.collision_radius}
     if converged:
         status, message = "solved", f"IPOPT: {chosen.status} from the {chosen.guess} guess"
     else:
@@ -98,6 +105,12 @@ def plan(problem: Problem) -> Result:
     )
     methods, paths = compare_methods(p, result)
     extras, trajectory = {"methods": methods}, None
+    if obstacle_block is not None:
+        extras["obstacles"] = obstacle_block
+        if result.solved and obstacle_block["min_clearance_m"] < 0:
+            result = replace(result, status="failed", message=(
+                f"a link sphere enters an obstacle by {-obstacle_block['min_clearance_m']:.3g} m "
+                "on the dense check"))
     if p.timing is not None:
         trajectory = retime_problem_path(p, path)
         extras["timing"] = trajectory.summary()
@@ -110,6 +123,56 @@ def plan(problem: Problem) -> Result:
     return replace(result, extras=extras, alternatives=paths, trajectory=trajectory)
 
 
+MARGIN_ROUNDS = 4
+
+
+def _solve_clear(nlp, problem: Problem, guess, eps: float, targets):
+    """Solve, keeping every link sphere clear of the obstacles between the check points too.
+
+    Between two checks Delta s apart a sphere centre moves at most v Delta s (v its largest speed
+    |dc/ds|), so a clearance of margin = v Delta s / 2 at the checks keeps it >= 0 in between.
+    v comes from the previous path (the guess first); after each solve the clearance is checked
+    on a dense resample (20 points per interval) and, while it is negative, the margin grows and
+    the solve is repeated from the last solution. Returns (solution, margin [m])."""
+    if problem.obstacles is None:
+        return nlp.solve(problem.start, problem.goal, guess, eps, targets), 0.0
+    from .collision import clearance
+
+    ends = clearance(problem.robot, problem.obstacles, np.stack([problem.start, problem.goal]))
+    cap = 0.9 * max(float(ends.min()), 0.0)  # the fixed ends must satisfy their own checks
+    margin, path = min(_margin(problem, guess, nlp), cap), guess
+    for _ in range(MARGIN_ROUNDS):
+        solution = nlp.solve(problem.start, problem.goal, path, eps, targets, problem.obstacles, margin)
+        worst = dense_clearance(problem, solution.path)
+        if not solution.success or worst >= 0.0:
+            break
+        path = solution.path
+        margin = min(max(_margin(problem, path, nlp), margin) - worst, cap)
+    return solution, margin
+
+
+def _margin(problem: Problem, path, nlp) -> float:
+    """v_max * (largest gap between clearance checks) / 2 along ``path`` [m]."""
+    from .collision import link_spheres
+
+    s = np.linspace(0.0, 1.0, problem.intervals * 20 + 1)
+    centres_fn, m = link_spheres(problem.robot)
+    c = np.asarray(centres_fn(path(s).T)).reshape(3, len(s), m)
+    speed = np.linalg.norm(np.diff(c, axis=1), axis=0).max() / (s[1] - s[0])
+    gap = 1.0 / (problem.intervals * (nlp.degree + 1)) * 1.5  # Gauss points are not uniform
+    return 0.5 * speed * gap
+
+
+def dense_clearance(problem: Problem, path) -> float:
+    """Smallest clearance [m] of any link sphere on 20 samples per interval (+inf: no obstacles)."""
+    from .collision import clearance
+
+    if problem.obstacles is None:
+        return float("inf")
+    s = np.linspace(0.0, 1.0, problem.intervals * 20 + 1)
+    return float(clearance(problem.robot, problem.obstacles, path(s)).min())
+
+
 def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:
     """Continue the solution to smaller regularisations, eps / 100 at a time down to 1e-8, each
     solve warm-started from the last: a large eps makes a rank-deficient problem well posed but
@@ -118,7 +181,7 @@ def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:
     eps = problem.regularization
     while eps > POLISHED_REGULARIZATION:
         trial = max(eps / 100, POLISHED_REGULARIZATION)
-        solution = nlp.solve(problem.start, problem.goal, path, trial, targets)
+        solution, _ = _solve_clear(nlp, problem, path, trial, targets)
         if not solution.success:
             break
         path, eps = solution.path, trial

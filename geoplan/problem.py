@@ -16,12 +16,14 @@ import numpy as np
 
 from .documents import Reader, read_yaml
 from .errors import ProblemError
+from .collision import Obstacles
 from .compare import METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
 from .robot import BUILTIN_ROBOTS, Robot
 from .timing import Limits, TimingSettings
 
 MAX_INTERVALS = 5000
+MAX_OBSTACLES = 20
 MAX_SAMPLES = 100_000
 DEGREES = (3, 8)             # allowed polynomial degrees of the collocation
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
@@ -46,6 +48,7 @@ class Problem:
     timing: TimingSettings | None = None  # retime with TOPP-RA when given
     multistart: bool = True           # also try the via-point guesses (see geoplan.guesses)
     final_regularization: float | None = None  # set by the planner: eps after polishing
+    obstacles: Obstacles | None = None  # spheres and floor every link sphere must clear
 
     @property
     def solved_regularization(self) -> float:
@@ -82,7 +85,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
     r = Reader(file)
     r.mapping(data, "", required=("name", "robot", "metric", "start", "goal", "active"),
               optional=("description", "collocation", "regularization", "output", "compare",
-                        "timing", "rotation_weight", "multistart"))
+                        "timing", "rotation_weight", "multistart", "obstacles", "floor"))
     name = r.text(data["name"], "name")
     if not NAME_PATTERN.match(name):
         r.fail("name", name, "must be 1-100 letters, digits, '_', '.' or '-' (it names the results folder)")
@@ -113,6 +116,16 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
     r.mapping(collocation, "collocation", optional=("intervals", "degree"))
     output = data.get("output", {})
     r.mapping(output, "output", optional=("samples",))
+    obstacles = _obstacles(r, data.get("obstacles", []), data.get("floor"))
+    if obstacles is not None:
+        from .collision import clearance
+
+        for key, q, free in (("start", start, start_position is not None),
+                             ("goal", goal, goal_position is not None)):
+            worst = float(clearance(robot, obstacles, q[None, :])[0])
+            if not free and worst < 0:
+                r.fail(key, data[key], f"the arm there overlaps an obstacle or the floor by {-worst:.4f} m "
+                       f"(link spheres of radius {robot.collision_radius:g} m)")
     return Problem(
         name=name,
         description=r.text(data.get("description", ""), "description"),
@@ -129,10 +142,29 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
         timing=_timing(r, data["timing"], robot) if "timing" in data else None,
         multistart=r.boolean(data.get("multistart", True), "multistart"),
+        obstacles=obstacles,
         source=file,
         start_position=start_position,
         goal_position=goal_position,
     )
+
+
+def _obstacles(r: "Reader", items, floor) -> Obstacles | None:
+    """``obstacles``: spheres {center: [x, y, z], radius: r} [m]; ``floor``: height z [m]."""
+    if not isinstance(items, list):
+        r.fail("obstacles", items, "expected a list of spheres {center: [x, y, z], radius: r}")
+    if len(items) > MAX_OBSTACLES:
+        r.fail("obstacles", f"{len(items)} spheres", f"at most {MAX_OBSTACLES}")
+    centers, radii = [], []
+    for i, item in enumerate(items):
+        key = f"obstacles[{i + 1}]"
+        r.mapping(item, key, required=("center", "radius"))
+        centers.append(r.vector(item["center"], f"{key}.center", 3, lambda v, k: r.number(v, k, unit=" m")))
+        radii.append(r.number(item["radius"], f"{key}.radius", low=0.0, low_open=True, unit=" m"))
+    floor = None if floor is None else r.number(floor, "floor", unit=" m")
+    if not items and floor is None:
+        return None
+    return Obstacles(np.array(centers).reshape(-1, 3), np.array(radii), floor)
 
 
 def _robot(r: "Reader", value, file: str | None) -> Robot:

@@ -36,6 +36,7 @@ def test_ur5_twists_and_forward_kinematics_match_modern_robotics():
                      [-h1, 0, l1 + l2, 0, 1, 0], [-w1, l1 + l2, 0, 0, 0, -1],
                      [h2 - h1, 0, l1 + l2, 0, 1, 0]])
     assert np.abs(ur5.twists - book).max() <= 1e-12
+    assert np.abs(ur5.home[:3, 3] - [l1 + l2, w1 + w2, h1 - h2]).max() <= 1e-12  # M of Example 4.5
     g = np.asarray(kinematics(ur5).pose(np.array([0, -np.pi / 2, 0, 0, np.pi / 2, 0])))
     expected = np.array([[0, -1, 0, 0.095], [1, 0, 0, 0.109], [0, 0, 1, 0.988], [0, 0, 0, 1]])
     assert np.abs(g - expected).max() <= 1e-12

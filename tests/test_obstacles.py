@@ -1,0 +1,88 @@
+"""Obstacles: every link sphere clears them on a dense resample; the path bends around them."""
+
+import numpy as np
+import pytest
+
+import geoplan
+import oracle
+from conftest import ROOT, paper_document
+from geoplan.cli import main
+from geoplan.collision import clearance, link_spheres
+from geoplan.robot import YOUBOT
+
+A, B = oracle.position(oracle.PAPER_START), oracle.position(oracle.PAPER_GOAL)
+CENTER, RADIUS = A + 0.7 * (B - A), 0.015
+
+
+@pytest.fixture(scope="module")
+def avoided():
+    return geoplan.plan(geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml"))
+
+
+def test_no_link_sphere_enters_the_obstacle(avoided):
+    """On 40 samples per interval, every link sphere (and the floor) keeps clear (>= 0 m)."""
+    assert avoided.solved
+    s = np.linspace(0, 1, avoided.problem.intervals * 40 + 1)
+    q = avoided.path(s)
+    centres_fn, m = link_spheres(YOUBOT)
+    c = np.asarray(centres_fn(q.T)).reshape(3, len(s), m)
+    gaps = np.linalg.norm(c - CENTER[:, None, None], axis=0) - RADIUS - YOUBOT.collision_radius
+    assert gaps.min() >= 0.0
+    assert (c[2] - YOUBOT.collision_radius + 0.1).min() >= 0.0
+    assert avoided.summary()["obstacles"]["min_clearance_m"] >= 0.0
+
+
+def feasible_detour():
+    """Length [m] of a hand-built detour the whole arm can follow: straight up to a point above
+    the sphere, straight down to the goal, raised until the closed-form IK of that polyline keeps
+    every link sphere clear of the obstacle on 400 samples."""
+    from geoplan.collision import Obstacles
+
+    obstacles = Obstacles(CENTER[None, :], np.array([RADIUS]), -0.1)
+    line = (B - A) / np.linalg.norm(B - A)
+    up = np.array([0, 0, 1.0]) - line[2] * line
+    up /= np.linalg.norm(up)
+    for lift in np.arange(0.05, 0.3, 0.005):
+        via = CENTER + lift * up
+        points = [A + t * (via - A) for t in np.linspace(0, 1, 200)]
+        points += [via + t * (B - via) for t in np.linspace(0, 1, 200)[1:]]
+        qs, t1 = [], 0.0
+        for p in points:
+            q, _ = oracle.ik(p, oracle.branch(oracle.PAPER_START), t1)
+            t1 = q[0]
+            qs.append(q)
+        qs = np.array(qs)
+        if not np.isnan(qs).any() and clearance(YOUBOT, obstacles, qs).min() >= 0:
+            return np.linalg.norm(via - A) + np.linalg.norm(B - via)
+    raise AssertionError("no feasible detour found")
+
+
+def test_longer_than_the_line_shorter_than_a_detour(avoided):
+    """Longer than the straight line, shorter than a feasible hand-built detour over the sphere."""
+    line = np.linalg.norm(B - A)
+    assert line * (1 + 1e-3) < avoided.path_length_m < feasible_detour()
+
+
+def test_start_inside_an_obstacle_is_invalid(write_problem, capsys):
+    """The arm at the start overlapping an obstacle: exit 2, one line naming start."""
+    path = write_problem(paper_document(obstacles=[{"center": A.tolist(), "radius": 0.02}]))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "start" in err and "overlaps" in err
+
+
+@pytest.mark.parametrize("obstacles", [[{"center": [0, 0, 0], "radius": 0}],
+                                       [{"center": [0, 0], "radius": 0.1}],
+                                       [{"centre": [0, 0, 0], "radius": 0.1}]])
+def test_bad_obstacles_are_invalid(write_problem, capsys, obstacles):
+    path = write_problem(paper_document(obstacles=obstacles))
+    assert main(["check", str(path)]) == 2
+    assert "obstacles[1]" in capsys.readouterr().err
+
+
+def test_clearance_of_the_spheres_is_exact():
+    """At q = 0 (arm straight up) a sphere obstacle beside the top sphere: clearance by hand."""
+    from geoplan.collision import Obstacles
+
+    obstacles = Obstacles(np.array([[0.2, 0.0, 0.583]]), np.array([0.05]), None)
+    assert clearance(YOUBOT, obstacles, np.zeros((1, 5)))[0] == pytest.approx(0.2 - 0.05 - 0.04, abs=1e-12)
