@@ -80,6 +80,8 @@ def plan(problem: Problem) -> Result:
     obstacle_block = None
     if p.obstacles is not None:
         obstacle_block = {"count": len(p.obstacles.radii), "floor_m": p.obstacles.floor,
+                          "spheres": [{"center_m": c.tolist(), "radius_m": float(r)}
+                                      for c, r in zip(p.obstacles.centers, p.obstacles.radii)],
                           "min_clearance_m": dense_clearance(p, path), "margin_m": margins[best],
                           "collision_radius_m": robot.collision_radius}
     if converged:

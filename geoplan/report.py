@@ -117,6 +117,13 @@ def end_effector_figure(summary, path_t, shooting_t, out: Path) -> None:
             ax.plot(*chain.T, color=shade, lw=4, marker="o", ms=5, alpha=0.8, label=name)
             everything.append(chain)
     ax.scatter(0, 0, 0, color="black", marker="s", s=60, label="base (joint 1)")
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    for i, sphere in enumerate(summary.get("obstacles", {}).get("spheres", [])):
+        c, r = np.array(sphere["center_m"]), sphere["radius_m"]
+        ax.plot_surface(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
+                        c[2] + r * np.cos(v), color="#d62728", alpha=0.35, linewidth=0,
+                        label="obstacle" if i == 0 else None)
+        everything.append(c[None] + r)
     ax.plot(*np.stack([p0, p1]).T, color=COLORS["straight_line"], ls=":", lw=2,
             label=LABELS["straight_line"])
     ax.plot(*xyz.T, color=COLORS["collocation"], lw=3, label=LABELS["collocation"])
@@ -279,6 +286,12 @@ def problem_report(folder: Path) -> Path:
                              "so it is not a feasible plan here")
         else:
             facts.append(f"- shooting failed: {shot['message']}")
+    if "obstacles" in summary:
+        block = summary["obstacles"]
+        facts.append(f"- obstacles: {block['count']} sphere(s), floor {block['floor_m']} m; smallest "
+                     f"clearance of any link sphere (radius {block['collision_radius_m']} m) on the "
+                     f"dense check {block['min_clearance_m']:.4g} m (margin {block['margin_m']:.3g} m). "
+                     "The ODE shooting and the joint-linear path ignore obstacles")
     if "timing" in summary and summary["timing"]["status"] == "solved":
         timing = summary["timing"]
         ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "

@@ -1,0 +1,136 @@
+"""geoplan benchmarks: medians of repeated runs, written to benchmarks/results.md.
+
+    python benchmarks/run.py            # every figure (a few minutes)
+    python benchmarks/run.py --quick    # fewer repeats and problems
+
+Targets are those of the performance issue; each row says whether the median meets it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import geoplan  # noqa: E402
+from geoplan import collocation  # noqa: E402
+from geoplan.path import joint_linear  # noqa: E402
+from geoplan.planner import retime_problem_path  # noqa: E402
+from geoplan.shooting import solve_shooting  # noqa: E402
+
+PAPER = ROOT / "problems" / "youbot_paper.yaml"
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        clock = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - clock)
+    return statistics.median(times)
+
+
+def paper(**changes):
+    import yaml
+    data = yaml.safe_load(PAPER.read_text())
+    data.update(changes)
+    return geoplan.problem_from_dict(data, file=str(PAPER))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    repeats = 5 if args.quick else 20
+    rows = []
+
+    def row(name, value, unit, target=None):
+        ok = "" if target is None else ("yes" if value <= target else "no")
+        rows.append((name, f"{value:.4g} {unit}", "" if target is None else f"<= {target:g} {unit}", ok))
+        print(rows[-1], flush=True)
+
+    problem = paper()
+    robot, metric, active = problem.robot, problem.metric, problem.active
+    clock = time.perf_counter()
+    nlp = collocation.build_nlp(robot, metric, active, 50, problem.degree)
+    row("build the NLP, first time (50 intervals)", 1e3 * (time.perf_counter() - clock), "ms", 100)
+    guess = nlp.resample(joint_linear(problem.start, problem.goal))
+    result = geoplan.plan(problem)
+    warm = collocation.BezierPath(result.path.control, problem.degree)
+    ipopt = [nlp.solve(problem.start, problem.goal, warm, problem.regularization).solve_time_s
+             for _ in range(repeats)]
+    row("IPOPT solve, paper example, 50 intervals (IK guess)", 1e3 * statistics.median(ipopt), "ms", 5)
+    cold = [nlp.solve(problem.start, problem.goal, guess, problem.regularization).solve_time_s
+            for _ in range(repeats)]
+    row("IPOPT solve, paper example, 50 intervals (joint-linear guess)", 1e3 * statistics.median(cold), "ms")
+    row("geoplan.plan() complete (collocation, shooting, retiming with torques)",
+        1e3 * median_time(lambda: geoplan.plan(problem), repeats), "ms", 30)
+    row("TOPP-RA retiming, paper example (torques on)",
+        1e3 * median_time(lambda: retime_problem_path(problem, result.path), repeats), "ms", 10)
+    row("shooting BVP, paper example",
+        1e3 * median_time(lambda: solve_shooting(robot, metric, active, problem.start, problem.goal,
+                                                 guess=result.path(0.0, 1)[0, :3]), repeats), "ms", 20)
+    for n in (25, 50, 100, 200, 400, 800):
+        p = paper(collocation={"intervals": n}, compare=[])
+        clock = time.perf_counter()
+        mesh = collocation.build_nlp(robot, metric, active, n, p.degree)
+        build = time.perf_counter() - clock
+        start_path = mesh.resample(geoplan.plan(p).path)
+        solve = statistics.median(mesh.solve(p.start, p.goal, start_path, p.regularization).solve_time_s
+                                  for _ in range(max(3, repeats // 4)))
+        row(f"IPOPT solve, {n} intervals (build {build:.2f} s)", 1e3 * solve, "ms", 100 if n == 800 else None)
+
+    count = 20 if args.quick else 200
+    rng = np.random.default_rng(0)
+    ok_c, ok_s, t_c, t_s = 0, 0, [], []
+    for _ in range(count):
+        start = rng.uniform(robot.lower * 0.9, robot.upper * 0.9)
+        goal = rng.uniform(robot.lower * 0.9, robot.upper * 0.9)
+        start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
+        p = paper(start=start.tolist(), goal=goal.tolist(), compare=[], multistart=False)
+        clock = time.perf_counter()
+        planned = geoplan.plan(p)
+        t_c.append(time.perf_counter() - clock)
+        ok_c += planned.solved
+        shot = solve_shooting(robot, metric, active, p.start, p.goal)
+        t_s.append(shot.solve_time_s)
+        ok_s += shot.solved
+    row(f"collocation on {count} random problems: solved", 100 * ok_c / count, "%")
+    row(f"collocation on {count} random problems: median plan time", 1e3 * statistics.median(t_c), "ms")
+    row(f"shooting (joint-linear guess) on {count} random problems: solved", 100 * ok_s / count, "%")
+    row(f"shooting on {count} random problems: median time", 1e3 * statistics.median(t_s), "ms")
+
+    help_times = []
+    for _ in range(5):
+        clock = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "geoplan.cli", "--help"], capture_output=True, check=True)
+        help_times.append(time.perf_counter() - clock)
+    row("geoplan --help", statistics.median(help_times), "s", 0.5)
+    run = subprocess.run([sys.executable, "-c", (
+        "import resource, subprocess, sys;"
+        f"subprocess.run([sys.executable, '-m', 'geoplan.cli', 'run', r'{PAPER}', '--out', '/tmp/geoplan-bench'], check=True, capture_output=True);"
+        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")], capture_output=True, text=True)
+    row("peak memory of geoplan run problems/youbot_paper.yaml", int(run.stdout.strip()) / 1024, "MB", 300)
+
+    versions = {name: __import__(name).__version__ for name in ("numpy", "casadi", "yaml")}
+    lines = ["# geoplan benchmarks", "",
+             f"Machine: {platform.processor() or platform.machine()}, {platform.system()}, Python "
+             f"{platform.python_version()}; numpy {versions['numpy']}, casadi {versions['casadi']}, "
+             f"pyyaml {versions['yaml']}. Medians of {repeats} runs unless said. "
+             f"Regenerate: `python benchmarks/run.py`.", "",
+             "| measure | median | target | met |", "|---|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
+    (ROOT / "benchmarks" / "results.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
