@@ -96,13 +96,20 @@ def _load_all(paths: list[str]):
     return problems
 
 
-def _check(args) -> int:
+def _load_or_say(paths: list[str]):
+    """Every problem, or None after one line on stderr naming what is invalid."""
     from .errors import ProblemError
 
     try:
-        problems = _load_all(args.paths)
+        return _load_all(paths)
     except ProblemError as error:
         print(f"geoplan: error: {error}", file=sys.stderr)
+        return None
+
+
+def _check(args) -> int:
+    problems = _load_or_say(args.paths)
+    if problems is None:
         return EXIT_INVALID
     for problem in problems:
         print(f"{problem.source}: ok ({problem.name})")
@@ -123,14 +130,11 @@ def _report(args) -> int:
 
 
 def _run(args) -> int:
-    from .errors import ProblemError
     from .outputs import write_results
     from .planner import plan
 
-    try:
-        problems = _load_all(args.paths)
-    except ProblemError as error:
-        print(f"geoplan: error: {error}", file=sys.stderr)
+    problems = _load_or_say(args.paths)
+    if problems is None:
         return EXIT_INVALID
     single = len(problems) == 1 and not Path(args.paths[0]).is_dir()
     failed = 0

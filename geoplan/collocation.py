@@ -216,13 +216,11 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     """phi = v^T (G + eps I) v at one point, its gradient and its Hessian in (q_a, v), each a
     function of (q_a, q_rest, v, eps)."""
     n, k = robot.dof, len(active)
-    rest_joints = [j for j in range(n) if j not in active]
     q_sym = ca.SX.sym("q", n)
     g_of = ca.Function("G", [q_sym], [metric.inner_product_matrix(robot, q_sym, active)])
     q_a, q_rest = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k)
     v, eps = ca.SX.sym("v", k), ca.SX.sym("eps")
-    q = ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest_joints.index(j)]
-                     for j in range(n)])
+    q = full_configuration(q_a, q_rest, active, n)
     phi = ca.bilin(g_of(q), v, v) + eps * ca.dot(v, v)
     z = ca.vertcat(q_a, v)
     hess, grad = ca.hessian(phi, z)
@@ -230,6 +228,13 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     return (ca.Function("point_value", inputs, [phi]),
             ca.Function("point_gradient", inputs, [grad]),
             ca.Function("point_hessian", inputs, [ca.densify(hess)]))
+
+
+def full_configuration(q_a, q_rest, active: tuple[int, ...], n: int):
+    """The n joints in order, from the active ones (q_a, in the order of ``active``) and the rest."""
+    rest = [j for j in range(n) if j not in active]
+    return ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest.index(j)]
+                        for j in range(n)])
 
 
 def _sparse(matrix: np.ndarray) -> ca.DM:
@@ -260,12 +265,10 @@ def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int
     from .collision import clearances_expr
 
     n, k = robot.dof, len(active)
-    rest_joints = [j for j in range(n) if j not in active]
     q_a, q_rest = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k)
     obstacles = ca.SX.sym("obstacles", 4, max(n_obstacles, 1))
     floor, margin = ca.SX.sym("floor"), ca.SX.sym("margin")
-    q = ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest_joints.index(j)]
-                     for j in range(n)])
+    q = full_configuration(q_a, q_rest, active, n)
     clear = clearances_expr(robot, q, obstacles, floor, n_obstacles, with_floor, margin)
     lam = ca.SX.sym("lam", clear.shape[0])
     inputs = [q_a, q_rest, ca.vec(obstacles), floor, margin]
@@ -310,10 +313,8 @@ def _end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, 
     from .kinematics import tool_pose
 
     n, k = robot.dof, len(active)
-    rest_joints = [j for j in range(n) if j not in active]
     q_a, q_rest, lam = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("lam", 3)
-    q = ca.vertcat(*[q_a[active.index(j)] if j in active else q_rest[rest_joints.index(j)]
-                     for j in range(n)])
+    q = full_configuration(q_a, q_rest, active, n)
     p = tool_pose(robot, q)[:3, 3]
     hess = ca.hessian(ca.dot(lam, p), q_a)[0]
     return (ca.Function("end_position", [q_a, q_rest], [p]),
