@@ -155,6 +155,10 @@ def _run(args) -> int:
             failed += 1
             print(f"geoplan: {problem.name}: failed: {result.message} -> {folder}/summary.json",
                   file=sys.stderr)
+        shooting = summary.get("methods", {}).get("shooting", {})
+        if shooting.get("status") == "failed":  # a comparison, not the plan: the exit code stays
+            print(f"geoplan: {problem.name}: note: ODE shooting failed ({shooting['message']}); "
+                  "the collocation result stands", file=sys.stderr)
         if args.report:
             from .report import problem_report
             problem_report(folder)

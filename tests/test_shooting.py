@@ -112,6 +112,8 @@ def test_shooting_failure_near_joint1_axis_is_a_result(tmp_path, capsys):
     path = tmp_path / "axis.yaml"
     path.write_text(yaml.safe_dump(paper_document(name="axis", start=start.tolist(), goal=goal.tolist())))
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert "ODE shooting failed" in err and len(err.strip().splitlines()) == 1
     import json
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["status"] == "solved"
