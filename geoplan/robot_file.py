@@ -59,18 +59,19 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
             r.fail(f"{key}.limits", joint["limits"], "expected [lower, upper] with lower < upper [rad]")
         lower.append(limits[0])
         upper.append(limits[1])
-        for name in optional:
-            if name == "center_of_mass" and name in joint:
-                optional[name].append(r.vector(joint[name], f"{key}.{name}", 3,
-                                               lambda v, k: r.number(v, k, unit=" m")))
-            elif name in joint:
-                optional[name].append(r.number(joint[name], f"{key}.{name}", low=0.0, low_open=True))
+        for field_name in optional:
+            if field_name == "center_of_mass" and field_name in joint:
+                optional[field_name].append(r.vector(joint[field_name], f"{key}.{field_name}", 3,
+                                                     lambda v, k: r.number(v, k, unit=" m")))
+            elif field_name in joint:
+                optional[field_name].append(r.number(joint[field_name], f"{key}.{field_name}",
+                                                     low=0.0, low_open=True))
     n = len(joints)
-    given = {name: np.array(values) for name, values in optional.items() if values}
-    for name in given:
-        if len(given[name]) != n:
-            r.fail("joints", f"{name} on {len(given[name])} of {n} joints",
-                   f"give '{name}' for every joint or for none")
+    given = {field_name: np.array(values) for field_name, values in optional.items() if values}
+    for field_name, values in given.items():
+        if len(values) != n:
+            r.fail("joints", f"{field_name} on {len(values)} of {n} joints",
+                   f"give '{field_name}' for every joint or for none")
     if ("mass" in given) != ("center_of_mass" in given):
         r.fail("joints", "mass without center_of_mass", "give both mass and center_of_mass, or neither")
     home = _home(r, data["home"])

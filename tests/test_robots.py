@@ -31,6 +31,7 @@ def test_ur5_twists_and_forward_kinematics_match_modern_robotics():
     """UR5: the screw axes of Lynch & Park, Example 4.5, and their forward-kinematics example
     theta = (0, -pi/2, 0, 0, pi/2, 0) -> T = [[0,-1,0,0.095],[1,0,0,0.109],[0,0,1,0.988]] (1e-12)."""
     ur5 = load_robot(ROBOTS / "ur5.yaml")
+    assert ur5.name == "ur5" and load_robot(ROBOTS / "planar3r.yaml").name == "planar3r"
     w1, w2, l1, l2, h1, h2 = 0.109, 0.082, 0.425, 0.392, 0.089, 0.095
     book = np.array([[0, 0, 0, 0, 0, 1], [-h1, 0, 0, 0, 1, 0], [-h1, 0, l1, 0, 1, 0],
                      [-h1, 0, l1 + l2, 0, 1, 0], [-w1, l1 + l2, 0, 0, 0, -1],
