@@ -42,12 +42,6 @@ class Robot:
         v = -np.cross(self.axes, self.points)
         return np.hstack([v, self.axes])
 
-    @property
-    def reach(self) -> float:
-        """Upper bound on the tool's distance from the first joint's point [m]."""
-        chain = np.vstack([self.points, self.home[:3, 3]])
-        return float(np.sum(np.linalg.norm(np.diff(chain, axis=0), axis=1)))
-
 
 # Zhang & Zhou, Table I.
 YOUBOT_LINKS = (0.075, 0.155, 0.135, 0.081, 0.137)       # l1..l5 [m]
