@@ -279,33 +279,25 @@ def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int
 
 def _value_scatter(check_value: np.ndarray, k: int, pattern: ca.Sparsity) -> ca.DM:
     """Map from stacked k x k Hessians in q_a at the checks into the pattern's nonzeros."""
-    from scipy.sparse import coo_matrix
-
     size = pattern.size1()
     rows_p, cols_p = pattern.get_triplet()
-    keys_p = np.array(cols_p) * size + np.array(rows_p)
-    order = np.argsort(keys_p)
-    rows, cols, sources, coefs = [], [], [], []
+    keys_p = np.array(cols_p) * size + np.array(rows_p)   # already in nonzero order
+    targets, sources, coefs = [], [], []
     for c in range(check_value.shape[1]):
         m = np.flatnonzero(check_value[:, c])
         coef = check_value[m, c]
-        for a in range(k):
-            for b in range(k):
-                rr, cc = np.meshgrid(a + k * m, b + k * m, indexing="ij")
-                keep = rr <= cc
-                rows.append(rr[keep])
-                cols.append(cc[keep])
-                coefs.append(np.outer(coef, coef)[keep])
-                sources.append(np.full(keep.sum(), a + k * (c * k + b)))
-    rows, cols = np.concatenate(rows), np.concatenate(cols)
-    keys = cols * size + rows
-    targets = order[np.searchsorted(keys_p[order], keys)]
-    scatter = coo_matrix((np.concatenate(coefs), (targets, np.concatenate(sources))),
-                         shape=(pattern.nnz(), k * k * check_value.shape[1])).tocsc()
-    scatter.sum_duplicates()
-    sparsity = ca.Sparsity(scatter.shape[0], scatter.shape[1], scatter.indptr.tolist(),
-                           scatter.indices.tolist())
-    return ca.DM(sparsity, scatter.data)
+        a = np.arange(k)
+        rows, cols, source, value = np.broadcast_arrays(
+            a[:, None, None, None] + k * m[None, None, :, None],          # (a, b, r, t)
+            a[None, :, None, None] + k * m[None, None, None, :],
+            (a[:, None] + k * (c * k + a[None, :]))[:, :, None, None],
+            np.outer(coef, coef)[None, None])
+        keep = rows <= cols
+        targets.append(np.searchsorted(keys_p, cols[keep] * size + rows[keep]))
+        sources.append(source[keep])
+        coefs.append(value[keep])
+    return _sparse_map(np.concatenate(targets), np.concatenate(sources), np.concatenate(coefs),
+                       (pattern.nnz(), k * k * check_value.shape[1]))
 
 
 def _end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
@@ -324,60 +316,58 @@ def _end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, 
 def _block_scatter(pattern: ca.Sparsity, offset: int, k: int) -> ca.DM:
     """Map from a dense k x k block at rows and columns offset..offset+k (column-major) into the
     nonzeros of the upper-triangular ``pattern`` (its lower half dropped)."""
-    from scipy.sparse import coo_matrix
-
+    size = pattern.size1()
+    rows_p, cols_p = pattern.get_triplet()
+    keys_p = np.array(cols_p) * size + np.array(rows_p)
     rows, cols = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
     rows, cols = rows.ravel(order="F"), cols.ravel(order="F")
     keep = rows <= cols
-    colind, row = np.array(pattern.colind()), np.array(pattern.row())
-    targets = []
-    for r, c in zip(rows[keep] + offset, cols[keep] + offset):
-        segment = row[colind[c]:colind[c + 1]]
-        targets.append(colind[c] + int(np.searchsorted(segment, r)))
-    scatter = coo_matrix((np.ones(len(targets)), (targets, np.flatnonzero(keep))),
-                         shape=(pattern.nnz(), k * k)).tocsc()
-    sparsity = ca.Sparsity(scatter.shape[0], scatter.shape[1], scatter.indptr.tolist(),
-                           scatter.indices.tolist())
-    return ca.DM(sparsity, scatter.data)
+    targets = np.searchsorted(keys_p, (cols[keep] + offset) * size + rows[keep] + offset)
+    return _sparse_map(targets, np.flatnonzero(keep), np.ones(keep.sum()), (pattern.nnz(), k * k))
+
+
+def _sparse_map(targets: np.ndarray, sources: np.ndarray, coefs: np.ndarray,
+                shape: tuple[int, int]) -> ca.DM:
+    """The sparse matrix with entries coefs at (targets, sources), duplicates summed."""
+    keys, inverse = np.unique(sources * shape[0] + targets, return_inverse=True)  # column-major
+    data = np.bincount(inverse.ravel(), weights=coefs)
+    rows, cols = keys % shape[0], keys // shape[0]
+    colind = np.searchsorted(cols, np.arange(shape[1] + 1))
+    return ca.DM(ca.Sparsity(shape[0], shape[1], colind.tolist(), rows.tolist()), data)
+
+
+def _pattern_targets(rows: np.ndarray, cols: np.ndarray, size: int) -> tuple[ca.Sparsity, np.ndarray]:
+    """The sparsity pattern holding (rows, cols), and each pair's index among its nonzeros."""
+    keys = cols * size + rows                         # column-major order = CasADi's nonzero order
+    unique, targets = np.unique(keys, return_inverse=True)
+    pattern = ca.Sparsity.triplet(size, size, (unique % size).tolist(), (unique // size).tolist())
+    return pattern, targets.ravel()
 
 
 def _hessian_scatter(value: np.ndarray, slope: np.ndarray, quad: np.ndarray, k: int, d: int,
                      intervals: int) -> tuple[ca.DM, ca.Sparsity]:
     """The sparse map from the stacked per-point Hessians (2k x 2k per point, column-major) to
-    the nonzeros of the NLP Hessian's upper triangle, and that triangle's sparsity pattern."""
-    from scipy.sparse import coo_matrix
+    the nonzeros of the NLP Hessian's upper triangle, and that triangle's sparsity pattern.
 
-    z = 2 * k
-    rows, cols, sources, coefs = [], [], [], []
-    local = np.arange(d + 1)
-    for i in range(intervals * d):
-        interval = i // d
-        m = interval * d + local                      # control columns this point depends on
-        coef = np.concatenate([np.tile(value[m, i], (k, 1)), np.tile(slope[m, i], (k, 1))])
-        joint = np.concatenate([np.arange(k), np.arange(k)])
-        index = joint[:, None] + k * m[None, :]       # (2k, d + 1) positions in vec(control)
-        for a in range(z):
-            for b in range(z):
-                rr, cc = np.meshgrid(index[a], index[b], indexing="ij")
-                cf = quad[i] * np.outer(coef[a], coef[b])
-                keep = rr <= cc
-                rows.append(rr[keep])
-                cols.append(cc[keep])
-                coefs.append(cf[keep])
-                sources.append(np.full(keep.sum(), a + z * (i * z + b)))
-    rows, cols = np.concatenate(rows), np.concatenate(cols)
-    sources, coefs = np.concatenate(sources), np.concatenate(coefs)
-    size = k * (intervals * d + 1)
-    keys = cols * size + rows                         # column-major order = CasADi's nonzero order
-    unique = np.unique(keys)
-    targets = np.searchsorted(unique, keys)
-    pattern = ca.Sparsity.triplet(size, size, (unique % size).tolist(), (unique // size).tolist())
-    scatter = coo_matrix((coefs, (targets, sources)), shape=(pattern.nnz(), z * z * intervals * d))
-    scatter = scatter.tocsc()
-    scatter.sum_duplicates()
-    sparsity = ca.Sparsity(scatter.shape[0], scatter.shape[1], scatter.indptr.tolist(),
-                           scatter.indices.tolist())
-    return ca.DM(sparsity, scatter.data), pattern
+    Point i of interval I depends on control columns m = I d + r (r = 0..d) through the value
+    and slope coefficients; entry (a, b) of its Hessian adds w_i c_a(r) c_b(t) at the variables
+    of (joint a mod k, column m_r) and (joint b mod k, column m_t)."""
+    z, points = 2 * k, intervals * d
+    i = np.arange(points)
+    m = (i // d)[:, None] * d + np.arange(d + 1)[None, :]               # (P, d+1)
+    coef = np.stack([value[m, i[:, None]], slope[m, i[:, None]]])         # (2, P, d+1)
+    a = np.arange(z)
+    c = coef[(a >= k).astype(int)]                                       # (z, P, d+1)
+    index = (a % k)[:, None, None] + k * m[None, :, :]                    # (z, P, d+1)
+    rows = np.broadcast_to(index[:, None, :, :, None], (z, z, points, d + 1, d + 1))
+    cols = np.broadcast_to(index[None, :, :, None, :], (z, z, points, d + 1, d + 1))
+    coefs = quad[None, None, :, None, None] * c[:, None, :, :, None] * c[None, :, :, None, :]
+    sources = np.broadcast_to((a[:, None, None] + z * (i[None, None, :] * z + a[None, :, None]))
+                              [:, :, :, None, None], rows.shape)
+    keep = rows <= cols
+    size = k * (points + 1)
+    pattern, targets = _pattern_targets(rows[keep], cols[keep], size)
+    return _sparse_map(targets, sources[keep], coefs[keep], (pattern.nnz(), z * z * points)), pattern
 
 
 @cache
