@@ -38,16 +38,7 @@ def plan(problem: Problem) -> Result:
         targets[:, 1] = p.goal_position
         p = replace(p, goal=point_ik(kin, p.start, p.goal_position, p.active))
 
-    guesses = {}
-    nodes = np.linspace(0.0, 1.0, nlp.columns)
-    line = straight_line_ik(kin, p.start, p.goal, p.active, nodes)
-    if line is not None:
-        guesses["straight_line_ik"] = BezierPath.from_samples(line, p.degree)
-    guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
-    if p.multistart:
-        for name, via in via_point_guesses(p.start, p.goal, p.active, robot.lower, robot.upper).items():
-            guesses[name] = nlp.resample(via)
-
+    guesses = initial_guesses(p, nlp)
     bound = getattr(p.metric, "energy_lower_bound", None)
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
@@ -105,7 +96,7 @@ def plan(problem: Problem) -> Result:
         sqrt_energy=float(np.sqrt(max(energy(robot, p.metric, p.active, path), 0.0))),
         max_limit_violation_rad=limit_violation(robot, path),
     )
-    methods, paths = compare_methods(p, result)
+    methods, others = compare_methods(p, result)
     extras, trajectory = {"methods": methods}, None
     if obstacle_block is not None:
         extras["obstacles"] = obstacle_block
@@ -116,13 +107,28 @@ def plan(problem: Problem) -> Result:
     if p.timing is not None:
         trajectory = retime_problem_path(p, path)
         extras["timing"] = trajectory.summary()
-        for name, other in paths.items():
+        for name, other in others.items():
             methods[name]["duration_s"] = retime_problem_path(p, other).duration_s
         methods["collocation"]["duration_s"] = trajectory.duration_s
         if result.solved and not trajectory.solved:
             status, message = "failed", f"retiming failed: {trajectory.message}"
             result = replace(result, status=status, message=message)
-    return replace(result, extras=extras, alternatives=paths, trajectory=trajectory)
+    return replace(result, extras=extras, alternatives=others, trajectory=trajectory)
+
+
+def initial_guesses(problem: Problem, nlp) -> dict:
+    """The starts, in the order tried, as paths on the NLP's mesh: the straight line's inverse
+    kinematics (where it exists), the joint-linear path, and (with multistart) the via points."""
+    p, kin = problem, kinematics(problem.robot)
+    guesses = {}
+    line = straight_line_ik(kin, p.start, p.goal, p.active, np.linspace(0.0, 1.0, nlp.columns))
+    if line is not None:
+        guesses["straight_line_ik"] = BezierPath.from_samples(line, p.degree)
+    guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
+    if p.multistart:
+        vias = via_point_guesses(p.start, p.goal, p.active, p.robot.lower, p.robot.upper)
+        guesses.update({name: nlp.resample(via) for name, via in vias.items()})
+    return guesses
 
 
 MARGIN_ROUNDS = 4
