@@ -81,12 +81,17 @@ def clearances_expr(robot: Robot, q, obstacles_param, floor_param, n_obstacles: 
     return ca.vertcat(*out)
 
 
+def sphere_centres(robot: Robot, qs: np.ndarray) -> np.ndarray:
+    """Centres (3, len(qs), m) [m] of the moving link spheres at configurations qs (len, n)."""
+    centres_fn, m = link_spheres(robot)
+    return np.asarray(centres_fn(np.asarray(qs).T)).reshape(3, len(qs), m)
+
+
 def clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.ndarray:
     """Smallest clearance [m] at each configuration of qs (m, n); +inf without obstacles."""
     if obstacles.count == 0:
         return np.full(len(qs), np.inf)
-    centres_fn, m = link_spheres(robot)
-    c = np.asarray(centres_fn(np.asarray(qs).T)).reshape(3, len(qs), m)
+    c = sphere_centres(robot, qs)
     r = robot.collision_radius
     worst = np.full(len(qs), np.inf)
     for o_c, o_r in zip(obstacles.centers, obstacles.radii):

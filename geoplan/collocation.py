@@ -96,8 +96,7 @@ class CollocationNLP:
         start, goal, eps = ca.MX.sym("start", n), ca.MX.sym("goal", n), ca.MX.sym("eps")
         q_active = ca.mtimes(control, _sparse(value))
         v_active = ca.mtimes(control, _sparse(slope))
-        rest = [start[j] + ca.DM(s_points).T * (goal[j] - start[j]) for j in self.inactive]
-        q_rest = ca.vertcat(*rest) if rest else ca.MX(0, points)
+        q_rest = _moving_linearly(start, goal, self.inactive, s_points)
         args = (q_active, q_rest, v_active, ca.repmat(eps, 1, points))
         w = ca.DM(quad).T
         energy = ca.dot(w, value_of.map(points)(*args))
@@ -135,8 +134,7 @@ class CollocationNLP:
         if n_conditions:
             clear_value, clear_hessian = _clearance_functions(robot, self.active, n_obstacles, with_floor)
             q_check = ca.mtimes(control, _sparse(check_value))
-            rest = [start[j] + ca.DM(s_check).T * (goal[j] - start[j]) for j in self.inactive]
-            rest_check = ca.vertcat(*rest) if rest else ca.MX(0, len(s_check))
+            rest_check = _moving_linearly(start, goal, self.inactive, s_check)
             shared = (ca.repmat(ca.vec(obstacle_par), 1, len(s_check)), ca.repmat(floor, 1, len(s_check)),
                       ca.repmat(margin, 1, len(s_check)))
             constraints.append(ca.vec(clear_value.map(len(s_check))(q_check, rest_check, *shared)))
@@ -237,6 +235,12 @@ def full_configuration(q_a, q_rest, active: tuple[int, ...], n: int):
                         for j in range(n)])
 
 
+def _moving_linearly(start, goal, joints, s: np.ndarray):
+    """Rows of ``joints`` moving linearly from start to goal, at the columns s (MX)."""
+    rows = [start[j] + ca.DM(s).T * (goal[j] - start[j]) for j in joints]
+    return ca.vertcat(*rows) if rows else ca.MX(0, len(s))
+
+
 def _sparse(matrix: np.ndarray) -> ca.DM:
     """A constant matrix with its zeros left out of the sparsity pattern (ca.DM(array) keeps
     them, which makes every product with it look dense to CasADi's derivatives)."""
@@ -279,9 +283,7 @@ def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int
 
 def _value_scatter(check_value: np.ndarray, k: int, pattern: ca.Sparsity) -> ca.DM:
     """Map from stacked k x k Hessians in q_a at the checks into the pattern's nonzeros."""
-    size = pattern.size1()
-    rows_p, cols_p = pattern.get_triplet()
-    keys_p = np.array(cols_p) * size + np.array(rows_p)   # already in nonzero order
+    size, keys_p = pattern.size1(), _pattern_keys(pattern)
     targets, sources, coefs = [], [], []
     for c in range(check_value.shape[1]):
         m = np.flatnonzero(check_value[:, c])
@@ -316,9 +318,7 @@ def _end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, 
 def _block_scatter(pattern: ca.Sparsity, offset: int, k: int) -> ca.DM:
     """Map from a dense k x k block at rows and columns offset..offset+k (column-major) into the
     nonzeros of the upper-triangular ``pattern`` (its lower half dropped)."""
-    size = pattern.size1()
-    rows_p, cols_p = pattern.get_triplet()
-    keys_p = np.array(cols_p) * size + np.array(rows_p)
+    size, keys_p = pattern.size1(), _pattern_keys(pattern)
     rows, cols = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
     rows, cols = rows.ravel(order="F"), cols.ravel(order="F")
     keep = rows <= cols
@@ -334,6 +334,12 @@ def _sparse_map(targets: np.ndarray, sources: np.ndarray, coefs: np.ndarray,
     rows, cols = keys % shape[0], keys // shape[0]
     colind = np.searchsorted(cols, np.arange(shape[1] + 1))
     return ca.DM(ca.Sparsity(shape[0], shape[1], colind.tolist(), rows.tolist()), data)
+
+
+def _pattern_keys(pattern: ca.Sparsity) -> np.ndarray:
+    """col * size + row of each nonzero, in nonzero order (sorted): searchsorted finds a pair."""
+    rows, cols = pattern.get_triplet()
+    return np.array(cols) * pattern.size1() + np.array(rows)
 
 
 def _pattern_targets(rows: np.ndarray, cols: np.ndarray, size: int) -> tuple[ca.Sparsity, np.ndarray]:

@@ -27,11 +27,15 @@ def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndar
     return s, np.tile(w / pieces, pieces)
 
 
+def tool_speeds(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """|Jp(q) dq| for rows of configurations q (m, n) and their derivatives dq (m, n)."""
+    jac = np.asarray(kin.jacobian(q.T)).reshape(3, len(q), -1)
+    return np.linalg.norm(np.einsum("imj,mj->mi", jac, dq), axis=1)
+
+
 def end_effector_speeds(kin: Kinematics, path, s: np.ndarray) -> np.ndarray:
     """|dp/ds| [m per unit s] at s."""
-    q, dq = path(s), path(s, 1)
-    jac = np.asarray(kin.jacobian(q.T)).reshape(3, len(s), -1)
-    return np.linalg.norm(np.einsum("imj,mj->mi", jac, dq), axis=1)
+    return tool_speeds(kin, path(s), path(s, 1))
 
 
 def end_effector_length(kin: Kinematics, path) -> float:

@@ -161,11 +161,10 @@ def _solve_clear(nlp, problem: Problem, guess, eps: float, targets):
 
 def _margin(problem: Problem, path, nlp) -> float:
     """v_max * (largest gap between clearance checks) / 2 along ``path`` [m]."""
-    from .collision import link_spheres
+    from .collision import sphere_centres
 
     s = np.linspace(0.0, 1.0, problem.intervals * 20 + 1)
-    centres_fn, m = link_spheres(problem.robot)
-    c = np.asarray(centres_fn(path(s).T)).reshape(3, len(s), m)
+    c = sphere_centres(problem.robot, path(s))
     speed = np.linalg.norm(np.diff(c, axis=1), axis=0).max() / (s[1] - s[0])
     gap = 1.0 / (problem.intervals * (nlp.degree + 1)) * 1.5  # Gauss points are not uniform
     return 0.5 * speed * gap

@@ -150,6 +150,7 @@ def timing_figure(summary, traj_t, out: Path) -> None:
     from matplotlib import colormaps
 
     from .kinematics import kinematics
+    from .measures import tool_speeds
 
     timing = summary["timing"]
     t = traj_t["t"]
@@ -173,9 +174,7 @@ def timing_figure(summary, traj_t, out: Path) -> None:
     robot = _robot(summary)
     if robot is not None:
         kin = kinematics(robot)
-        q = _columns(traj_t, "q")
-        jac = np.asarray(kin.jacobian(q.T)).reshape(3, len(t), -1)
-        speed = np.linalg.norm(np.einsum("imj,mj->mi", jac, qd), axis=1)
+        speed = tool_speeds(kin, _columns(traj_t, "q"), qd)
         ax_s.plot(t, speed, color=COLORS["collocation"], lw=2, label=LABELS["collocation"])
         ax_s.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax_s.set_ylabel("end-effector speed [m/s]")

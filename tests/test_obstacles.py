@@ -7,7 +7,7 @@ import geoplan
 import oracle
 from conftest import ROOT, paper_document
 from geoplan.cli import main
-from geoplan.collision import clearance, link_spheres
+from geoplan.collision import clearance, sphere_centres
 from geoplan.robot import YOUBOT
 
 A, B = oracle.position(oracle.PAPER_START), oracle.position(oracle.PAPER_GOAL)
@@ -24,8 +24,7 @@ def test_no_link_sphere_enters_the_obstacle(avoided):
     assert avoided.solved
     s = np.linspace(0, 1, avoided.problem.intervals * 40 + 1)
     q = avoided.path(s)
-    centres_fn, m = link_spheres(YOUBOT)
-    c = np.asarray(centres_fn(q.T)).reshape(3, len(s), m)
+    c = sphere_centres(YOUBOT, q)
     gaps = np.linalg.norm(c - CENTER[:, None, None], axis=0) - RADIUS - YOUBOT.collision_radius
     assert gaps.min() >= 0.0
     assert (c[2] - YOUBOT.collision_radius + 0.1).min() >= 0.0
