@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .collision import link_spheres
+from .compiled import compiled
 from .path import BezierPath, bezier_basis
 from .robot import Robot
 
@@ -223,9 +224,10 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     z = ca.vertcat(q_a, v)
     hess, grad = ca.hessian(phi, z)
     inputs = [q_a, q_rest, v, eps]
-    return (ca.Function("point_value", inputs, [phi]),
-            ca.Function("point_gradient", inputs, [grad]),
-            ca.Function("point_hessian", inputs, [ca.densify(hess)]))
+    return compiled(ca.Function("point_value", inputs, [phi]),
+                    ca.Function("point_gradient", inputs, [grad]),
+                    ca.Function("point_hessian", inputs, [ca.densify(hess)]),
+                    differentiable=("point_value",))
 
 
 def full_configuration(q_a, q_rest, active: tuple[int, ...], n: int):

@@ -1,7 +1,8 @@
 """Forward kinematics by the product of exponentials, as CasADi expressions (eqs. 4-7, 12).
 
 Everything is symbolic (``casadi.SX``), so Jacobians and Christoffel symbols come by automatic
-differentiation. :func:`kinematics` builds the numeric functions of a robot once and caches them.
+differentiation. :func:`kinematics` builds the numeric functions of a robot once, compiled (see
+:mod:`geoplan.compiled`), and caches them.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .robot import Robot
 
 
@@ -80,10 +82,9 @@ def kinematics(robot: Robot) -> Kinematics:
     # Joint i's point moves with the joints before it.
     chain = [ca.DM(robot.points[0])] + [apply(frames[i - 1], robot.points[i])
                                         for i in range(1, robot.dof)] + [p]
-    return Kinematics(
-        robot=robot,
-        position=ca.Function("position", [q], [p]),
-        jacobian=ca.Function("jacobian", [q], [ca.jacobian(p, q)]),
-        pose=ca.Function("pose", [q], [g]),
-        chain=ca.Function("chain", [q], [ca.horzcat(*chain)]),
-    )
+    position, jacobian, pose, chain = compiled(
+        ca.Function("position", [q], [p]),
+        ca.Function("jacobian", [q], [ca.jacobian(p, q)]),
+        ca.Function("pose", [q], [g]),
+        ca.Function("chain", [q], [ca.horzcat(*chain)]))
+    return Kinematics(robot, position, jacobian, pose, chain)

@@ -109,9 +109,11 @@ METRICS = {"arc_length": ArcLength(), "joint_space": JointSpace(), "pose": Pose(
 
 @cache
 def metric_function(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
-    """Numeric G: full configuration q (n,) -> (k, k) matrix, built once."""
+    """Numeric G: full configuration q (n,) -> (k, k) matrix, built once and compiled."""
+    from .compiled import compiled
+
     q = ca.SX.sym("q", robot.dof)
-    return ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
+    return compiled(ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)]))[0]
 
 
 @cache
