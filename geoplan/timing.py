@@ -2,9 +2,10 @@
 
 The path is sampled densely and handed to toppra as a C2 cubic spline in s, with joint velocity
 and acceleration limits (and optionally joint torque limits through the inverse dynamics), zero
-path velocity at both ends, and the "ParametrizeConstAccel" output, which keeps to the limits
-where toppra's default overshoots them. Every output is verified here on a dense resample and the
-largest ratio of |value| / limit is reported; toppra's None on failure becomes a status.
+path velocity at both ends, and toppra's "ParametrizeConstAccel" output (evaluated here,
+vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
+verified on a dense resample and the largest ratio of |value| / limit is reported; toppra's
+failure becomes a status.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
 GRIDPOINTS = 401        # TOPP-RA's discretisation of s
-CHECK_SAMPLES = 5001    # dense resample on which limits are verified
+CHECK_SAMPLES = 2001    # dense resample on which limits are verified (5 per grid segment)
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 
 
@@ -108,20 +109,20 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
     ]
     if limits.torque is not None:
         constraints.append(_torque_constraint(torques, limits.torque))
-    solver = algorithm.TOPPRA(constraints, spline, gridpoints=np.linspace(0, 1, GRIDPOINTS),
-                              solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+    grid = np.linspace(0, 1, GRIDPOINTS)
+    solver = algorithm.TOPPRA(constraints, spline, gridpoints=grid, solver_wrapper="seidel")
     try:
-        out = solver.compute_trajectory(0, 0)
+        path_speed = solver.compute_parameterization(0, 0)[1]
     except Exception as error:  # toppra signals some infeasibilities by raising
-        out, reason = None, f"{error.__class__.__name__}: {error}"
+        path_speed, reason = None, f"{error.__class__.__name__}: {error}"
     else:
         reason = "no feasible parameterisation under these limits"
-    if out is None:
+    if path_speed is None or not np.all(np.isfinite(path_speed)):
         return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
                           limits=limits)
 
-    duration = float(out.duration)
-    evaluate = _evaluator(out)
+    evaluate = ConstantAcceleration(spline, grid, np.maximum(path_speed, 0.0))
+    duration = evaluate.duration
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
         times = np.delete(times, -2)
@@ -170,9 +171,27 @@ def _torque_constraint(torques, limit: np.ndarray):
     return VectorisedTorqueConstraint(None, np.column_stack([-limit, limit]), np.zeros(len(limit)))
 
 
-def _evaluator(trajectory):
-    """evaluate(t, order) of a toppra trajectory, t clipped to [0, duration]."""
-    def evaluate(t, order: int = 0) -> np.ndarray:
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, trajectory.duration)
-        return np.atleast_2d(trajectory(t, order))
-    return evaluate
+class ConstantAcceleration:
+    """q(t) along a path whose speed sdot(s) is given at gridpoints, with sddot constant between
+    them: toppra's "ParametrizeConstAccel" output, which keeps to the limits where its default
+    overshoots them, here vectorised. Called as evaluate(t, order) -> (len(t), n), t clipped to
+    [0, duration]."""
+
+    def __init__(self, path, s: np.ndarray, speed: np.ndarray):
+        self.path, self.s, self.speed = path, s, speed
+        ds = np.diff(s)
+        self.accel = (speed[1:] ** 2 - speed[:-1] ** 2) / (2 * ds)     # sddot on each segment
+        self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
+        self.duration = float(self.t[-1])
+
+    def __call__(self, t, order: int = 0) -> np.ndarray:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
+        dt, u = t - self.t[i], self.accel[i]
+        s = self.s[i] + dt * self.speed[i] + 0.5 * dt**2 * u
+        if order == 0:
+            return self.path(s)
+        sd = (self.speed[i] + dt * u)[:, None]
+        if order == 1:
+            return self.path(s, 1) * sd
+        return self.path(s, 2) * sd**2 + self.path(s, 1) * u[:, None]

@@ -169,3 +169,15 @@ def test_no_timing_section_plans_path_only():
     result = geoplan.plan(geoplan.problem_from_dict(
         {k: v for k, v in paper_document().items() if k != "timing"}))
     assert result.trajectory is None and "timing" not in result.summary()
+
+
+def test_vectorised_output_is_toppras_constant_acceleration(paper_trajectory):
+    """Our evaluation of the constant-acceleration output equals toppra's own (1e-15)."""
+    from toppra.parametrizer import ParametrizeConstAccel
+
+    ours = paper_trajectory.evaluate
+    theirs = ParametrizeConstAccel(ours.path, ours.s, ours.speed)
+    t = np.linspace(-0.1, paper_trajectory.duration_s + 0.1, 3001)
+    assert abs(theirs.duration - paper_trajectory.duration_s) <= 1e-15
+    for order in range(3):
+        assert np.abs(theirs(np.clip(t, 0, theirs.duration), order) - ours(t, order)).max() <= 1e-15
