@@ -50,13 +50,9 @@ class BezierPath:
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
         n_int, d = self.intervals, self.degree
         k = np.minimum((s * n_int).astype(int), n_int - 1)
-        tau = s * n_int - k
-        out = np.empty((len(s), self.dof))
-        for interval in np.unique(k):
-            rows = k == interval
-            basis = bezier_basis(d, tau[rows], order) * n_int**order
-            out[rows] = basis @ self.control[:, interval * d: interval * d + d + 1].T
-        return out
+        basis = bezier_basis(d, s * n_int - k, order) * n_int**order      # (m, d + 1)
+        blocks = self.control[:, k[:, None] * d + np.arange(d + 1)]         # (n, m, d + 1)
+        return np.einsum("mr,nmr->mn", basis, blocks)
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, degree: int) -> "BezierPath":
