@@ -19,7 +19,7 @@ PROBLEM_SUFFIXES = (".yaml", ".yml")
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # kill: clean up like Ctrl-C
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return args.command(args)
     except KeyboardInterrupt:
@@ -33,11 +33,22 @@ def main(argv: list[str] | None = None) -> int:
               "(set GEOPLAN_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+_interrupted = []  # a signal came: CasADi may swallow the KeyboardInterrupt raised inside IPOPT
 
 
 def _interrupt(signum, frame):
+    """Ctrl-C and kill: stop cleanly (SIGTERM like Ctrl-C), even when a solver ate the exception."""
+    _interrupted.append(signum)
     raise KeyboardInterrupt
+
+
+def _stop_if_interrupted() -> None:
+    if _interrupted:
+        raise KeyboardInterrupt
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -144,6 +155,7 @@ def _run(args) -> int:
         else:
             folder = Path(args.out or "results") / problem.name
         result = plan(problem)
+        _stop_if_interrupted()  # never write a result whose solve was cut short
         write_results(result, folder)
         summary = result.summary()
         if result.solved:

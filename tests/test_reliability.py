@@ -49,21 +49,21 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path, sig):
     """geoplan run DIR interrupted mid-run: exit 130, one line on stderr, every file left whole."""
     problems = tmp_path / "problems"
     problems.mkdir()
-    for i in range(6):
+    count = 40  # a plan takes a fraction of a second: enough of them to be caught mid-run
+    for i in range(count):
         doc = paper_document(name=f"p{i}", timing={"torque": True})
         (problems / f"p{i}.yaml").write_text(yaml.safe_dump(doc))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "geoplan.cli", "run", str(problems), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     deadline = time.monotonic() + 120
-    while not (out / "p0" / "summary.json").exists() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.3)  # somewhere inside the next problems
-    proc.send_signal(sig)
+    while not (out / "p1" / "summary.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(sig)  # somewhere inside the next problems
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130
     assert len(err.strip().splitlines()) == 1 and "interrupted" in err
-    assert not (out / "p5" / "summary.json").exists()  # it did stop early
+    assert not (out / f"p{count - 1}" / "summary.json").exists()  # it did stop early
     for folder in out.iterdir():
         _complete(folder)
 
