@@ -6,12 +6,18 @@ machine, then the shared library is loaded from the cache (``$GEOPLAN_CACHE``, e
 ``$XDG_CACHE_HOME/geoplan``, else ``~/.cache/geoplan``). Numbers are unchanged: the generated
 code performs the same IEEE operations in the same order.
 
-Without a C compiler, with an unwritable cache, or with ``GEOPLAN_JIT=0``, the functions are
-returned as they are, interpreted: slower, never different.
+Calling a CasADi function from Python costs 70-120 us of argument conversion, and turning a
+result of many columns into numpy about 40 ns per number: more than the compiled work itself.
+:func:`point_function` and :func:`batch_function` call the compiled code directly through ctypes,
+numpy arrays in and out, one point or many (a C loop over the points).
+
+Without a C compiler, with an unwritable cache, or with ``GEOPLAN_JIT=0``, the functions stay
+interpreted and those calls go through CasADi: slower, never different.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -20,8 +26,26 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 FLAGS = ("-O2", "-shared", "-fPIC")
+_LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
+
+# Appended to every library: evaluate one function at `count` points, input i of point k at
+# in_base[i] + k * in_stride[i] (stride 0: shared by all points), outputs likewise.
+_BATCH_LOOP = """
+CASADI_SYMBOL_EXPORT int geoplan_batch_{name}(const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w, const casadi_real** in_base, casadi_real** out_base,
+    const casadi_int* in_stride, const casadi_int* out_stride, casadi_int count) {{
+  casadi_int k, i;
+  for (k = 0; k < count; ++k) {{
+    for (i = 0; i < {n_in}; ++i) arg[i] = in_base[i] + k * in_stride[i];
+    for (i = 0; i < {n_out}; ++i) res[i] = out_base[i] + k * out_stride[i];
+    if ({name}(arg, res, iw, w, 0)) return 1;
+  }}
+  return 0;
+}}
+"""
 
 
 def cache_dir() -> Path:
@@ -33,10 +57,12 @@ def cache_dir() -> Path:
 
 
 def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = ()) -> tuple[ca.Function, ...]:
-    """``functions`` compiled together into one shared library (or unchanged, see the module).
+    """``functions`` compiled together into one shared library (or unchanged, see the module),
+    their outputs stored dense.
 
     Compiled functions have no derivatives, except those named in ``differentiable``, which get
     their first-order reverse mode (what an NLP solver's setup asks of its objective)."""
+    functions = tuple(_dense_outputs(f) for f in functions)
     compiler = shutil.which("cc") or shutil.which("gcc")
     if os.environ.get("GEOPLAN_JIT", "1") == "0" or compiler is None:
         return functions
@@ -45,15 +71,122 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = ()) -> t
         generator.add(function)
         if function.name() in differentiable:
             generator.add(function.reverse(1))  # found by ca.external under the name adj1_<name>
-    source = generator.dump()
+    source = generator.dump() + "".join(
+        _BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions)
     key = hashlib.sha256("\0".join((source, ca.__version__, *FLAGS)).encode()).hexdigest()[:20]
     library = cache_dir() / f"{functions[0].name()}_{key}.so"
     try:
         if not library.exists():
             _compile(compiler, source, library)
-        return tuple(ca.external(f.name(), str(library)) for f in functions)
+        externals = tuple(ca.external(f.name(), str(library)) for f in functions)
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return functions
+    for external in externals:
+        _LIBRARY_OF[id(external)] = (external, library)
+    return externals
+
+
+def point_function(function: ca.Function):
+    """``call(*inputs) -> list of outputs`` at one point, numpy arrays in and out (outputs shaped
+    as the function's). Not thread-safe: each returned callable owns its work arrays."""
+    if id(function) in _LIBRARY_OF:
+        return _NativeCall(function, _LIBRARY_OF[id(function)][1])
+    return lambda *inputs: [np.asarray(out) for out in function.call(list(inputs))]
+
+
+def batch_function(function: ca.Function):
+    """``call(*inputs) -> list of outputs`` at m points: input i is an (m, nnz_i) array, one row
+    per point (a matrix input flattened column-major), or a (nnz_i,) array that every point
+    shares; each output comes as (m, nnz) likewise. Not thread-safe (work arrays are owned)."""
+    if id(function) in _LIBRARY_OF:
+        return _NativeCall(function, _LIBRARY_OF[id(function)][1]).batch
+    return lambda *inputs: _casadi_batch(function, inputs)
+
+
+class _NativeCall:
+    """One compiled function called through ctypes with preallocated buffers."""
+
+    def __init__(self, function: ca.Function, library: Path):
+        self._library = ctypes.CDLL(str(library))  # kept: its code must stay loaded
+        name = function.name()
+        sizes = [ctypes.c_longlong() for _ in range(4)]  # casadi_int of the generated code
+        getattr(self._library, name + "_work")(*(ctypes.byref(size) for size in sizes))
+        n_arg, n_res, n_iw, n_w = (size.value for size in sizes)
+        self._nnz_in = [function.nnz_in(i) for i in range(function.n_in())]
+        self._nnz_out = [function.nnz_out(i) for i in range(function.n_out())]
+        self._inputs = [np.zeros(nnz) for nnz in self._nnz_in]
+        self._outputs = [np.zeros(nnz) for nnz in self._nnz_out]
+        self._shapes = [function.size_out(i) for i in range(function.n_out())]
+        self._iw, self._w = np.zeros(max(n_iw, 1), dtype=np.int64), np.zeros(max(n_w, 1))
+        self._arg = (ctypes.c_void_p * max(n_arg, 1))(*[a.ctypes.data for a in self._inputs])
+        self._res = (ctypes.c_void_p * max(n_res, 1))(*[r.ctypes.data for r in self._outputs])
+        self._call = getattr(self._library, name)
+        self._call.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        self._call.restype = ctypes.c_int
+        self._pointers = (self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, 0)
+        self._batch = getattr(self._library, "geoplan_batch_" + name)
+        self._batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_longlong]
+        self._batch.restype = ctypes.c_int
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        for buffer, value in zip(self._inputs, inputs):
+            buffer[:] = np.ravel(value, order="F")
+        if self._call(*self._pointers):
+            raise RuntimeError("compiled function failed")
+        return [out.reshape(shape, order="F").copy() for out, shape in zip(self._outputs, self._shapes)]
+
+    def batch(self, *inputs) -> list[np.ndarray]:
+        arrays = [np.ascontiguousarray(value, dtype=float) for value in inputs]
+        count = _points(arrays, self._nnz_in)
+        outputs = [np.empty((count, nnz)) for nnz in self._nnz_out]
+        in_base = (ctypes.c_void_p * len(arrays))(*[a.ctypes.data for a in arrays])
+        out_base = (ctypes.c_void_p * len(outputs))(*[o.ctypes.data for o in outputs])
+        in_stride = np.array([nnz if a.ndim == 2 else 0 for a, nnz in zip(arrays, self._nnz_in)],
+                             dtype=np.int64)
+        out_stride = np.array(self._nnz_out, dtype=np.int64)
+        if self._batch(self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, in_base,
+                       out_base, in_stride.ctypes.data, out_stride.ctypes.data, count):
+            raise RuntimeError("compiled function failed")
+        return outputs
+
+
+def _points(arrays: list[np.ndarray], nnz_in: list[int]) -> int:
+    """The number of points of a batch call, after checking every input's shape."""
+    count = max((len(a) for a in arrays if a.ndim == 2), default=1)
+    for a, nnz in zip(arrays, nnz_in):
+        if a.shape not in ((count, nnz), (nnz,)):
+            raise ValueError(f"input of shape {a.shape}: expected ({count}, {nnz}) or ({nnz},)")
+    return count
+
+
+def _casadi_batch(function: ca.Function, inputs) -> list[np.ndarray]:
+    """:func:`batch_function`'s contract through CasADi's own (interpreted) call."""
+    arrays = [np.asarray(value, dtype=float) for value in inputs]
+    count = _points(arrays, [function.nnz_in(i) for i in range(function.n_in())])
+    args = []
+    for i, a in enumerate(arrays):
+        rows, cols = function.size_in(i)
+        if a.ndim == 2:  # (m, rows * cols) -> rows x (cols * m), the points side by side
+            a = a.reshape(count, cols, rows).transpose(2, 0, 1).reshape(rows, count * cols)
+        else:
+            a = a.reshape(rows, cols, order="F")
+        args.append(a)
+    outputs = []
+    for i, out in enumerate(function.call(args)):
+        rows, cols = function.size_out(i)
+        out = np.asarray(out).reshape(rows, count, cols)
+        outputs.append(out.transpose(1, 2, 0).reshape(count, rows * cols))
+    return outputs
+
+
+def _dense_outputs(function: ca.Function) -> ca.Function:
+    """``function`` with its outputs stored dense (structural zeros included), as callers of
+    compiled code expect them."""
+    if all(function.sparsity_out(i).is_dense() for i in range(function.n_out())):
+        return function
+    inputs = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
+    outputs = [ca.densify(out) for out in function.call(inputs)]
+    return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
 
 
 def _compile(compiler: str, source: str, library: Path) -> None:

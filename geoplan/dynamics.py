@@ -18,7 +18,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled
+from .compiled import batch_function, compiled
 from .kinematics import apply, joint_frames
 from .robot import Robot
 
@@ -33,9 +33,12 @@ class Dynamics:
     mass_matrix: ca.Function        # q -> M (n, n) [kg m^2]
     inverse_dynamics: ca.Function   # (q, qd, qdd) -> tau (n,) [N m]
 
+    def __post_init__(self):
+        object.__setattr__(self, "_torques", batch_function(self.inverse_dynamics))
+
     def torques(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques (m, n) [N m] along samples (m, n) of position, velocity, acceleration."""
-        return np.asarray(self.inverse_dynamics(q.T, qd.T, qdd.T)).T
+        return self._torques(q, qd, qdd)[0]
 
 
 def link_inertia(robot: Robot, i: int) -> tuple[np.ndarray, np.ndarray]:

@@ -7,8 +7,8 @@ appears only when inactive joints move (they are interpolated linearly in s, whi
 on s explicitly); with inactive joints at rest it is exactly eq. 1.
 
 The flow is integrated by the Dormand-Prince 5(4) pair (the method of MATLAB's ODE45) with
-adaptive steps and its 4th-order dense output. The variational equation dS/ds = (df/dy) S is
-integrated alongside with the same steps, so S(1) is the exact derivative of the computed flow
+adaptive steps and its 4th-order dense output. On request the variational equation
+dS/ds = (df/dy) S is integrated alongside with the same steps, so S(1) is the exact derivative of the computed flow
 with respect to the initial velocity: the Jacobian Newton's method needs for the boundary-value
 problem (see :mod:`geoplan.shooting`).
 """
@@ -16,11 +16,12 @@ problem (see :mod:`geoplan.shooting`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 
 import casadi as ca
 import numpy as np
 
+from .compiled import batch_function, compiled, point_function
 from .robot import Robot
 
 # Dormand & Prince (1980) RK5(4)7M; dense output coefficients of Shampine (1986), as in scipy.
@@ -60,15 +61,43 @@ def _matrix_derivative(g: ca.SX, x: ca.SX) -> ca.SX:
     return ca.reshape(ca.jacobian(ca.vec(g), x), k, k)
 
 
-@dataclass(frozen=True)
 class GeodesicEquation:
-    """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`)."""
+    """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`).
 
-    robot: Robot
-    active: tuple[int, ...]
-    christoffel: ca.Function   # q (n,) -> (k, k*k): [Gamma^1 | Gamma^2 | ...]
-    rhs: ca.Function           # (y (2k,), s, start (n,), goal (n,)) -> y' (2k,)
-    step: ca.Function          # (y, S, s, h, start, goal) -> (y_new, S_new, error, stages (2k, 7))
+    ``rhs(y (2k,), s, start (n,), goal (n,)) -> y'`` is built at once; the integrator's steps and
+    the Christoffel symbols only when first used, each compiled (see geoplan.compiled)."""
+
+    def __init__(self, robot: Robot, metric, active: tuple[int, ...]):
+        self.robot, self.metric, self.active = robot, metric, tuple(active)
+        self._rhs_expr = _rhs_expression(robot, metric, self.active)
+        self.rhs = compiled(self._rhs_expr)[0]
+
+    @cached_property
+    def christoffel(self) -> ca.Function:
+        """q (n,) -> (k, k*k): [Gamma^1 | Gamma^2 | ...]."""
+        q = ca.SX.sym("q", self.robot.dof)
+        symbols = christoffel_symbols(self.robot, self.metric, self.active, q)
+        return ca.Function("christoffel", [q], [ca.horzcat(*symbols)])
+
+    @cached_property
+    def step(self) -> ca.Function:
+        """(y, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince step."""
+        return compiled(_dormand_prince_step(self._rhs_expr, sensitivity=False))[0]
+
+    @cached_property
+    def sensitivity_step(self) -> ca.Function:
+        """(y, S, s, h, start, goal) -> (y_new, S_new, error, stages): the step and dy/dv0's."""
+        return compiled(_dormand_prince_step(self._rhs_expr, sensitivity=True))[0]
+
+    @cached_property
+    def step_call(self):
+        """:attr:`step` as a fast numpy call (geoplan.compiled.point_function)."""
+        return point_function(self.step)
+
+    @cached_property
+    def sensitivity_step_call(self):
+        """:attr:`sensitivity_step` as a fast numpy call."""
+        return point_function(self.sensitivity_step)
 
     def christoffel_array(self, q: np.ndarray) -> np.ndarray:
         """Gamma[i, k, j] = Gamma^i_kj at q, shape (k, k, k)."""
@@ -79,20 +108,26 @@ class GeodesicEquation:
         """q_a'' - (the geodesic equation's acceleration) along ``path`` at s, (len(s), k)."""
         a = list(self.active)
         y = np.hstack([path(s)[:, a], path(s, 1)[:, a]])
-        acc = np.asarray(self.rhs(y.T, s[None, :], start, goal))[len(a):].T
+        acc = self._rhs_batch(y, s[:, None], start, goal)[0][:, len(a):]
         return path(s, 2)[:, a] - acc
+
+    @cached_property
+    def _rhs_batch(self):
+        return batch_function(self.rhs)
 
 
 @cache
 def geodesic_equation(robot: Robot, metric, active: tuple[int, ...]) -> GeodesicEquation:
     """The geodesic equation of ``metric`` on ``active`` joints, built once."""
+    return GeodesicEquation(robot, metric, active)
+
+
+def _rhs_expression(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
+    """y' = (v, q_a'') of the geodesic equation as an SX function of (y, s, start, goal)."""
     a = list(active)
     n, k = robot.dof, len(a)
     q_sym = ca.SX.sym("q", n)
     g = metric.inner_product_matrix(robot, q_sym, active)
-    christoffel = ca.Function("christoffel", [q_sym],
-                              [ca.horzcat(*christoffel_symbols(robot, metric, active, q_sym))])
-
     # Eq. 1 in its Euler-Lagrange form, the same equation at a fraction of the cost of all
     # k^3 symbols: G q_a'' = -(dG/ds) q_a' + 1/2 grad_a(q_a'^T G q_a'), where dG/ds includes the
     # motion of the inactive joints (tests check it against -Gamma(q_a', q_a')).
@@ -106,33 +141,36 @@ def geodesic_equation(robot: Robot, metric, active: tuple[int, ...]) -> Geodesic
     q = ca.vertcat(*[qa[a.index(j)] if j in a else start[j] + s * (goal[j] - start[j])
                      for j in range(n)])
     velocity = ca.vertcat(*[v[a.index(j)] if j in a else goal[j] - start[j] for j in range(n)])
-    acc = acceleration(q, v, velocity)
     y = ca.vertcat(qa, v)
-    rhs = ca.Function("geodesic_rhs", [y, s, start, goal], [ca.vertcat(v, acc)])
-    return GeodesicEquation(robot, tuple(active), christoffel, rhs,
-                            _dormand_prince_step(rhs, y, s, start, goal))
+    return ca.Function("geodesic_rhs", [y, s, start, goal], [ca.vertcat(v, acceleration(q, v, velocity))])
 
 
-def _dormand_prince_step(rhs: ca.Function, y, s, start, goal) -> ca.Function:
-    """One Dormand-Prince step of the state and of its sensitivity to the initial velocity."""
-    dim = y.shape[0]
+def _dormand_prince_step(rhs: ca.Function, sensitivity: bool) -> ca.Function:
+    """One Dormand-Prince step, and with ``sensitivity`` that of dy/dv0 (the variational
+    equation dS/ds = (df/dy) S). An MX function calling ``rhs`` and its tangent 7 times each,
+    so its generated code holds them once rather than inlined 7 times (seconds less of cc)."""
+    dim = rhs.size1_in(0)
     k = dim // 2
-    sens = ca.SX.sym("S", dim, k)
-    h = ca.SX.sym("h")
-    seeds = ca.SX.sym("seeds", dim, k)
-    tangent = ca.Function("rhs_tangent", [y, seeds, s, start, goal],
-                          [ca.jtimes(rhs(y, s, start, goal), y, seeds)])  # forward mode, k seeds
+    n = rhs.size1_in(2)
+    y, sens = ca.MX.sym("y", dim), ca.MX.sym("S", dim, k)
+    s, h, start, goal = ca.MX.sym("s"), ca.MX.sym("h"), ca.MX.sym("start", n), ca.MX.sym("goal", n)
+    y_sx, seeds, s_sx = ca.SX.sym("y", dim), ca.SX.sym("seeds", dim, k), ca.SX.sym("s")
+    start_sx, goal_sx = ca.SX.sym("start", n), ca.SX.sym("goal", n)
+    tangent = ca.Function("rhs_tangent", [y_sx, seeds, s_sx, start_sx, goal_sx],  # forward mode
+                          [ca.jtimes(rhs(y_sx, s_sx, start_sx, goal_sx), y_sx, seeds)])
     stages, sens_stages = [], []
     for i in range(7):
         yi = y + h * sum(_A[i][j] * stages[j] for j in range(i)) if i else y
-        si = sens + h * sum(_A[i][j] * sens_stages[j] for j in range(i)) if i else sens
-        si_s = s + _C[i] * h
-        stages.append(rhs(yi, si_s, start, goal))
-        sens_stages.append(tangent(yi, si, si_s, start, goal))
+        stages.append(rhs(yi, s + _C[i] * h, start, goal))
+        if sensitivity:
+            si = sens + h * sum(_A[i][j] * sens_stages[j] for j in range(i)) if i else sens
+            sens_stages.append(tangent(yi, si, s + _C[i] * h, start, goal))
     y_new = y + h * sum(_B[i] * stages[i] for i in range(7))
-    s_new = sens + h * sum(_B[i] * sens_stages[i] for i in range(7))
     error = h * sum(_E[i] * stages[i] for i in range(7))
-    return ca.Function("dopri_step", [y, sens, s, h, start, goal],
+    if not sensitivity:
+        return ca.Function("dopri_step", [y, s, h, start, goal], [y_new, error, ca.horzcat(*stages)])
+    s_new = sens + h * sum(_B[i] * sens_stages[i] for i in range(7))
+    return ca.Function("dopri_sensitivity_step", [y, sens, s, h, start, goal],
                        [y_new, s_new, error, ca.horzcat(*stages)])
 
 
@@ -146,7 +184,7 @@ class Flow:
     knots: np.ndarray           # (m + 1,) step boundaries in s
     states: np.ndarray          # (m + 1, 2k) y at the knots
     stages: np.ndarray          # (m, 2k, 7) Runge-Kutta stages of each step
-    sensitivity: np.ndarray     # (2k, k) dy(1)/dv(0)
+    sensitivity: np.ndarray | None  # (2k, k) dy(1)/dv(0), if it was integrated
     success: bool
     message: str
 
@@ -181,12 +219,13 @@ class Flow:
 
 def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
               goal: np.ndarray | None = None, rtol: float = 1e-10, atol: float = 1e-12,
-              max_steps: int = 20000) -> Flow:
+              max_steps: int = 20000, sensitivity: bool = False) -> Flow:
     """Integrate the geodesic from q(0) = start with q_a'(0) = velocity over s in [0, 1].
 
     start, goal: full configurations [rad] (goal only moves the inactive joints; default start);
-    velocity: (k,) initial q_a' [rad per unit s]. Never raises for numerical trouble: a Flow with
-    success False and the reason, holding what was integrated so far.
+    velocity: (k,) initial q_a' [rad per unit s]; ``sensitivity``: also integrate dy/dv0 (about
+    4 times the work). Never raises for numerical trouble: a Flow with success False and the
+    reason, holding what was integrated so far.
     """
     a = list(eq.active)
     start = np.asarray(start, dtype=float)
@@ -203,7 +242,10 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
             success, message = False, f"more than {max_steps} steps before s = 1 (stopped at s = {s:.6g})"
             break
         h = min(h, 1.0 - s)
-        y_new, s_new, error, kk = (np.asarray(z) for z in eq.step(y, sens, s, h, start, goal))
+        if sensitivity:
+            y_new, s_new, error, kk = eq.sensitivity_step_call(y, sens, s, h, start, goal)
+        else:
+            (y_new, error, kk), s_new = eq.step_call(y, s, h, start, goal), None
         y_new = y_new.ravel()
         scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
         norm = np.sqrt(np.mean((error.ravel() / scale) ** 2))
@@ -231,7 +273,7 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
         states.append(states[0])
         stages.append(np.zeros((2 * k, 7)))
     return Flow(tuple(eq.active), start, goal, np.array(knots), np.array(states),
-                np.array(stages), sens, success, message)
+                np.array(stages), sens if sensitivity else None, success, message)
 
 
 def _initial_step(y: np.ndarray, f: np.ndarray, rtol: float, atol: float) -> float:

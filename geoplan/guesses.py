@@ -7,9 +7,13 @@ starting IPOPT there makes the planner find the straight line whenever it exists
 
 from __future__ import annotations
 
+from functools import cache
+
+import casadi as ca
 import numpy as np
 
-from .kinematics import Kinematics
+from .compiled import compiled, point_function
+from .kinematics import Kinematics, tool_pose
 
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
 SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
@@ -25,8 +29,7 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
     kinematics branch than the goal's. With redundant joints the end's self-motion to the goal is
     blended in linearly (a guess, no longer exactly on the line).
     """
-    a = list(active)
-    robot = kin.robot
+    robot, step = kin.robot, _newton_step(kin.robot, tuple(active))
     p0 = np.asarray(kin.position(start)).ravel()
     p1 = np.asarray(kin.position(goal)).ravel()
     q = np.asarray(start, dtype=float).copy()
@@ -40,19 +43,20 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
         q[inactive] = start[inactive] + sm * (goal[inactive] - start[inactive])
         target = p0 + sm * (p1 - p0)
         for _ in range(30):
-            residual = target - np.asarray(kin.position(q)).ravel()
-            if np.linalg.norm(residual) < IK_TOLERANCE:
+            q_next, residual = step(q, target)
+            if residual[0, 0] < IK_TOLERANCE:
                 break
-            jac = np.asarray(kin.jacobian(q))[:, a]
-            q[a] += np.linalg.lstsq(jac, residual, rcond=None)[0]
+            q = q_next.ravel()
+            if not np.all(np.isfinite(q)):
+                return None
         else:
             return None
-        jac = np.asarray(kin.jacobian(q))[:, a]
-        if np.linalg.svd(jac, compute_uv=False).min(initial=np.inf) < SINGULAR_VALUE_MIN:
-            return None
-        if np.any(q < robot.lower) or np.any(q > robot.upper):
-            return None
         out[m] = q
+    jac = kin.jacobian_many(out)[:, :, list(active)]
+    if np.linalg.svd(jac, compute_uv=False).min(initial=np.inf) < SINGULAR_VALUE_MIN:
+        return None
+    if np.any(out < robot.lower) or np.any(out > robot.upper):
+        return None
     miss = goal - out[-1]
     if len(active) <= 3 and np.abs(miss).max() > 1e-6:
         return None  # the line leads to another inverse-kinematics branch than the goal's
@@ -64,16 +68,36 @@ def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
              active: tuple[int, ...]) -> np.ndarray:
     """A configuration near ``seed`` putting the tool at ``target`` [m] by moving the active
     joints (least-squares Newton steps); ``seed`` itself when Newton fails or leaves the limits."""
-    a, robot = list(active), kin.robot
+    robot, step = kin.robot, _newton_step(kin.robot, tuple(active))
     q = np.asarray(seed, dtype=float).copy()
     for _ in range(50):
-        residual = target - np.asarray(kin.position(q)).ravel()
-        if np.linalg.norm(residual) < IK_TOLERANCE:
+        q_next, residual = step(q, target)
+        if residual[0, 0] < IK_TOLERANCE:
             inside = np.all(q >= robot.lower) and np.all(q <= robot.upper)
             return q if inside else np.asarray(seed, dtype=float)
-        step = np.linalg.lstsq(np.asarray(kin.jacobian(q))[:, a], residual, rcond=None)[0]
-        q[a] += step / max(1.0, np.abs(step).max() / 0.5)  # at most 0.5 rad a step
+        delta = q_next.ravel() - q
+        if not np.all(np.isfinite(delta)):
+            break
+        q = q + delta / max(1.0, np.abs(delta).max() / 0.5)  # at most 0.5 rad a step
     return np.asarray(seed, dtype=float)
+
+
+@cache
+def _newton_step(robot, active: tuple[int, ...]):
+    """step(q (n,), target (3,)) -> (q + dq, |target - p(q)|) [rad, m]: a Gauss-Newton step on the
+    active joints, the least-norm one when they are redundant; compiled, called natively."""
+    a = list(active)
+    q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
+    p = tool_pose(robot, q)[:3, 3]
+    jac = ca.jacobian(p, q)[:, a]
+    residual = target - p
+    if len(a) >= 3:
+        dq = ca.mtimes(jac.T, ca.solve(ca.mtimes(jac, jac.T), residual))
+    else:
+        dq = ca.solve(ca.mtimes(jac.T, jac), ca.mtimes(jac.T, residual))
+    q_next = ca.vertcat(*[q[j] + dq[a.index(j)] if j in a else q[j] for j in range(robot.dof)])
+    function = ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)])
+    return point_function(compiled(function)[0])
 
 
 def via_point_guesses(start: np.ndarray, goal: np.ndarray, active: tuple[int, ...],

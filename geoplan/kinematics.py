@@ -13,7 +13,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled
+from .compiled import batch_function, compiled
 from .robot import Robot
 
 
@@ -63,9 +63,18 @@ class Kinematics:
     pose: ca.Function           # q -> g_st, (4, 4)
     chain: ca.Function          # q -> (3, n + 1) joint points then tool point [m], for drawing
 
+    def __post_init__(self):
+        object.__setattr__(self, "_positions", batch_function(self.position))
+        object.__setattr__(self, "_jacobians", batch_function(self.jacobian))
+
     def position_many(self, qs: np.ndarray) -> np.ndarray:
         """End-effector positions (m, 3) [m] of configurations qs (m, n)."""
-        return np.asarray(self.position(np.asarray(qs).T)).T
+        return self._positions(np.atleast_2d(qs))[0]
+
+    def jacobian_many(self, qs: np.ndarray) -> np.ndarray:
+        """Position Jacobians dp/dq (m, 3, n) [m/rad] at configurations qs (m, n)."""
+        qs = np.atleast_2d(qs)
+        return self._jacobians(qs)[0].reshape(len(qs), -1, 3).transpose(0, 2, 1)
 
     def chain_points(self, q: np.ndarray) -> np.ndarray:
         """(n + 1, 3) positions of every joint's point and of the tool [m] at q."""

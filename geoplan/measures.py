@@ -11,7 +11,7 @@ import numpy as np
 
 from .collocation import gauss_legendre
 from .kinematics import Kinematics
-from .metrics import metric_function
+from .metrics import metric_batch
 from .path import BezierPath
 
 QUADRATURE_POINTS = 8
@@ -29,8 +29,7 @@ def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndar
 
 def tool_speeds(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """|Jp(q) dq| for rows of configurations q (m, n) and their derivatives dq (m, n)."""
-    jac = np.asarray(kin.jacobian(q.T)).reshape(3, len(q), -1)
-    return np.linalg.norm(np.einsum("imj,mj->mi", jac, dq), axis=1)
+    return np.linalg.norm(np.einsum("mij,mj->mi", kin.jacobian_many(q), dq), axis=1)
 
 
 def end_effector_speeds(kin: Kinematics, path, s: np.ndarray) -> np.ndarray:
@@ -46,9 +45,9 @@ def end_effector_length(kin: Kinematics, path) -> float:
 
 def _squared_speeds(robot, metric, active, path, s) -> np.ndarray:
     q, v = path(s), path(s, 1)[:, list(active)]
-    g = np.asarray(metric_function(robot, metric, active)(q.T))
-    g = g.reshape(len(active), len(s), len(active))
-    return np.einsum("mi,imj,mj->m", v, g, v)
+    k = len(active)
+    g = metric_batch(robot, metric, active)(q)[0].reshape(len(s), k, k)  # symmetric: order moot
+    return np.einsum("mi,mij,mj->m", v, g, v)
 
 
 def energy(robot, metric, active: tuple[int, ...], path) -> float:

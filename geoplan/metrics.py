@@ -117,6 +117,14 @@ def metric_function(robot: Robot, metric, active: tuple[int, ...]) -> ca.Functio
 
 
 @cache
+def metric_batch(robot: Robot, metric, active: tuple[int, ...]):
+    """G at many configurations: call(qs (m, n)) -> [(m, k * k)] (see compiled.batch_function)."""
+    from .compiled import batch_function
+
+    return batch_function(metric_function(robot, metric, active))
+
+
+@cache
 def structural_rank(robot: Robot, metric, active: tuple[int, ...]) -> int:
     """The largest rank of G at 8 seeded random configurations inside the limits: the rank G has
     almost everywhere (3 for the youBot's arc length with any number of active joints)."""

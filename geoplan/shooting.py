@@ -3,7 +3,8 @@
 :func:`shoot` integrates the geodesic equation from q(0) and q_a'(0), as the paper does with ODE45.
 :func:`solve_shooting` finds q_a'(0) so that the geodesic reaches the goal, by Newton's method on
 q_a(1; v0) - goal_a with the exact sensitivity dq_a(1)/dv0 of the computed flow, halving the step
-while the miss does not shrink.
+while the miss does not shrink. The sensitivity costs about four plain integrations, so it is
+kept for the next step (a chord step) while the miss falls at least tenfold per step.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from .geodesic import Flow, geodesic_equation, integrate
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
 MAX_ITERATIONS = 30
 STEP_BUDGET = 4000           # integration steps over all of Newton's attempts (~50 per attempt)
+CHORD_CONTRACTION = 0.1      # a step that cuts the miss less than tenfold renews the Jacobian
 
 
 @dataclass(frozen=True)
@@ -67,8 +69,9 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
 
     budget = [STEP_BUDGET]
 
-    def attempt(velocity):
-        flow = integrate(eq, start, velocity, goal, rtol=rtol, atol=atol, max_steps=budget[0])
+    def attempt(velocity, sensitivity=False):
+        flow = integrate(eq, start, velocity, goal, rtol=rtol, atol=atol, max_steps=budget[0],
+                         sensitivity=sensitivity)
         budget[0] -= len(flow.knots) - 1
         miss = flow.states[-1][:k] - goal[a] if flow.success else np.full(k, np.inf)
         return flow, miss
@@ -79,7 +82,7 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
             break
         v0 = v0 / 2
         flow, miss = attempt(v0)
-    iterations, message = 0, ""
+    iterations, message, jac = 0, "", None
     while True:
         error = float(np.abs(miss).max())
         if flow.success and error <= ENDPOINT_TOLERANCE:
@@ -91,7 +94,11 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
         if iterations >= MAX_ITERATIONS:
             status, message = "failed", f"Newton did not converge in {MAX_ITERATIONS} iterations"
             break
-        jac = flow.sensitivity[:k]
+        if jac is None:  # the same flow again, with its sensitivity
+            flow, miss = attempt(v0, sensitivity=True)
+            if not flow.success:
+                continue
+            jac = flow.sensitivity[:k]
         try:
             step = np.linalg.solve(jac, miss)
         except np.linalg.LinAlgError:
@@ -111,6 +118,8 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
             message = (f"gave up after {STEP_BUDGET} integration steps in {iterations} Newton "
                        "iterations (the geodesic equation is stiff or singular near this path)")
             break
+        if np.abs(trial_miss).max() > CHORD_CONTRACTION * error:
+            jac = None
         v0, flow, miss = v0 - step, trial_flow, trial_miss
     return ShootingResult(status, message, flow, v0, float(np.abs(miss).max()), iterations,
                           time.perf_counter() - clock)

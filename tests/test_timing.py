@@ -101,9 +101,10 @@ def test_duration_is_time_optimal(paper_result, which):
     assert abs(traj.duration_s / reference - 1) <= 0.01
 
 
-def test_trajectory_csv(tmp_path):
+def test_trajectory_csv(tmp_path, paper_trajectory):
     """Header, last row at the final time, and positions differenced agree with the velocity
-    columns (trapezoid rule, 1e-3 relative to the peak speed)."""
+    columns by the trapezoid rule's own bound: where q'' ranges over W within a step of dt,
+    |dq/dt - mean(q')| <= W dt / 8 (W from the trajectory evaluated at 41 points in each step)."""
     assert main(["run", str(PAPER_FILE), "--out", str(tmp_path)]) == 0
     table = np.genfromtxt(tmp_path / "trajectory.csv", delimiter=",", names=True)
     names = ["t"] + [f"{p}{j}" for p in ("q", "qd", "qdd") for j in range(1, 6)]
@@ -111,11 +112,15 @@ def test_trajectory_csv(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert table["t"][-1] == pytest.approx(summary["timing"]["duration_s"], abs=1e-12)
     assert np.allclose(np.diff(table["t"])[:-1], 0.01, atol=1e-12)
+    t = table["t"]
+    inner = t[:-1, None] + np.linspace(0, 1, 41)[None, :] * np.diff(t)[:, None]
+    qdd = paper_trajectory.evaluate(inner.ravel(), 2).reshape(len(t) - 1, 41, 5)
+    spread = qdd.max(axis=1) - qdd.min(axis=1)                       # W of each step and joint
     for j in range(1, 6):
-        q, qd, t = table[f"q{j}"], table[f"qd{j}"], table["t"]
+        q, qd = table[f"q{j}"], table[f"qd{j}"]
         diff = np.diff(q) / np.diff(t)
         mean = (qd[1:] + qd[:-1]) / 2
-        assert np.abs(diff - mean).max() <= 1e-3 * max(np.abs(qd).max(), 1e-9) + 1e-12
+        assert np.all(np.abs(diff - mean) <= spread[:, j - 1] * np.diff(t) / 8 + 1e-9)
 
 
 def test_durations_of_every_method(paper_result):

@@ -1,0 +1,42 @@
+"""Compiled functions: the same numbers as CasADi's own evaluation, one point or many."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from geoplan import compiled as jit
+
+
+def _function(name):
+    """A function with a vector and a matrix input, a sparse and a matrix output."""
+    x, m = ca.SX.sym("x", 3), ca.SX.sym("m", 2, 3)
+    return ca.Function(name, [x, m], [ca.vertcat(ca.sin(x[0]) * x[1], 0, x[2] ** 2), ca.mtimes(m, x) * m[0, 1]])
+
+
+@pytest.mark.parametrize("jit_on", [True, False])
+def test_point_and_batch_calls_equal_casadi(monkeypatch, jit_on):
+    """Compiled (or, with GEOPLAN_JIT=0, interpreted) calls agree with CasADi to 0 ulp, a shared
+    input broadcast to every point and matrices flattened column-major."""
+    monkeypatch.setenv("GEOPLAN_JIT", "1" if jit_on else "0")
+    reference = _function(f"probe_{int(jit_on)}")
+    (function,) = jit.compiled(reference)
+    assert (id(function) in jit._LIBRARY_OF) == jit_on
+    rng = np.random.default_rng(0)
+    xs, m = rng.normal(size=(7, 3)), rng.normal(size=(2, 3))
+    batch = jit.batch_function(function)(xs, m.ravel(order="F"))
+    point = jit.point_function(function)
+    for k, x in enumerate(xs):
+        expected = [np.asarray(out) for out in reference(x, m)]
+        got = point(x, m)
+        for e, g, b in zip(expected, got, batch):
+            assert g.shape == e.shape and np.array_equal(g, e)
+            assert np.array_equal(b[k], e.ravel(order="F"))
+
+
+@pytest.mark.parametrize("jit_on", [True, False])
+def test_batch_rejects_wrong_shapes(monkeypatch, jit_on):
+    """An input neither (m, nnz) nor (nnz,) is refused with the shapes named."""
+    monkeypatch.setenv("GEOPLAN_JIT", "1" if jit_on else "0")
+    (function,) = jit.compiled(_function(f"probe_shapes_{int(jit_on)}"))
+    with pytest.raises(ValueError, match=r"expected"):
+        jit.batch_function(function)(np.zeros((4, 2)), np.zeros(6))
