@@ -12,46 +12,48 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled, point_function
+from .compiled import batch_function, compiled, point_function
 from .kinematics import Kinematics, tool_pose
 
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
 SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
+CONTINUATION = 5           # every 5th sample is continued from the last, the rest solved at once
 
 
 def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
                      active: tuple[int, ...], s: np.ndarray) -> np.ndarray | None:
     """Configurations (len(s), n) that put the end-effector on the line at s, or None if there are none.
 
-    Newton's method on the active joints at each s in turn, continued from the previous sample
-    (least-squares steps, so redundant joints move as little as possible). None when a sample does
-    not converge, leaves the joint limits, comes near a singularity or ends on another inverse
-    kinematics branch than the goal's. With redundant joints the end's self-motion to the goal is
-    blended in linearly (a guess, no longer exactly on the line).
+    Newton's method on the active joints, continued from the start along every CONTINUATION-th
+    sample in turn (least-squares steps, so redundant joints move as little as possible); the
+    samples between are then solved all at once from the interpolated configurations. None
+    when a sample does not converge, leaves the joint limits, comes near a singularity or ends on
+    another inverse kinematics branch than the goal's. With redundant joints the end's
+    self-motion to the goal is blended in linearly (a guess, no longer exactly on the line).
     """
-    robot, step = kin.robot, _newton_step(kin.robot, tuple(active))
-    p0 = np.asarray(kin.position(start)).ravel()
-    p1 = np.asarray(kin.position(goal)).ravel()
+    robot = kin.robot
+    step, steps = _newton_step(robot, tuple(active))
+    s = np.asarray(s, dtype=float)
+    p0, p1 = kin.position_many(np.stack([start, goal]))
+    inactive = [j for j in range(robot.dof) if j not in active]
+    knots = np.unique(np.append(np.arange(0, len(s), CONTINUATION), len(s) - 1))
     q = np.asarray(start, dtype=float).copy()
     previous = q.copy()
-    out = np.empty((len(s), robot.dof))
-    inactive = [j for j in range(robot.dof) if j not in active]
-    for m, sm in enumerate(s):
+    solved = np.empty((len(knots), robot.dof))
+    for m, sm in enumerate(s[knots]):
         guess = 2 * q - previous if m > 1 else q.copy()
         previous = q
         q = guess
         q[inactive] = start[inactive] + sm * (goal[inactive] - start[inactive])
-        target = p0 + sm * (p1 - p0)
-        for _ in range(30):
-            q_next, residual = step(q, target)
-            if residual[0, 0] < IK_TOLERANCE:
-                break
-            q = q_next.ravel()
-            if not np.all(np.isfinite(q)):
-                return None
-        else:
+        q = _newton(lambda x, t: [out.ravel() for out in step(x, t)], q, p0 + sm * (p1 - p0))
+        if q is None:
             return None
-        out[m] = q
+        solved[m] = q
+    guess = np.column_stack([np.interp(s, s[knots], solved[:, j]) for j in range(robot.dof)])
+    out = _newton(lambda x, t: [out.reshape(x.shape[0], -1) for out in steps(x, t)], guess,
+                  p0 + s[:, None] * (p1 - p0))
+    if out is None:
+        return None
     jac = kin.jacobian_many(out)[:, :, list(active)]
     if np.linalg.svd(jac, compute_uv=False).min(initial=np.inf) < SINGULAR_VALUE_MIN:
         return None
@@ -61,14 +63,27 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
     if len(active) <= 3 and np.abs(miss).max() > 1e-6:
         return None  # the line leads to another inverse-kinematics branch than the goal's
     # Redundant joints: the line's end differs from the goal by a self-motion; blend it in.
-    return out + np.asarray(s)[:, None] * miss
+    return out + s[:, None] * miss
+
+
+def _newton(step, q: np.ndarray, target: np.ndarray, iterations: int = 30) -> np.ndarray | None:
+    """Iterate step(q, target) -> (q_next, |residual at q|) until every residual is below the
+    tolerance; q and target one configuration (n,), (3,) or many (m, n), (m, 3). None if not."""
+    for _ in range(iterations):
+        q_next, residual = step(q, target)
+        if np.all(residual < IK_TOLERANCE):
+            return q
+        if not np.all(np.isfinite(q_next)):
+            return None
+        q = q_next
+    return None
 
 
 def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
              active: tuple[int, ...]) -> np.ndarray:
     """A configuration near ``seed`` putting the tool at ``target`` [m] by moving the active
     joints (least-squares Newton steps); ``seed`` itself when Newton fails or leaves the limits."""
-    robot, step = kin.robot, _newton_step(kin.robot, tuple(active))
+    robot, step = kin.robot, _newton_step(kin.robot, tuple(active))[0]
     q = np.asarray(seed, dtype=float).copy()
     for _ in range(50):
         q_next, residual = step(q, target)
@@ -85,7 +100,8 @@ def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
 @cache
 def _newton_step(robot, active: tuple[int, ...]):
     """step(q (n,), target (3,)) -> (q + dq, |target - p(q)|) [rad, m]: a Gauss-Newton step on the
-    active joints, the least-norm one when they are redundant; compiled, called natively."""
+    active joints, the least-norm one when they are redundant; compiled, called natively at one
+    point and (the second function) at many."""
     a = list(active)
     q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
     p = tool_pose(robot, q)[:3, 3]
@@ -96,8 +112,8 @@ def _newton_step(robot, active: tuple[int, ...]):
     else:
         dq = ca.solve(ca.mtimes(jac.T, jac), ca.mtimes(jac.T, residual))
     q_next = ca.vertcat(*[q[j] + dq[a.index(j)] if j in a else q[j] for j in range(robot.dof)])
-    function = ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)])
-    return point_function(compiled(function)[0])
+    function = compiled(ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)]))[0]
+    return point_function(function), batch_function(function)
 
 
 def via_point_guesses(start: np.ndarray, goal: np.ndarray, active: tuple[int, ...],

@@ -76,13 +76,13 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
         miss = flow.states[-1][:k] - goal[a] if flow.success else np.full(k, np.inf)
         return flow, miss
 
-    flow, miss = attempt(v0)
+    flow, miss = attempt(v0, sensitivity=True)
     for _ in range(10):  # a guess that runs into a singularity: shorten it until it integrates
         if flow.success or budget[0] <= 0:
             break
         v0 = v0 / 2
-        flow, miss = attempt(v0)
-    iterations, message, jac = 0, "", None
+        flow, miss = attempt(v0, sensitivity=True)
+    iterations, message, jac = 0, "", flow.sensitivity[:k] if flow.success else None
     while True:
         error = float(np.abs(miss).max())
         if flow.success and error <= ENDPOINT_TOLERANCE:
