@@ -15,6 +15,9 @@ built NLP serves every problem with the same robot, metric, active joints and me
 
 from __future__ import annotations
 
+import contextlib
+import io
+import sys
 import time
 from dataclasses import dataclass
 from functools import cache
@@ -186,8 +189,12 @@ class CollocationNLP:
                                  obstacle_par.ravel(order="F"), [floor, margin]])
         lbg = np.zeros(ends + self.obstacle_constraints)
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
-        out = self.solver(x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
-                          ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+        with contextlib.redirect_stderr(io.StringIO()) as said:  # CasADi writes through sys.stderr
+            out = self.solver(x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
+                              ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+        if "KeyboardInterruptException" in said.getvalue():
+            raise KeyboardInterrupt  # Ctrl-C inside IPOPT: CasADi stopped the solve and ate it
+        sys.stderr.write(said.getvalue())
         wall = time.perf_counter() - clock
         stats = self.solver.stats()
         control = np.empty((self.robot.dof, self.columns))
