@@ -130,7 +130,7 @@ class _NativeCall:
 
     def __call__(self, *inputs) -> list[np.ndarray]:
         for buffer, value in zip(self._inputs, inputs):
-            buffer[:] = np.ravel(value, order="F")
+            buffer[:] = value.ravel(order="F") if np.ndim(value) > 1 else value
         if self._call(*self._pointers):
             raise RuntimeError("compiled function failed")
         return [out.reshape(shape, order="F").copy() for out, shape in zip(self._outputs, self._shapes)]

@@ -15,6 +15,7 @@ problem (see :mod:`geoplan.shooting`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cache, cached_property
 
@@ -247,9 +248,9 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
         else:
             (y_new, error, kk), s_new = eq.step_call(y, s, h, start, goal), None
         y_new = y_new.ravel()
-        scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
-        norm = np.sqrt(np.mean((error.ravel() / scale) ** 2))
-        if not np.isfinite(norm) or not np.all(np.isfinite(y_new)):
+        scaled = error.ravel() / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
+        norm = math.sqrt(scaled @ scaled / len(scaled))
+        if not math.isfinite(norm) or not math.isfinite(y_new.sum()):
             h *= 0.1
             if h < 1e-14:
                 success, message = False, (f"the geodesic equation is singular near s = {s:.6g} "

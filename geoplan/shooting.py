@@ -88,6 +88,9 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
         if flow.success and error <= ENDPOINT_TOLERANCE:
             status, message = "solved", f"Newton converged in {iterations} iterations"
             break
+        if not flow.success and budget[0] <= 0:
+            status, message = "failed", _gave_up(iterations)
+            break
         if not flow.success:
             status, message = "failed", f"integration failed: {flow.message}"
             break
@@ -114,12 +117,15 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
             status, message = "failed", "Newton's step did not reduce the miss (diverging)"
             break
         if budget[0] <= 0:
-            status = "failed"
-            message = (f"gave up after {STEP_BUDGET} integration steps in {iterations} Newton "
-                       "iterations (the geodesic equation is stiff or singular near this path)")
+            status, message = "failed", _gave_up(iterations)
             break
         if np.abs(trial_miss).max() > CHORD_CONTRACTION * error:
             jac = None
         v0, flow, miss = v0 - step, trial_flow, trial_miss
     return ShootingResult(status, message, flow, v0, float(np.abs(miss).max()), iterations,
                           time.perf_counter() - clock)
+
+
+def _gave_up(iterations: int) -> str:
+    return (f"gave up after {STEP_BUDGET} integration steps in {iterations} Newton iterations "
+            "(the geodesic equation is stiff or singular near this path)")
