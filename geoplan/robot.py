@@ -14,7 +14,8 @@ import numpy as np
 
 @dataclass(frozen=True, eq=False)
 class Robot:
-    """A serial arm of n revolute joints; compared by identity, so it can key caches."""
+    """A serial arm of n revolute joints. Compared and hashed by value (everything but ``notes``),
+    so it keys the caches of built functions, also as a copy sent to a worker process."""
 
     name: str
     axes: np.ndarray            # (n, 3) unit axis omega_i of each joint at theta = 0
@@ -30,6 +31,18 @@ class Robot:
     link_radius: float = 0.03   # [m] radius of the cylinder each link is modelled as (inertia)
     collision_radius: float = 0.04  # [m] radius of the spheres that cover each link (obstacles)
     notes: dict = field(default_factory=dict)
+
+    def _value(self) -> tuple:
+        arrays = (self.axes, self.points, self.home, self.lower, self.upper, self.velocity_limits,
+                  self.acceleration_limits, self.torque_limits, self.masses, self.centers_of_mass)
+        return (self.name, self.link_radius, self.collision_radius) + tuple(
+            None if a is None else (np.shape(a), np.asarray(a, dtype=float).tobytes()) for a in arrays)
+
+    def __eq__(self, other) -> bool:
+        return self is other or (isinstance(other, Robot) and self._value() == other._value())
+
+    def __hash__(self) -> int:
+        return hash(self._value())
 
     @property
     def dof(self) -> int:
