@@ -19,7 +19,9 @@ PROBLEM_SUFFIXES = (".yaml", ".yml")
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    from .batch import install_interrupt_handlers
+
+    previous = install_interrupt_handlers()
     try:
         return args.command(args)
     except KeyboardInterrupt:
@@ -37,20 +39,6 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(sig, handler)
 
 
-_interrupted = []  # a signal came: CasADi may swallow the KeyboardInterrupt raised inside IPOPT
-
-
-def _interrupt(signum, frame):
-    """Ctrl-C and kill: stop cleanly (SIGTERM like Ctrl-C), even when a solver ate the exception."""
-    _interrupted.append(signum)
-    raise KeyboardInterrupt
-
-
-def _stop_if_interrupted() -> None:
-    if _interrupted:
-        raise KeyboardInterrupt
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="geoplan", description="Plan shortest robot-arm paths as geodesics.")
@@ -63,6 +51,8 @@ def _parser() -> argparse.ArgumentParser:
                           "otherwise the folder that receives <name>/ for each (default results)")
     run.add_argument("--report", action="store_true",
                      help="also write each problem's report.md with figures, and the index")
+    run.add_argument("--jobs", type=_positive_int, default=_cores(), metavar="N",
+                     help=f"worker processes for several problems (default: all {_cores()} cores)")
     run.set_defaults(command=_run)
     rep = sub.add_parser("report", help="write reports from the results of earlier runs")
     rep.add_argument("results", nargs="?", default="results", metavar="RESULTS_DIR",
@@ -72,6 +62,24 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("paths", nargs="+", metavar="PROBLEM")
     check.set_defaults(command=_check)
     return parser
+
+
+def _cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number of at least 1")
+    return value
 
 
 def _problem_files(paths: list[str]) -> list[Path]:
@@ -141,39 +149,20 @@ def _report(args) -> int:
 
 
 def _run(args) -> int:
-    from .outputs import write_results
-    from .planner import plan
+    from .batch import solve_all
+    from .progress import Progress
 
     problems = _load_or_say(args.paths)
     if problems is None:
         return EXIT_INVALID
     single = len(problems) == 1 and not Path(args.paths[0]).is_dir()
+    tasks = [(problem, Path(args.out) if single and args.out
+              else Path(args.out or "results") / problem.name, args.report) for problem in problems]
     failed = 0
-    for problem in problems:
-        if single and args.out:
-            folder = Path(args.out)
-        else:
-            folder = Path(args.out or "results") / problem.name
-        result = plan(problem)
-        _stop_if_interrupted()  # never write a result whose solve was cut short
-        write_results(result, folder)
-        summary = result.summary()
-        if result.solved:
-            print(f"{problem.name}: solved, end-effector path {summary['path_length_m']:.6f} m "
-                  f"(straight line {summary['straight_line_m']:.6f} m, ratio "
-                  f"{summary['length_ratio']:.6f}), IPOPT {1e3 * summary['solve_time_s']:.1f} ms "
-                  f"-> {folder}/")
-        else:
-            failed += 1
-            print(f"geoplan: {problem.name}: failed: {result.message} -> {folder}/summary.json",
-                  file=sys.stderr)
-        shooting = summary.get("methods", {}).get("shooting", {})
-        if shooting.get("status") == "failed":  # a comparison, not the plan: the exit code stays
-            print(f"geoplan: {problem.name}: note: ODE shooting failed ({shooting['message']}); "
-                  "the collocation result stands", file=sys.stderr)
-        if args.report:
-            from .report import problem_report
-            problem_report(folder)
+    with Progress(len(problems) if len(problems) > 1 else 0) as progress:
+        for outcome in solve_all(tasks, min(args.jobs, len(tasks))):
+            failed += not outcome.solved
+            progress.advance(outcome.stdout, outcome.stderr, failed)
     if args.report and not (single and args.out):
         from .report import write_index
         print(f"reports: {write_index(Path(args.out or 'results'))}")

@@ -44,9 +44,11 @@ def _complete(folder):
         assert table.shape[1] == 16 and np.all(np.isfinite(table))
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_run_leaves_no_partial_file(tmp_path, sig):
-    """geoplan run DIR interrupted mid-run: exit 130, one line on stderr, every file left whole."""
+def test_interrupted_run_leaves_no_partial_file(tmp_path, sig, jobs):
+    """geoplan run DIR interrupted mid-run, in one process or a pool of two: exit 130, one line
+    on stderr, every file left whole."""
     problems = tmp_path / "problems"
     problems.mkdir()
     count = 40  # a plan takes a fraction of a second: enough of them to be caught mid-run
@@ -54,7 +56,8 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path, sig):
         doc = paper_document(name=f"p{i}", timing={"torque": True})
         (problems / f"p{i}.yaml").write_text(yaml.safe_dump(doc))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "geoplan.cli", "run", str(problems), "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "geoplan.cli", "run", str(problems), "--out", str(out),
+                             "--jobs", str(jobs)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     deadline = time.monotonic() + 120
     while not (out / "p1" / "summary.json").exists() and time.monotonic() < deadline:
@@ -145,3 +148,37 @@ def test_random_yaml_text_never_raises_anything_else(text, tmp_path_factory):
         geoplan.load_problem(path)
     except geoplan.ProblemError as error:
         assert "\n" not in str(error)
+
+
+def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
+    """CasADi stops IPOPT on a KeyboardInterrupt and only warns; the NLP raises it again (a
+    status "NonIpopt_Exception_Thrown" would pass for a solver failure). An alarm 2 ms into a
+    ~50 ms solve lands inside IPOPT; tries until one does (the traceback says where it was)."""
+    import traceback
+
+    from geoplan import collocation
+    from geoplan.path import joint_linear
+
+    problem = geoplan.load_problem(PAPER_FILE)
+    nlp = collocation.build_nlp(problem.robot, problem.metric, problem.active, 100, problem.degree)
+    guess = nlp.resample(joint_linear(problem.start, problem.goal))
+
+    def alarm(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, alarm)
+    try:
+        for _ in range(20):
+            signal.setitimer(signal.ITIMER_REAL, 0.002)
+            try:
+                nlp.solve(problem.start, problem.goal, guess, problem.regularization)
+            except KeyboardInterrupt as error:
+                where = traceback.extract_tb(error.__traceback__)[-1]
+                if where.filename.endswith("collocation.py") and where.line.startswith("raise KeyboardInterrupt"):
+                    break
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+        else:
+            pytest.fail("no alarm landed inside IPOPT in 20 tries")
+    finally:
+        signal.signal(signal.SIGALRM, previous)

@@ -1,0 +1,142 @@
+"""Solving many problems: one at a time or in a pool of worker processes, with clean interrupts.
+
+Each problem is planned, its files written (with interrupts held off while they are written, so
+a folder is never left with a new path.csv beside an old summary.json) and, if asked, its report
+drawn. Ctrl-C or SIGTERM stops the run: the problems in progress are abandoned before their
+files are written, the queued ones are skipped, and every folder holds complete files only.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of one problem: its lines for stdout and stderr, and whether it was solved."""
+
+    name: str
+    solved: bool = False
+    stdout: list[str] = field(default_factory=list)
+    stderr: list[str] = field(default_factory=list)
+    interrupted: bool = False
+
+
+@contextmanager
+def signals_deferred():
+    """Hold Ctrl-C and SIGTERM until the block is done (they are delivered after it)."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def solve(problem, folder: Path, report: bool) -> Outcome:
+    """Plan ``problem``, write its results into ``folder`` and (with ``report``) its report."""
+    from .outputs import write_results
+    from .planner import plan
+
+    result = plan(problem)
+    _raise_if_interrupted()  # a solver may have eaten the KeyboardInterrupt: never write then
+    with signals_deferred():
+        write_results(result, folder)
+    summary = result.summary()
+    outcome = Outcome(problem.name, result.solved)
+    if result.solved:
+        outcome.stdout.append(
+            f"{problem.name}: solved, end-effector path {summary['path_length_m']:.6f} m "
+            f"(straight line {summary['straight_line_m']:.6f} m, ratio {summary['length_ratio']:.6f}), "
+            f"IPOPT {1e3 * summary['solve_time_s']:.1f} ms -> {folder}/")
+    else:
+        outcome.stderr.append(f"geoplan: {problem.name}: failed: {result.message} -> {folder}/summary.json")
+    shooting = summary.get("methods", {}).get("shooting", {})
+    if shooting.get("status") == "failed":  # a comparison, not the plan: the exit code stays
+        outcome.stderr.append(f"geoplan: {problem.name}: note: ODE shooting failed "
+                              f"({shooting['message']}); the collocation result stands")
+    if report:
+        from .report import problem_report
+        with signals_deferred():
+            problem_report(folder)
+    return outcome
+
+
+def solve_all(tasks: list[tuple], jobs: int):
+    """Outcomes of ``tasks`` (problem, folder, report), in order with one job, else as they
+    finish in ``jobs`` worker processes. A KeyboardInterrupt (Ctrl-C, or SIGTERM through the
+    caller's handler) stops the workers before they write and is raised again here."""
+    if jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield solve(*task)
+        return
+    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods()
+                                          else None)
+    stop = context.Event()
+    pool = context.Pool(jobs, initializer=_worker_setup, initargs=(stop,))
+    try:
+        yield from pool.imap_unordered(_worker_solve, tasks)
+    except BaseException:  # interrupted (or a bug): abandon what runs, skip what waits
+        stop.set()
+        for child in multiprocessing.active_children():
+            os.kill(child.pid, signal.SIGINT)
+        raise
+    finally:
+        pool.close()
+        pool.join()
+
+
+_interrupted: list[int] = []  # signals received: a solver may swallow the KeyboardInterrupt
+
+
+def install_interrupt_handlers() -> dict:
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt (SIGTERM cleans up like Ctrl-C) and are
+    remembered; returns the previous handlers."""
+    return {sig: signal.signal(sig, _interrupt) for sig in SIGNALS}
+
+
+def _interrupt(signum, frame) -> None:
+    _interrupted.append(signum)
+    raise KeyboardInterrupt
+
+
+def _raise_if_interrupted() -> None:
+    if _interrupted:
+        raise KeyboardInterrupt
+
+
+# --- inside a worker process -------------------------------------------------------------
+
+_worker = {"stop": None, "busy": False}
+
+
+def _worker_setup(stop) -> None:
+    _worker["stop"] = stop
+    for sig in SIGNALS:
+        signal.signal(sig, _worker_signal)
+
+
+def _worker_signal(signum, frame) -> None:
+    """In a task: stop it (KeyboardInterrupt, caught by _worker_solve); between tasks: ignore."""
+    if _worker["busy"]:
+        _interrupted.append(signum)
+        raise KeyboardInterrupt
+
+
+def _worker_solve(task: tuple) -> Outcome:
+    problem = task[0]
+    if _worker["stop"].is_set():
+        return Outcome(problem.name, interrupted=True)
+    _worker["busy"] = True
+    try:
+        return solve(*task)
+    except KeyboardInterrupt:
+        return Outcome(problem.name, interrupted=True)
+    finally:
+        _worker["busy"] = False
