@@ -46,6 +46,38 @@ def paper(**changes):
     return geoplan.problem_from_dict(data, file=str(PAPER))
 
 
+def random_ends(robot, count: int, seed: int):
+    """(start, goal) pairs like the paper's: joints 1-3 uniform in 90 % of their ranges, joint 4
+    at pi/2, joint 5 at 0."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        start = rng.uniform(robot.lower * 0.9, robot.upper * 0.9)
+        goal = rng.uniform(robot.lower * 0.9, robot.upper * 0.9)
+        start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
+        yield start, goal
+
+
+def batch_seconds(robot, count: int, changes: dict) -> float:
+    """Wall time of `geoplan run DIR --jobs 2` over ``count`` random paper-like problem files."""
+    import shutil
+    import tempfile
+
+    import yaml
+    template = yaml.safe_load(PAPER.read_text())
+    folder = Path(tempfile.mkdtemp(prefix="geoplan-batch-"))
+    (folder / "problems").mkdir()
+    for i, (start, goal) in enumerate(random_ends(robot, count, seed=1)):
+        doc = dict(template, name=f"random_{i:04d}", start=start.tolist(), goal=goal.tolist(), **changes)
+        doc = {key: value for key, value in doc.items() if value is not None}
+        (folder / "problems" / f"random_{i:04d}.yaml").write_text(yaml.safe_dump(doc))
+    clock = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "geoplan.cli", "run", str(folder / "problems"), "--out",
+                    str(folder / "out"), "--jobs", "2"], capture_output=True, cwd=ROOT)
+    seconds = time.perf_counter() - clock
+    shutil.rmtree(folder)
+    return seconds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
@@ -90,12 +122,8 @@ def main() -> None:
         row(f"IPOPT solve, {n} intervals (build {build:.2f} s)", 1e3 * solve, "ms", 100 if n == 800 else None)
 
     count = 20 if args.quick else 200
-    rng = np.random.default_rng(0)
     ok_c, ok_s, t_c, t_s = 0, 0, [], []
-    for _ in range(count):
-        start = rng.uniform(robot.lower * 0.9, robot.upper * 0.9)
-        goal = rng.uniform(robot.lower * 0.9, robot.upper * 0.9)
-        start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
+    for start, goal in random_ends(robot, count, seed=0):
         p = paper(start=start.tolist(), goal=goal.tolist(), compare=[], multistart=False)
         clock = time.perf_counter()
         planned = geoplan.plan(p)
@@ -108,6 +136,13 @@ def main() -> None:
     row(f"collocation on {count} random problems: median plan time", 1e3 * statistics.median(t_c), "ms")
     row(f"shooting (joint-linear guess) on {count} random problems: solved", 100 * ok_s / count, "%")
     row(f"shooting on {count} random problems: median time", 1e3 * statistics.median(t_s), "ms")
+
+    batch = 100 if args.quick else 1000
+    for label, changes in (("the paper's settings: shooting, torque retiming", {}),
+                           ("planning only: compare [], no timing, multistart false",
+                            {"compare": [], "timing": None, "multistart": False})):
+        row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label})",
+            batch_seconds(robot, batch, changes), "s", 30 if batch == 1000 else None)
 
     help_times = []
     for _ in range(5):
