@@ -67,9 +67,10 @@ class CollocationNLP:
 
     The energy is a weighted sum over the Gauss points of phi(q, v) = v^T (G(q) + eps I) v, each
     point's (q_a, v) linear in the control points. Its gradient and Hessian are assembled from
-    one small per-point function (value, gradient, Hessian in (q_a, v)) mapped over all points:
-    the Hessian's nonzeros are a fixed sparse linear map of the per-point Hessians. This costs a
-    fraction of CasADi's Hessian of the whole expression, to build and to evaluate.
+    one compiled per-interval function (value, gradient, Hessian in the interval's d + 1 control
+    points) mapped over the intervals: the Hessian's nonzeros are the sum of these overlapping
+    dense blocks, a fixed sparse map. This costs a fraction of CasADi's Hessian of the whole
+    expression, to build and to evaluate.
     """
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
@@ -85,30 +86,26 @@ class CollocationNLP:
         tau, weights = gauss_legendre(d)
         h = 1.0 / intervals
 
-        # Values and s-derivatives at every Gauss point, linear in the control points.
+        # Values at every Gauss point, linear in the control points (for the clearance checks).
         value = np.zeros((columns, points))
-        slope = np.zeros((columns, points))
-        b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1) / h
+        b0 = bezier_basis(d, tau, 0)
         for i in range(intervals):
             value[i * d: i * d + d + 1, i * d: i * d + d] = b0.T
-            slope[i * d: i * d + d + 1, i * d: i * d + d] = b1.T
         s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
-        quad = np.tile(weights * h, intervals)
 
-        value_of, gradient_of, hessian_of = _point_functions(robot, metric, self.active)
+        value_of, gradient_of, hessian_of = _interval_functions(robot, metric, self.active, d)
         control = ca.MX.sym("control", k, columns)
         start, goal, eps = ca.MX.sym("start", n), ca.MX.sym("goal", n), ca.MX.sym("eps")
-        q_active = ca.mtimes(control, _sparse(value))
-        v_active = ca.mtimes(control, _sparse(slope))
-        q_rest = _moving_linearly(start, goal, self.inactive, s_points)
-        args = (q_active, q_rest, v_active, ca.repmat(eps, 1, points))
-        w = ca.DM(quad).T
-        energy = ca.dot(w, value_of.map(points)(*args))
-        grad = gradient_of.map(points)(*args)
-        hess = hessian_of.map(points)(*args)
-        grad_control = (ca.mtimes(grad[:k, :], _sparse(quad[:, None] * value.T))
-                        + ca.mtimes(grad[k:, :], _sparse(quad[:, None] * slope.T)))
-        scatter, pattern = _hessian_scatter(value, slope, quad, k, d, intervals)
+        blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
+        args = (control[:, blocks.tolist()], _moving_linearly(start, goal, self.inactive, s_points),
+                ca.repmat(eps, 1, intervals), ca.DM.ones(1, intervals) * h)
+        energy = ca.sum2(value_of.map(intervals)(*args))
+        # Each interval's gradient (k, d + 1) added into the control columns it uses.
+        gather = _sparse_map(blocks, np.arange(len(blocks)), np.ones(len(blocks)),
+                             (columns, len(blocks)))
+        grad_control = ca.mtimes(gradient_of.map(intervals)(*args), gather.T)
+        scatter, pattern = _hessian_scatter(k, d, intervals)
+        hess = hessian_of.map(intervals)(*args)
 
         # Cartesian ends: an end whose configuration is free must put the tool at its target.
         targets = ca.MX.sym("targets", 3, 2)
@@ -231,10 +228,40 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     z = ca.vertcat(q_a, v)
     hess, grad = ca.hessian(phi, z)
     inputs = [q_a, q_rest, v, eps]
-    return compiled(ca.Function("point_value", inputs, [phi]),
-                    ca.Function("point_gradient", inputs, [grad]),
-                    ca.Function("point_hessian", inputs, [ca.densify(hess)]),
-                    differentiable=("point_value",))
+    return (ca.Function("point_value", inputs, [phi]),
+            ca.Function("point_gradient", inputs, [grad]),
+            ca.Function("point_hessian", inputs, [ca.densify(hess)]))
+
+
+def _interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) -> tuple[ca.Function, ...]:
+    """One interval's energy h sum_g w_g phi_g, its gradient (k, d + 1) and its Hessian
+    (k (d + 1), k (d + 1)) in the interval's control points c, each a function of
+    (c (k, d + 1), q_rest (n - k, d) at its Gauss points, eps, h its length). The Hessian is
+    sum_g h w_g B_g^T H_g B_g with B_g the map from c to (q_a, v) at point g: per-interval dense
+    blocks, so the NLP's Hessian is a plain sum of overlapping blocks. Compiled."""
+    value_of, gradient_of, hessian_of = _point_functions(robot, metric, active)
+    n, k = robot.dof, len(active)
+    tau, weights = gauss_legendre(d)
+    b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1)  # (d, d + 1), b1 per unit tau
+    c, rest = ca.MX.sym("c", k, d + 1), ca.MX.sym("q_rest", n - k, d)
+    eps, h = ca.MX.sym("eps"), ca.MX.sym("h")
+    args = (ca.mtimes(c, ca.DM(b0.T)), rest, ca.mtimes(c, ca.DM(b1.T)) / h, ca.repmat(eps, 1, d))
+    energy = h * ca.mtimes(value_of.map(d)(*args), ca.DM(weights))
+    g = gradient_of.map(d)(*args)                                   # (2k, d): d/dq_a, d/dv
+    grad = (h * ca.mtimes(g[:k, :], ca.DM(weights[:, None] * b0))
+            + ca.mtimes(g[k:, :], ca.DM(weights[:, None] * b1)))
+    stacked = hessian_of.map(d)(*args)                              # (2k, 2k d)
+    scale = ca.vertcat(ca.DM.ones(k), ca.DM.ones(k) / h)            # v = c b1 / h
+    hess = 0
+    for point in range(d):
+        lift = _sparse(np.vstack([np.kron(b0[point], np.eye(k)), np.kron(b1[point], np.eye(k))]))
+        block = stacked[:, 2 * k * point: 2 * k * (point + 1)] * ca.mtimes(scale, scale.T)
+        hess += h * weights[point] * ca.mtimes([lift.T, block, lift])
+    inputs = [c, rest, eps, h]
+    return compiled(ca.Function("interval_value", inputs, [energy]),
+                    ca.Function("interval_gradient", inputs, [grad]),
+                    ca.Function("interval_hessian", inputs, [ca.densify(hess)]),
+                    differentiable=("interval_value",))
 
 
 def full_configuration(q_a, q_rest, active: tuple[int, ...], n: int):
@@ -351,38 +378,31 @@ def _pattern_keys(pattern: ca.Sparsity) -> np.ndarray:
     return np.array(cols) * pattern.size1() + np.array(rows)
 
 
-def _pattern_targets(rows: np.ndarray, cols: np.ndarray, size: int) -> tuple[ca.Sparsity, np.ndarray]:
-    """The sparsity pattern holding (rows, cols), and each pair's index among its nonzeros."""
-    keys = cols * size + rows                         # column-major order = CasADi's nonzero order
-    unique, targets = np.unique(keys, return_inverse=True)
-    pattern = ca.Sparsity.triplet(size, size, (unique % size).tolist(), (unique // size).tolist())
-    return pattern, targets.ravel()
+def _hessian_scatter(k: int, d: int, intervals: int) -> tuple[ca.DM, ca.Sparsity]:
+    """The map from the stacked interval Hessian blocks (m x m, m = k (d + 1), column-major,
+    interval after interval) to the nonzeros of the NLP Hessian's upper triangle, and that
+    triangle's sparsity pattern.
 
-
-def _hessian_scatter(value: np.ndarray, slope: np.ndarray, quad: np.ndarray, k: int, d: int,
-                     intervals: int) -> tuple[ca.DM, ca.Sparsity]:
-    """The sparse map from the stacked per-point Hessians (2k x 2k per point, column-major) to
-    the nonzeros of the NLP Hessian's upper triangle, and that triangle's sparsity pattern.
-
-    Point i of interval I depends on control columns m = I d + r (r = 0..d) through the value
-    and slope coefficients; entry (a, b) of its Hessian adds w_i c_a(r) c_b(t) at the variables
-    of (joint a mod k, column m_r) and (joint b mod k, column m_t)."""
-    z, points = 2 * k, intervals * d
-    i = np.arange(points)
-    m = (i // d)[:, None] * d + np.arange(d + 1)[None, :]               # (P, d+1)
-    coef = np.stack([value[m, i[:, None]], slope[m, i[:, None]]])         # (2, P, d+1)
-    a = np.arange(z)
-    c = coef[(a >= k).astype(int)]                                       # (z, P, d+1)
-    index = (a % k)[:, None, None] + k * m[None, :, :]                    # (z, P, d+1)
-    rows = np.broadcast_to(index[:, None, :, :, None], (z, z, points, d + 1, d + 1))
-    cols = np.broadcast_to(index[None, :, :, None, :], (z, z, points, d + 1, d + 1))
-    coefs = quad[None, None, :, None, None] * c[:, None, :, :, None] * c[None, :, :, None, :]
-    sources = np.broadcast_to((a[:, None, None] + z * (i[None, None, :] * z + a[None, :, None]))
-                              [:, :, :, None, None], rows.shape)
-    keep = rows <= cols
-    size = k * (points + 1)
-    pattern, targets = _pattern_targets(rows[keep], cols[keep], size)
-    return _sparse_map(targets, sources[keep], coefs[keep], (pattern.nnz(), z * z * points)), pattern
+    Variables are vec(control): variable j is joint j mod k at column j // k, and interval I
+    owns the m consecutive variables from k d I. So column j of the pattern holds exactly the
+    rows lo_j..j, lo_j the first variable of the earliest interval using j's column: the
+    pattern and every entry's place in it follow without sorting."""
+    m, size = k * (d + 1), k * (intervals * d + 1)
+    column = np.arange(size) // k
+    lo = k * d * np.maximum((column - 1) // d, 0)
+    counts = np.arange(size) - lo + 1
+    colptr = np.concatenate([[0], np.cumsum(counts)])
+    rows = np.arange(colptr[-1]) - np.repeat(colptr[:-1] - lo, counts)
+    pattern = ca.Sparsity(size, size, colptr.tolist(), rows.tolist())
+    l1, l2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    upper = (l1 <= l2).ravel(order="F")                      # sources in column-major order
+    offset = (k * d * np.arange(intervals))[:, None]
+    row, col = offset + l1.ravel(order="F")[upper], offset + l2.ravel(order="F")[upper]
+    targets = (colptr[col] + row - lo[col]).ravel()
+    sources = (np.arange(intervals)[:, None] * m * m + np.flatnonzero(upper)[None, :]).ravel()
+    colind = np.searchsorted(sources, np.arange(intervals * m * m + 1))  # one entry a source at most
+    shape = (pattern.nnz(), intervals * m * m)
+    return ca.DM(ca.Sparsity(*shape, colind.tolist(), targets.tolist()), ca.DM(np.ones(len(targets)))), pattern
 
 
 @cache
