@@ -86,6 +86,22 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = ()) -> t
     return externals
 
 
+def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
+    """A hand-written C ``source`` compiled and loaded (cached like the rest), or None without
+    a compiler, with an unwritable cache or with GEOPLAN_JIT=0."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if os.environ.get("GEOPLAN_JIT", "1") == "0" or compiler is None:
+        return None
+    key = hashlib.sha256("\0".join((source, *FLAGS)).encode()).hexdigest()[:20]
+    library = cache_dir() / f"{name}_{key}.so"
+    try:
+        if not library.exists():
+            _compile(compiler, source, library)
+        return ctypes.CDLL(str(library))
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def point_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at one point, numpy arrays in and out (outputs shaped
     as the function's). Not thread-safe: each returned callable owns its work arrays."""

@@ -97,31 +97,15 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
                               waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
                           limits)
     import toppra
-    import toppra.algorithm as algorithm
-    import toppra.constraint as constraint
 
-    logging.getLogger("toppra").setLevel(logging.ERROR)
     spline = toppra.SplineInterpolator(s, waypoints)
-    constraints = [
-        constraint.JointVelocityConstraint(np.column_stack([-limits.velocity, limits.velocity])),
-        constraint.JointAccelerationConstraint(
-            np.column_stack([-limits.acceleration, limits.acceleration])),
-    ]
-    if limits.torque is not None:
-        constraints.append(_torque_constraint(torques, limits.torque))
     grid = np.linspace(0, 1, GRIDPOINTS)
-    solver = algorithm.TOPPRA(constraints, spline, gridpoints=grid, solver_wrapper="seidel")
-    try:
-        path_speed = solver.compute_parameterization(0, 0)[1]
-    except Exception as error:  # toppra signals some infeasibilities by raising
-        path_speed, reason = None, f"{error.__class__.__name__}: {error}"
-    else:
-        reason = "no feasible parameterisation under these limits"
-    if path_speed is None or not np.all(np.isfinite(path_speed)):
+    path_speed, reason = path_speeds(spline, grid, limits, torques)
+    if path_speed is None:
         return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
                           limits=limits)
 
-    evaluate = ConstantAcceleration(spline, grid, np.maximum(path_speed, 0.0))
+    evaluate = ConstantAcceleration(spline, grid, path_speed)
     duration = evaluate.duration
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
@@ -149,21 +133,71 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
     )
 
 
-def _torque_constraint(torques, limit: np.ndarray):
-    """toppra's joint-torque constraint, its coefficients from three vectorised calls.
+def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple[np.ndarray | None, str]:
+    """(sdot at the gridpoints, "") of the time-optimal parameterisation from rest to rest, or
+    (None, the reason). toppra's discretisation: velocity limits bound sdot^2 at each gridpoint,
+    acceleration limits hold at both ends of each segment, torque limits at each gridpoint. The
+    passes run compiled (geoplan.reachability), else in toppra itself."""
+    from .reachability import passes
 
-    tau(s) = a(s) sddot + b(s) sdot^2 + c(s) with c = ID(q, 0, 0), a = ID(q, 0, q') - c and
-    b = ID(q, q', q'') - c, exactly as toppra's JointTorqueConstraint computes them point by point.
-    """
+    dq, ddq = spline(grid, 1), spline(grid, 2)
+    delta = np.diff(grid)
+    with np.errstate(divide="ignore", over="ignore"):  # a joint at rest: no bound
+        xhi = np.min((limits.velocity / np.abs(dq)) ** 2, axis=1)[:-1]
+    acc = np.broadcast_to(limits.acceleration, dq.shape)
+    rows = [(dq[:-1], ddq[:-1], np.zeros_like(dq[:-1]), -acc[:-1], acc[:-1]),   # at s_i
+            (dq[1:] + 2 * delta[:, None] * ddq[1:], ddq[1:], np.zeros_like(dq[1:]), -acc[1:], acc[1:])]
+    if limits.torque is not None:
+        a, b, c = torque_coefficients(torques, spline(grid), dq, ddq)
+        tau = np.broadcast_to(limits.torque, a.shape)
+        rows.append((a[:-1], b[:-1], c[:-1], -tau[:-1], tau[:-1]))
+    a, b, c, lo, hi = (np.hstack(parts) for parts in zip(*rows))
+    native = passes(a, b, c, lo, hi, np.zeros(len(delta)), xhi, delta)
+    if native is not None:
+        return native
+    return _toppra_speeds(spline, grid, limits, torques)
+
+
+def torque_coefficients(torques, q, dq, ddq) -> tuple[np.ndarray, ...]:
+    """tau(s) = a(s) sddot + b(s) sdot^2 + c(s) along the path: c = ID(q, 0, 0),
+    a = ID(q, 0, q') - c and b = ID(q, q', q'') - c, from three vectorised calls [N m]."""
+    zero = np.zeros_like(q)
+    c = torques(q, zero, zero)
+    return torques(q, zero, dq) - c, torques(q, dq, ddq) - c, c
+
+
+def _toppra_speeds(spline, grid, limits: Limits, torques) -> tuple[np.ndarray | None, str]:
+    """:func:`path_speeds` by toppra's own passes (without a C compiler)."""
+    import toppra.algorithm as algorithm
+    import toppra.constraint as constraint
+
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    constraints = [
+        constraint.JointVelocityConstraint(np.column_stack([-limits.velocity, limits.velocity])),
+        constraint.JointAccelerationConstraint(
+            np.column_stack([-limits.acceleration, limits.acceleration])),
+    ]
+    if limits.torque is not None:
+        constraints.append(_torque_constraint(torques, limits.torque))
+    solver = algorithm.TOPPRA(constraints, spline, gridpoints=grid, solver_wrapper="seidel")
+    try:
+        path_speed = solver.compute_parameterization(0, 0)[1]
+    except Exception as error:  # toppra signals some infeasibilities by raising
+        return None, f"{error.__class__.__name__}: {error}"
+    if path_speed is None or not np.all(np.isfinite(path_speed)):
+        return None, "no feasible parameterisation under these limits"
+    return np.maximum(path_speed, 0.0), ""
+
+
+def _torque_constraint(torques, limit: np.ndarray):
+    """toppra's joint-torque constraint, its coefficients from :func:`torque_coefficients`
+    (what toppra's JointTorqueConstraint computes point by point)."""
     from toppra.constraint import JointTorqueConstraint
 
     class VectorisedTorqueConstraint(JointTorqueConstraint):
         def compute_constraint_params(self, path, gridpoints):
             q, dq, ddq = path(gridpoints), path(gridpoints, 1), path(gridpoints, 2)
-            zero = np.zeros_like(q)
-            c = torques(q, zero, zero)
-            a = torques(q, zero, dq) - c
-            b = torques(q, dq, ddq) - c
+            a, b, c = torque_coefficients(torques, q, dq, ddq)
             n = q.shape[1]
             f = np.vstack([np.eye(n), -np.eye(n)])
             return a, b, c, f, np.concatenate([limit, limit]), None, None

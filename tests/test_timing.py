@@ -186,3 +186,27 @@ def test_vectorised_output_is_toppras_constant_acceleration(paper_trajectory):
     assert abs(theirs.duration - paper_trajectory.duration_s) <= 1e-15
     for order in range(3):
         assert np.abs(theirs(np.clip(t, 0, theirs.duration), order) - ours(t, order)).max() <= 1e-15
+
+
+@pytest.mark.parametrize("torque", [True, False])
+def test_compiled_passes_equal_toppras(paper_result, torque):
+    """Our compiled TOPP-RA passes give toppra's own path speeds (seidel LPs) to 1e-6 relative,
+    with and without the torque rows, on the same spline and grid."""
+    import toppra
+
+    from geoplan.timing import GRIDPOINTS, SPLINE_KNOTS, _toppra_speeds, path_speeds
+
+    limits = paper_result.problem.timing.limits
+    if not torque:
+        limits = Limits(limits.velocity, limits.acceleration)
+    s = np.linspace(0, 1, SPLINE_KNOTS)
+    spline = toppra.SplineInterpolator(s, paper_result.path(s))
+    grid = np.linspace(0, 1, GRIDPOINTS)
+    from geoplan.reachability import _library
+
+    if _library() is None:
+        pytest.skip("no C compiler (or GEOPLAN_JIT=0): retime uses toppra's passes themselves")
+    ours, _ = path_speeds(spline, grid, limits, dynamics(YOUBOT).torques)
+    theirs, _ = _toppra_speeds(spline, grid, limits, dynamics(YOUBOT).torques)
+    assert ours[0] == ours[-1] == 0.0
+    assert np.abs(ours - theirs).max() <= 1e-6 * theirs.max()
