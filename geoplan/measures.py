@@ -7,6 +7,8 @@ rounding on each smooth piece.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .collocation import gauss_legendre
@@ -43,23 +45,36 @@ def end_effector_length(kin: Kinematics, path) -> float:
     return float(w @ end_effector_speeds(kin, path, s))
 
 
-def _squared_speeds(robot, metric, active, path, s) -> np.ndarray:
-    q, v = path(s), path(s, 1)[:, list(active)]
+def _squared_speeds(robot, metric, active, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """q_a'^T G(q) q_a' at rows of configurations q and their derivatives dq."""
     k = len(active)
-    g = metric_batch(robot, metric, active)(q)[0].reshape(len(s), k, k)  # symmetric: order moot
+    g = metric_batch(robot, metric, active)(q)[0].reshape(len(q), k, k)  # symmetric: order moot
+    v = dq[:, list(active)]
     return np.einsum("mi,mij,mj->m", v, g, v)
 
 
 def energy(robot, metric, active: tuple[int, ...], path) -> float:
     """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
     s, w = quadrature_grid(path)
-    return float(w @ _squared_speeds(robot, metric, active, path, s))
+    return float(w @ _squared_speeds(robot, metric, active, path(s), path(s, 1)))
 
 
-def metric_length(robot, metric, active: tuple[int, ...], path) -> float:
-    """int sqrt(q_a'^T G(q) q_a') ds, the path's length in the metric (no regularisation)."""
+@dataclass(frozen=True)
+class PathMeasures:
+    """The three integrals of one path, from one evaluation of it on the quadrature grid."""
+
+    end_effector_length: float  # [m]
+    energy: float               # int q_a'^T G q_a' ds, no regularisation
+    metric_length: float        # int sqrt(q_a'^T G q_a') ds, the length in the metric
+
+
+def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> PathMeasures:
+    """:func:`end_effector_length`, :func:`energy` and the metric length of ``path`` at once."""
     s, w = quadrature_grid(path)
-    return float(w @ np.sqrt(np.maximum(_squared_speeds(robot, metric, active, path, s), 0.0)))
+    q, dq = path(s), path(s, 1)
+    squared = _squared_speeds(kin.robot, metric, active, q, dq)
+    return PathMeasures(float(w @ tool_speeds(kin, q, dq)), float(w @ squared),
+                        float(w @ np.sqrt(np.maximum(squared, 0.0))))
 
 
 def limit_violation(robot, path, per_interval: int = 20) -> float:

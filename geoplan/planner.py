@@ -11,7 +11,7 @@ from .compare import compare_methods
 from .dynamics import dynamics
 from .guesses import point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
-from .measures import end_effector_length, energy, limit_violation, metric_length
+from .measures import limit_violation, path_measures
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .result import Result, Start
@@ -43,28 +43,29 @@ def plan(problem: Problem) -> Result:
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    starts, paths, margins = [], [], []
+    starts, paths, margins, measures = [], [], [], []
     for name, guess in guesses.items():
         solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets)
+        measures.append(path_measures(kin, p.metric, p.active, solution.path))
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
-                            solution.solve_time_s, solution.objective,
-                            end_effector_length(kin, solution.path)))
+                            solution.solve_time_s, solution.objective, measures[-1].end_effector_length))
         paths.append(solution.path)
         margins.append(margin)
         if (solution.success and bound is not None
-                and energy(robot, p.metric, p.active, solution.path) <= bound * (1 + BOUND_SLACK)):
+                and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
 
     # The shortest in the metric, measured on a dense quadrature: the NLP's own objective sees
     # the path only at the Gauss points and can underrate one that swings between them.
     converged = [i for i, start in enumerate(starts) if start.success]
     pool = converged or range(len(starts))
-    lengths = {i: metric_length(robot, p.metric, p.active, paths[i]) for i in pool}
+    lengths = {i: measures[i].metric_length for i in pool}
     best = min(pool, key=lambda i: lengths[i] if np.isfinite(lengths[i]) else np.inf)
-    path, chosen = paths[best], starts[best]
+    path, chosen, measured = paths[best], starts[best], measures[best]
     final_eps = p.regularization
     if converged and p.regularization > POLISHED_REGULARIZATION:
         path, final_eps = _polish(nlp, p, path, targets)
+        measured = path_measures(kin, p.metric, p.active, path)
     if any(p.free_ends):  # the planner chose these: every later stage uses them
         p = replace(p, start=path(0.0)[0], goal=path(1.0)[0])
     p = replace(p, final_regularization=final_eps)
@@ -92,8 +93,8 @@ def plan(problem: Problem) -> Result:
         chosen=chosen,
         starts=tuple(starts),
         straight_line_m=float(np.linalg.norm(p1 - p0)),
-        path_length_m=end_effector_length(kin, path),
-        sqrt_energy=float(np.sqrt(max(energy(robot, p.metric, p.active, path), 0.0))),
+        path_length_m=measured.end_effector_length,
+        sqrt_energy=float(np.sqrt(max(measured.energy, 0.0))),
         max_limit_violation_rad=limit_violation(robot, path),
     )
     methods, others = compare_methods(p, result)
