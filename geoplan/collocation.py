@@ -41,6 +41,8 @@ IPOPT_OPTIONS = {
     "ipopt.mu_init": 1e-6,            # starts are good guesses: begin near the solution
     "print_time": False,
     "record_time": True,
+    "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
+    "calc_lam_p": False,
 }
 
 
@@ -219,12 +221,15 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     """phi = v^T (G + eps I) v at one point, its gradient and its Hessian in (q_a, v), each a
     function of (q_a, q_rest, v, eps)."""
     n, k = robot.dof, len(active)
-    q_sym = ca.SX.sym("q", n)
-    g_of = ca.Function("G", [q_sym], [metric.inner_product_matrix(robot, q_sym, active)])
-    q_a, q_rest = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k)
-    v, eps = ca.SX.sym("v", k), ca.SX.sym("eps")
+    q_sym, v = ca.SX.sym("q", n), ca.SX.sym("v", k)
+    if hasattr(metric, "squared_speed"):
+        squared = metric.squared_speed(robot, q_sym, v, active)
+    else:
+        squared = ca.bilin(metric.inner_product_matrix(robot, q_sym, active), v, v)
+    speed_of = ca.Function("squared_speed", [q_sym, v], [squared])
+    q_a, q_rest, eps = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("eps")
     q = full_configuration(q_a, q_rest, active, n)
-    phi = ca.bilin(g_of(q), v, v) + eps * ca.dot(v, v)
+    phi = speed_of(q, v) + eps * ca.dot(v, v)
     z = ca.vertcat(q_a, v)
     hess, grad = ca.hessian(phi, z)
     inputs = [q_a, q_rest, v, eps]

@@ -135,3 +135,18 @@ def test_arc_length_is_pose_translation_part():
         g0 = np.asarray(metric_function(YOUBOT, Pose(0.0), active)(q))
         ga = np.asarray(metric_function(YOUBOT, ArcLength(), active)(q))
         assert np.abs(g0 - ga).max() <= 1e-14
+
+
+def test_arc_length_squared_speed_is_the_metric():
+    """ArcLength.squared_speed (|Jp v|^2 by forward AD, what collocation uses) equals
+    v^T G v at 50 random states to 1e-14 relative."""
+    import casadi as ca
+
+    metric, active = ArcLength(), (0, 1, 2, 3)
+    q, v = ca.SX.sym("q", 5), ca.SX.sym("v", 4)
+    fast = ca.Function("fast", [q, v], [metric.squared_speed(YOUBOT, q, v, active)])
+    plain = ca.Function("plain", [q, v], [ca.bilin(metric.inner_product_matrix(YOUBOT, q, active), v, v)])
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        qs, vs = rng.uniform(-2, 2, 5), rng.normal(size=4)
+        assert float(fast(qs, vs)) == pytest.approx(float(plain(qs, vs)), rel=1e-14)
