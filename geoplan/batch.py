@@ -111,6 +111,12 @@ def _raise_if_interrupted() -> None:
         raise KeyboardInterrupt
 
 
+def interrupted() -> bool:
+    """Whether Ctrl-C or SIGTERM came (an exception raised then may be a mangled interrupt:
+    a KeyboardInterrupt raised inside a C call can surface as SystemError)."""
+    return bool(_interrupted)
+
+
 # --- inside a worker process -------------------------------------------------------------
 
 _worker = {"stop": None, "busy": False}
@@ -136,6 +142,10 @@ def _worker_solve(task: tuple) -> Outcome:
     _worker["busy"] = True
     try:
         return solve(*task)
+    except Exception:
+        if not _interrupted:
+            raise
+        return Outcome(problem.name, interrupted=True)  # raised in C code, it came out mangled
     except KeyboardInterrupt:
         return Outcome(problem.name, interrupted=True)
     finally:

@@ -19,16 +19,16 @@ PROBLEM_SUFFIXES = (".yaml", ".yml")
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    from .batch import install_interrupt_handlers
+    from .batch import install_interrupt_handlers, interrupted
 
     previous = install_interrupt_handlers()
     try:
         return args.command(args)
     except KeyboardInterrupt:
-        print("geoplan: interrupted; files already written are complete, none is partial",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _say_interrupted()
     except Exception as error:  # a bug: say so in one line unless debugging
+        if interrupted():
+            return _say_interrupted()
         if os.environ.get("GEOPLAN_DEBUG"):
             raise
         print(f"geoplan: internal error: {error.__class__.__name__}: {error} "
@@ -37,6 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _say_interrupted() -> int:
+    print("geoplan: interrupted; files already written are complete, none is partial", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def _parser() -> argparse.ArgumentParser:
