@@ -20,6 +20,7 @@ SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (duration within 0.3 % of 801 points')
 CHECK_SAMPLES = 1001    # dense resample on which limits are verified (5 per grid segment)
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
+MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,14 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
 
     evaluate = ConstantAcceleration(spline, grid, path_speed)
     duration = evaluate.duration
+    if not duration / sample_period < MAX_ROWS:  # also catches an infinite duration
+        slowest = int(np.argmin(path_speed[1:-1])) + 1
+        return Trajectory("failed", (
+            f"TOPP-RA: the time-optimal duration {duration:.3g} s would take more than {MAX_ROWS:,} "
+            f"samples of {sample_period:g} s; the path is slowest at s = {grid[slowest]:.3f} "
+            f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
+            f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
+            retime_time_s=time.perf_counter() - clock, limits=limits)
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
         times = np.delete(times, -2)

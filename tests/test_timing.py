@@ -210,3 +210,12 @@ def test_compiled_passes_equal_toppras(paper_result, torque):
     theirs, _ = _toppra_speeds(spline, grid, limits, dynamics(YOUBOT).torques)
     assert ours[0] == ours[-1] == 0.0
     assert np.abs(ours - theirs).max() <= 1e-6 * theirs.max()
+
+
+def test_a_stalling_path_fails_instead_of_filling_memory(paper_result):
+    """More than MAX_ROWS samples (here a 1 ns period; in a sweep a path that nearly stops at a
+    sharp turn gave 6e6 s) is a failed retiming that says why, not a 1e9-row array."""
+    limits = paper_result.problem.timing.limits
+    traj = retime(paper_result.path, Limits(limits.velocity, limits.acceleration), sample_period=1e-9)
+    assert not traj.solved and traj.times is None
+    assert "more than 1,000,000 samples of 1e-09 s" in traj.message and "slowest at s =" in traj.message
