@@ -11,6 +11,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,17 +81,21 @@ def solve_all(tasks: list[tuple], jobs: int):
     context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods()
                                           else None)
     stop = context.Event()
-    pool = context.Pool(jobs, initializer=_worker_setup, initargs=(stop,))
+    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_setup, initargs=(stop,))
     try:
-        yield from pool.imap_unordered(_worker_solve, tasks)
+        for future in as_completed([pool.submit(_worker_solve, task) for task in tasks]):
+            yield future.result()
+    except BrokenProcessPool:  # a worker was killed (the OOM killer, kill -9): say so, stop
+        stop.set()
+        raise RuntimeError("a worker process died (killed by a signal, out of memory?); the "
+                           "problems whose summary.json is missing were not solved") from None
     except BaseException:  # interrupted (or a bug): abandon what runs, skip what waits
         stop.set()
         for child in multiprocessing.active_children():
             os.kill(child.pid, signal.SIGINT)
         raise
     finally:
-        pool.close()
-        pool.join()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 _interrupted: list[int] = []  # signals received: a solver may swallow the KeyboardInterrupt

@@ -73,3 +73,27 @@ def test_progress_bar_on_a_terminal_only(capsys):
     captured = capsys.readouterr()
     assert captured.out.splitlines() == ["p0: solved", "p0: solved"]
     assert captured.err.splitlines() == ["geoplan: p1: failed"]
+
+
+def test_a_killed_worker_is_one_line_not_a_hang(folder, tmp_path, monkeypatch, capsys):
+    """A worker killed mid-problem (as the OOM killer does) ends the run with one line and exit 1
+    instead of waiting forever for its result; the other problems' files are whole."""
+    import os
+    import signal
+
+    from geoplan import batch
+
+    solve = batch.solve
+
+    def dies_on_b2(problem, out, report):
+        if problem.name == "b2":
+            os.kill(os.getpid(), signal.SIGKILL)
+        return solve(problem, out, report)
+
+    monkeypatch.setattr(batch, "solve", dies_on_b2)  # the forked workers inherit it
+    assert main(["run", str(folder), "--out", str(tmp_path), "--jobs", "2"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "worker process died" in err[0]
+    assert not (tmp_path / "b2").exists()
+    for summary in tmp_path.glob("*/summary.json"):
+        json.loads(summary.read_text())
