@@ -1,11 +1,12 @@
 """Time parameterisation by TOPP-RA: from a path q(s) to a time-optimal trajectory q(t).
 
-The path is sampled densely and handed to toppra as a C2 cubic spline in s, with joint velocity
-and acceleration limits (and optionally joint torque limits through the inverse dynamics), zero
-path velocity at both ends, and toppra's "ParametrizeConstAccel" output (evaluated here,
-vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
-verified on a dense resample and the largest ratio of |value| / limit is reported; toppra's
-failure becomes a status.
+The path is sampled densely and made a C2 cubic spline in s (toppra's), with joint velocity and
+acceleration limits (and optionally joint torque limits through the inverse dynamics) and zero
+path velocity at both ends. TOPP-RA's passes run compiled (geoplan.reachability, checked against
+toppra's own, which run instead without a C compiler), and the output is toppra's
+"ParametrizeConstAccel" (evaluated here, vectorised), which keeps to the limits where toppra's
+default overshoots them. Every output is verified on a dense resample and the largest ratio of
+|value| / limit is reported; an infeasible problem becomes a status.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
-GRIDPOINTS = 201        # TOPP-RA's discretisation of s (duration within 0.3 % of 801 points')
+GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
 CHECK_SAMPLES = 1001    # dense resample on which limits are verified (5 per grid segment)
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
