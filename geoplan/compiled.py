@@ -20,10 +20,13 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -73,7 +76,7 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = ()) -> t
             generator.add(function.reverse(1))  # found by ca.external under the name adj1_<name>
     source = generator.dump() + "".join(
         _BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions)
-    key = hashlib.sha256("\0".join((source, ca.__version__, *FLAGS)).encode()).hexdigest()[:20]
+    key = _key(source, ca.__version__)
     library = cache_dir() / f"{functions[0].name()}_{key}.so"
     try:
         if not library.exists():
@@ -92,8 +95,7 @@ def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     compiler = shutil.which("cc") or shutil.which("gcc")
     if os.environ.get("GEOPLAN_JIT", "1") == "0" or compiler is None:
         return None
-    key = hashlib.sha256("\0".join((source, *FLAGS)).encode()).hexdigest()[:20]
-    library = cache_dir() / f"{name}_{key}.so"
+    library = cache_dir() / f"{name}_{_key(source)}.so"
     try:
         if not library.exists():
             _compile(compiler, source, library)
@@ -104,7 +106,7 @@ def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
 
 def point_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at one point, numpy arrays in and out (outputs shaped
-    as the function's). Not thread-safe: each returned callable owns its work arrays."""
+    as the function's). Thread-safe: each thread gets work arrays of its own."""
     if id(function) in _LIBRARY_OF:
         return _NativeCall(function, _LIBRARY_OF[id(function)][1])
     return lambda *inputs: [np.asarray(out) for out in function.call(list(inputs))]
@@ -113,45 +115,57 @@ def point_function(function: ca.Function):
 def batch_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at m points: input i is an (m, nnz_i) array, one row
     per point (a matrix input flattened column-major), or a (nnz_i,) array that every point
-    shares; each output comes as (m, nnz) likewise. Not thread-safe (work arrays are owned)."""
+    shares; each output comes as (m, nnz) likewise. Thread-safe, like :func:`point_function`."""
     if id(function) in _LIBRARY_OF:
         return _NativeCall(function, _LIBRARY_OF[id(function)][1]).batch
     return lambda *inputs: _casadi_batch(function, inputs)
 
 
 class _NativeCall:
-    """One compiled function called through ctypes with preallocated buffers."""
+    """One compiled function called through ctypes, with work buffers of its own for each thread
+    (ctypes lets go of the GIL during the call)."""
 
     def __init__(self, function: ca.Function, library: Path):
         self._library = ctypes.CDLL(str(library))  # kept: its code must stay loaded
         name = function.name()
         sizes = [ctypes.c_longlong() for _ in range(4)]  # casadi_int of the generated code
         getattr(self._library, name + "_work")(*(ctypes.byref(size) for size in sizes))
-        n_arg, n_res, n_iw, n_w = (size.value for size in sizes)
+        self._sizes = tuple(max(size.value, 1) for size in sizes)   # arg, res, iw, w
         self._nnz_in = [function.nnz_in(i) for i in range(function.n_in())]
         self._nnz_out = [function.nnz_out(i) for i in range(function.n_out())]
-        self._inputs = [np.zeros(nnz) for nnz in self._nnz_in]
-        self._outputs = [np.zeros(nnz) for nnz in self._nnz_out]
         self._shapes = [function.size_out(i) for i in range(function.n_out())]
-        self._iw, self._w = np.zeros(max(n_iw, 1), dtype=np.int64), np.zeros(max(n_w, 1))
-        self._arg = (ctypes.c_void_p * max(n_arg, 1))(*[a.ctypes.data for a in self._inputs])
-        self._res = (ctypes.c_void_p * max(n_res, 1))(*[r.ctypes.data for r in self._outputs])
         self._call = getattr(self._library, name)
         self._call.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         self._call.restype = ctypes.c_int
-        self._pointers = (self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, 0)
         self._batch = getattr(self._library, "geoplan_batch_" + name)
         self._batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_longlong]
         self._batch.restype = ctypes.c_int
+        self._local = threading.local()
+
+    def _buffers(self) -> SimpleNamespace:
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None:
+            n_arg, n_res, n_iw, n_w = self._sizes
+            inputs = [np.zeros(nnz) for nnz in self._nnz_in]
+            outputs = [np.zeros(nnz) for nnz in self._nnz_out]
+            iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+            arg = (ctypes.c_void_p * n_arg)(*[a.ctypes.data for a in inputs])
+            res = (ctypes.c_void_p * n_res)(*[r.ctypes.data for r in outputs])
+            buffers = self._local.buffers = SimpleNamespace(
+                inputs=inputs, outputs=outputs, iw=iw, w=w, arg=arg, res=res,
+                pointers=(arg, res, iw.ctypes.data, w.ctypes.data, 0))
+        return buffers
 
     def __call__(self, *inputs) -> list[np.ndarray]:
-        for buffer, value in zip(self._inputs, inputs):
+        buffers = self._buffers()
+        for buffer, value in zip(buffers.inputs, inputs):
             buffer[:] = value.ravel(order="F") if np.ndim(value) > 1 else value
-        if self._call(*self._pointers):
+        if self._call(*buffers.pointers):
             raise RuntimeError("compiled function failed")
-        return [out.reshape(shape, order="F").copy() for out, shape in zip(self._outputs, self._shapes)]
+        return [out.reshape(shape, order="F").copy() for out, shape in zip(buffers.outputs, self._shapes)]
 
     def batch(self, *inputs) -> list[np.ndarray]:
+        buffers = self._buffers()
         arrays = [np.ascontiguousarray(value, dtype=float) for value in inputs]
         count = _points(arrays, self._nnz_in)
         outputs = [np.empty((count, nnz)) for nnz in self._nnz_out]
@@ -160,8 +174,8 @@ class _NativeCall:
         in_stride = np.array([nnz if a.ndim == 2 else 0 for a, nnz in zip(arrays, self._nnz_in)],
                              dtype=np.int64)
         out_stride = np.array(self._nnz_out, dtype=np.int64)
-        if self._batch(self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, in_base,
-                       out_base, in_stride.ctypes.data, out_stride.ctypes.data, count):
+        if self._batch(buffers.arg, buffers.res, buffers.iw.ctypes.data, buffers.w.ctypes.data,
+                       in_base, out_base, in_stride.ctypes.data, out_stride.ctypes.data, count):
             raise RuntimeError("compiled function failed")
         return outputs
 
@@ -203,6 +217,12 @@ def _dense_outputs(function: ca.Function) -> ca.Function:
     inputs = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
     outputs = [ca.densify(out) for out in function.call(inputs)]
     return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
+
+
+def _key(*texts: str) -> str:
+    """The cache key of a library: its source, the flags and the machine it is built for."""
+    parts = (*texts, *FLAGS, platform.machine(), platform.system())
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
 
 
 def _compile(compiler: str, source: str, library: Path) -> None:

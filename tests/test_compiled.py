@@ -40,3 +40,28 @@ def test_batch_rejects_wrong_shapes(monkeypatch, jit_on):
     (function,) = jit.compiled(_function(f"probe_shapes_{int(jit_on)}"))
     with pytest.raises(ValueError, match=r"expected"):
         jit.batch_function(function)(np.zeros((4, 2)), np.zeros(6))
+
+
+def test_native_calls_from_threads_do_not_mix():
+    """Four threads calling one compiled function (ctypes lets go of the GIL) each get their own
+    answers, 2000 calls apiece."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    reference = _function("probe_threads")
+    (function,) = jit.compiled(reference)
+    point, batch = jit.point_function(function), jit.batch_function(function)
+    m = np.arange(6.0).reshape(2, 3, order="F")
+
+    def worker(seed):
+        x = np.random.default_rng(seed).normal(size=3)
+        expected = [np.asarray(out) for out in reference(x, m)]
+        for _ in range(2000):
+            got = point(x, m)
+            rows = batch(np.tile(x, (3, 1)), m.ravel(order="F"))
+            if not all(np.array_equal(g, e) and np.array_equal(r[1], e.ravel(order="F"))
+                       for g, r, e in zip(got, rows, expected)):
+                return False
+        return True
+
+    with ThreadPoolExecutor(4) as pool:
+        assert all(pool.map(worker, range(4)))
