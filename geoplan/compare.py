@@ -12,13 +12,12 @@ import numpy as np
 
 from .geodesic import geodesic_equation
 from .kinematics import kinematics
-from .measures import end_effector_length, limit_violation
+from .measures import SAMPLES_PER_INTERVAL, dense_samples, end_effector_length, limit_violation
 from .metrics import Regularized
 from .path import joint_linear
 from .shooting import solve_shooting
 
 METHODS = ("shooting", "joint_linear")
-SAMPLES_PER_INTERVAL = 20
 
 
 def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -> np.ndarray:
@@ -53,7 +52,7 @@ def compare_methods(problem, result) -> tuple[dict, dict]:
         # The geodesic of G + eps I, the metric collocation minimises (eps = regularization).
         shot = solve_shooting(p.robot, Regularized(p.metric, p.solved_regularization), p.active,
                               p.start, p.goal, guess=result.path(0.0, 1)[0, a])
-        s = np.linspace(0.0, 1.0, p.intervals * SAMPLES_PER_INTERVAL + 1)
+        s = dense_samples(p.intervals)
         block = {
             "status": shot.status,
             "message": shot.message,

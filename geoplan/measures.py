@@ -18,6 +18,7 @@ from .path import BezierPath
 
 QUADRATURE_POINTS = 8
 MIN_PIECES = 200
+SAMPLES_PER_INTERVAL = 20  # dense checks (limits, clearance, deviation, residual) per mesh interval
 
 
 def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +78,12 @@ def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> Pat
                         float(w @ np.sqrt(np.maximum(squared, 0.0))))
 
 
-def limit_violation(robot, path, per_interval: int = 20) -> float:
+def dense_samples(intervals: int) -> np.ndarray:
+    """s of the dense checks: SAMPLES_PER_INTERVAL per mesh interval, both ends included."""
+    return np.linspace(0.0, 1.0, intervals * SAMPLES_PER_INTERVAL + 1)
+
+
+def limit_violation(robot, path, per_interval: int = SAMPLES_PER_INTERVAL) -> float:
     """Largest excursion beyond a joint limit on a dense resample [rad]; 0 inside."""
     count = getattr(path, "intervals", 100) * per_interval + 1
     q = path(np.linspace(0.0, 1.0, count))

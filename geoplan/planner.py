@@ -11,7 +11,7 @@ from .compare import compare_methods
 from .dynamics import dynamics
 from .guesses import point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
-from .measures import limit_violation, path_measures
+from .measures import dense_samples, limit_violation, path_measures
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .result import Result, Start
@@ -164,7 +164,7 @@ def _margin(problem: Problem, path, nlp) -> float:
     """v_max * (largest gap between clearance checks) / 2 along ``path`` [m]."""
     from .collision import sphere_centres
 
-    s = np.linspace(0.0, 1.0, problem.intervals * 20 + 1)
+    s = dense_samples(problem.intervals)
     c = sphere_centres(problem.robot, path(s))
     speed = np.linalg.norm(np.diff(c, axis=1), axis=0).max() / (s[1] - s[0])
     gap = 1.0 / (problem.intervals * (nlp.degree + 1)) * 1.5  # Gauss points are not uniform
@@ -177,7 +177,7 @@ def dense_clearance(problem: Problem, path) -> float:
 
     if problem.obstacles is None:
         return float("inf")
-    s = np.linspace(0.0, 1.0, problem.intervals * 20 + 1)
+    s = dense_samples(problem.intervals)
     return float(clearance(problem.robot, problem.obstacles, path(s)).min())
 
 
