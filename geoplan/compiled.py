@@ -59,9 +59,11 @@ def cache_dir() -> Path:
     return Path(base) / "geoplan"
 
 
-def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = ()) -> tuple[ca.Function, ...]:
+def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
+             extra_source: str = "") -> tuple[ca.Function, ...]:
     """``functions`` compiled together into one shared library (or unchanged, see the module),
-    their outputs stored dense.
+    their outputs stored dense, with hand-written C ``extra_source`` that may call them (reach
+    it through :func:`native_call`).
 
     Compiled functions have no derivatives, except those named in ``differentiable``, which get
     their first-order reverse mode (what an NLP solver's setup asks of its objective)."""
@@ -76,6 +78,7 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = ()) -> t
             generator.add(function.reverse(1))  # found by ca.external under the name adj1_<name>
     source = generator.dump() + "".join(
         _BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions)
+    source += extra_source
     key = _key(source, ca.__version__)
     library = cache_dir() / f"{functions[0].name()}_{key}.so"
     try:
@@ -104,6 +107,14 @@ def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
         return None
 
 
+def native_call(function: ca.Function) -> "_NativeCall | None":
+    """The direct call of a function from :func:`compiled` (its ``library`` and per-thread
+    ``work()`` buffers serve the extra C), or None when it is interpreted."""
+    if id(function) in _LIBRARY_OF:
+        return _NativeCall(function, _LIBRARY_OF[id(function)][1])
+    return None
+
+
 def point_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at one point, numpy arrays in and out (outputs shaped
     as the function's). Thread-safe: each thread gets work arrays of its own."""
@@ -126,23 +137,25 @@ class _NativeCall:
     (ctypes lets go of the GIL during the call)."""
 
     def __init__(self, function: ca.Function, library: Path):
-        self._library = ctypes.CDLL(str(library))  # kept: its code must stay loaded
+        self.library = ctypes.CDLL(str(library))  # kept: its code must stay loaded
         name = function.name()
         sizes = [ctypes.c_longlong() for _ in range(4)]  # casadi_int of the generated code
-        getattr(self._library, name + "_work")(*(ctypes.byref(size) for size in sizes))
+        getattr(self.library, name + "_work")(*(ctypes.byref(size) for size in sizes))
         self._sizes = tuple(max(size.value, 1) for size in sizes)   # arg, res, iw, w
         self._nnz_in = [function.nnz_in(i) for i in range(function.n_in())]
         self._nnz_out = [function.nnz_out(i) for i in range(function.n_out())]
         self._shapes = [function.size_out(i) for i in range(function.n_out())]
-        self._call = getattr(self._library, name)
+        self._call = getattr(self.library, name)
         self._call.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         self._call.restype = ctypes.c_int
-        self._batch = getattr(self._library, "geoplan_batch_" + name)
+        self._batch = getattr(self.library, "geoplan_batch_" + name)
         self._batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_longlong]
         self._batch.restype = ctypes.c_int
         self._local = threading.local()
 
-    def _buffers(self) -> SimpleNamespace:
+    def work(self) -> SimpleNamespace:
+        """This thread's buffers: ``arg``, ``res`` (pointer arrays), ``iw``, ``w``, and the
+        input and output arrays they point to."""
         buffers = getattr(self._local, "buffers", None)
         if buffers is None:
             n_arg, n_res, n_iw, n_w = self._sizes
@@ -157,7 +170,7 @@ class _NativeCall:
         return buffers
 
     def __call__(self, *inputs) -> list[np.ndarray]:
-        buffers = self._buffers()
+        buffers = self.work()
         for buffer, value in zip(buffers.inputs, inputs):
             buffer[:] = value.ravel(order="F") if np.ndim(value) > 1 else value
         if self._call(*buffers.pointers):
@@ -165,7 +178,7 @@ class _NativeCall:
         return [out.reshape(shape, order="F").copy() for out, shape in zip(buffers.outputs, self._shapes)]
 
     def batch(self, *inputs) -> list[np.ndarray]:
-        buffers = self._buffers()
+        buffers = self.work()
         arrays = [np.ascontiguousarray(value, dtype=float) for value in inputs]
         count = _points(arrays, self._nnz_in)
         outputs = [np.empty((count, nnz)) for nnz in self._nnz_out]

@@ -15,6 +15,7 @@ problem (see :mod:`geoplan.shooting`).
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 from functools import cache, cached_property
@@ -22,7 +23,7 @@ from functools import cache, cached_property
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled, point_function
+from .compiled import batch_function, compiled, native_call, point_function
 from .robot import Robot
 
 # Dormand & Prince (1980) RK5(4)7M; dense output coefficients of Shampine (1986), as in scipy.
@@ -62,6 +63,60 @@ def _matrix_derivative(g: ca.SX, x: ca.SX) -> ca.SX:
     return ca.reshape(ca.jacobian(ca.vec(g), x), k, k)
 
 
+# The adaptive loop of integrate(), in C, around the compiled step: the same steps, without the
+# 20 us of Python each. Codes: 0 reached s = 1, 1 out of steps, 2 not finite, 3 step underflow.
+_LOOP_ARGS = {
+    False: "arg[0] = y; arg[1] = &sv; arg[2] = &hh; arg[3] = start; arg[4] = goal; "
+           "res[0] = y_new; res[1] = err; res[2] = stage;",
+    True: "arg[0] = y; arg[1] = S; arg[2] = &sv; arg[3] = &hh; arg[4] = start; arg[5] = goal; "
+          "res[0] = y_new; res[1] = S_new; res[2] = err; res[3] = stage;",
+}
+_ADAPTIVE_LOOP = """
+#include <math.h>
+CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w, double* y, double* S, const double* start, const double* goal,
+    double h, double rtol, double atol, long long max_steps, double* knots, double* states,
+    double* stages, long long* taken, double* s_end) {{
+  double y_new[{dim}], S_new[{ns} + 1], err[{dim}], stage[{dim} * 7], s = 0.0, sv, hh;
+  long long n = 0;
+  int i, code = 0;
+  while (s < 1.0) {{
+    double norm = 0.0;
+    int finite = 1;
+    if (n >= max_steps) {{ code = 1; break; }}
+    if (h > 1.0 - s) h = 1.0 - s;
+    sv = s; hh = h;
+    {args}
+    if ({name}(arg, res, iw, w, 0)) {{ code = 2; break; }}
+    for (i = 0; i < {dim}; ++i) {{
+      const double e = err[i] / (atol + rtol * fmax(fabs(y[i]), fabs(y_new[i])));
+      norm += e * e;
+      if (!isfinite(y_new[i])) finite = 0;
+    }}
+    norm = sqrt(norm / {dim});
+    if (!isfinite(norm) || !finite) {{
+      h *= 0.1;
+      if (h < 1e-14) {{ code = 2; break; }}
+      continue;
+    }}
+    if (norm <= 1.0) {{
+      s += h; ++n;
+      for (i = 0; i < {dim}; ++i) {{ y[i] = y_new[i]; states[n * {dim} + i] = y[i]; }}
+      for (i = 0; i < {ns}; ++i) S[i] = S_new[i];
+      for (i = 0; i < {dim} * 7; ++i) stages[(n - 1) * {dim} * 7 + i] = stage[i];
+      knots[n] = s;
+      h *= norm > 0 ? fmin(5.0, fmax(0.2, 0.9 * pow(norm, -0.2))) : 5.0;
+    }} else {{
+      h *= fmax(0.2, 0.9 * pow(norm, -0.2));
+      if (h < 1e-14) {{ code = 3; break; }}
+    }}
+  }}
+  *taken = n; *s_end = s;
+  return code;
+}}
+"""
+
+
 class GeodesicEquation:
     """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`).
 
@@ -83,12 +138,24 @@ class GeodesicEquation:
     @cached_property
     def step(self) -> ca.Function:
         """(y, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince step."""
-        return compiled(_dormand_prince_step(self._rhs_expr, sensitivity=False))[0]
+        return self._compiled_step(sensitivity=False)
 
     @cached_property
     def sensitivity_step(self) -> ca.Function:
         """(y, S, s, h, start, goal) -> (y_new, S_new, error, stages): the step and dy/dv0's."""
-        return compiled(_dormand_prince_step(self._rhs_expr, sensitivity=True))[0]
+        return self._compiled_step(sensitivity=True)
+
+    def _compiled_step(self, sensitivity: bool) -> ca.Function:
+        step = _dormand_prince_step(self._rhs_expr, sensitivity)
+        k = len(self.active)
+        return compiled(step, extra_source=_ADAPTIVE_LOOP.format(
+            name=step.name(), dim=2 * k, ns=2 * k * k if sensitivity else 0,
+            args=_LOOP_ARGS[sensitivity]))[0]
+
+    @cached_property
+    def native_steps(self) -> dict:
+        """{sensitivity: the compiled step's native call, or None}: the adaptive loop in C."""
+        return {flag: native_call(self.sensitivity_step if flag else self.step) for flag in (False, True)}
 
     @cached_property
     def step_call(self):
@@ -234,9 +301,12 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
     k = len(a)
     y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
     sens = np.vstack([np.zeros((k, k)), np.eye(k)])
-    s, knots, states, stages = 0.0, [0.0], [y], []
     f0 = np.asarray(eq.rhs(y, 0.0, start, goal)).ravel()
     h = _initial_step(y, f0, rtol, atol)
+    native = eq.native_steps[sensitivity]
+    if native is not None:
+        return _integrate_natively(eq, native, start, goal, y, sens, h, rtol, atol, max_steps, sensitivity)
+    s, knots, states, stages = 0.0, [0.0], [y], []
     success, message = True, "reached s = 1"
     while s < 1.0:
         if len(stages) >= max_steps:
@@ -269,12 +339,43 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
             if h < 1e-14:
                 success, message = False, f"step size underflow near s = {s:.6g} (singular metric?)"
                 break
-    if len(knots) < 2:  # keep a callable path even when the first step failed
-        knots.append(1.0)
-        states.append(states[0])
-        stages.append(np.zeros((2 * k, 7)))
-    return Flow(tuple(eq.active), start, goal, np.array(knots), np.array(states),
-                np.array(stages), sens if sensitivity else None, success, message)
+    return _flow(eq, start, goal, np.array(knots), np.array(states), np.array(stages).reshape(-1, 2 * k, 7),
+                 sens if sensitivity else None, success, message)
+
+
+def _integrate_natively(eq, native, start, goal, y, sens, h, rtol, atol, max_steps, sensitivity) -> Flow:
+    """:func:`integrate`'s loop run in C (the _ADAPTIVE_LOOP of the compiled step)."""
+    dim = len(y)
+    knots, states = np.empty(max_steps + 1), np.empty((max_steps + 1, dim))
+    stages = np.empty((max_steps, 7, dim))  # each step's (dim, 7) stages, column-major
+    knots[0], states[0] = 0.0, y
+    y, sens = y.copy(), np.asfortranarray(sens)
+    taken, s_end = ctypes.c_longlong(), ctypes.c_double()
+    work = native.work()
+    loop = getattr(native.library, "geoplan_integrate_" + (eq.sensitivity_step if sensitivity else eq.step).name())
+    loop.restype = ctypes.c_int
+    code = loop(work.arg, work.res, ctypes.c_void_p(work.iw.ctypes.data), ctypes.c_void_p(work.w.ctypes.data),
+                ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(sens.ctypes.data),
+                ctypes.c_void_p(start.ctypes.data), ctypes.c_void_p(goal.ctypes.data),
+                ctypes.c_double(h), ctypes.c_double(rtol), ctypes.c_double(atol),
+                ctypes.c_longlong(max_steps), ctypes.c_void_p(knots.ctypes.data),
+                ctypes.c_void_p(states.ctypes.data), ctypes.c_void_p(stages.ctypes.data),
+                ctypes.byref(taken), ctypes.byref(s_end))
+    n, s = taken.value, s_end.value
+    message = {0: "reached s = 1",
+               1: f"more than {max_steps} steps before s = 1 (stopped at s = {s:.6g})",
+               2: f"the geodesic equation is singular near s = {s:.6g} (G is not invertible there)",
+               3: f"step size underflow near s = {s:.6g} (singular metric?)"}[code]
+    return _flow(eq, start, goal, knots[:n + 1], states[:n + 1], stages[:n].transpose(0, 2, 1),
+                 sens if sensitivity else None, code == 0, message)
+
+
+def _flow(eq, start, goal, knots, states, stages, sensitivity, success, message) -> Flow:
+    """The Flow of an integration, kept callable even when the first step failed."""
+    if len(knots) < 2:
+        knots, states = np.append(knots, 1.0), np.vstack([states, states[:1]])
+        stages = np.zeros((1, states.shape[1], 7))
+    return Flow(tuple(eq.active), start, goal, knots, states, stages, sensitivity, success, message)
 
 
 def _initial_step(y: np.ndarray, f: np.ndarray, rtol: float, atol: float) -> float:
