@@ -139,6 +139,7 @@ def main() -> None:
 
     batch = 100 if args.quick else 1000
     for label, changes in (("the paper's settings: shooting, torque retiming", {}),
+                           ("the paper's settings with multistart false", {"multistart": False}),
                            ("planning only: compare [], no timing, multistart false",
                             {"compare": [], "timing": None, "multistart": False})):
         row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label})",
