@@ -68,8 +68,7 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     Compiled functions have no derivatives, except those named in ``differentiable``, which get
     their first-order reverse mode (what an NLP solver's setup asks of its objective)."""
     functions = tuple(_dense_outputs(f) for f in functions)
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if os.environ.get("GEOPLAN_JIT", "1") == "0" or compiler is None:
+    if _compiler() is None:
         return functions
     generator = ca.CodeGenerator("geoplan_jit.c", {"with_header": False})
     for function in functions:
@@ -78,14 +77,12 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
             generator.add(function.reverse(1))  # found by ca.external under the name adj1_<name>
     source = generator.dump() + "".join(
         _BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions)
-    source += extra_source
-    key = _key(source, ca.__version__)
-    library = cache_dir() / f"{functions[0].name()}_{key}.so"
+    library = _built(functions[0].name(), source + extra_source)
     try:
-        if not library.exists():
-            _compile(compiler, source, library)
-        externals = tuple(ca.external(f.name(), str(library)) for f in functions)
-    except (OSError, subprocess.SubprocessError, RuntimeError):
+        externals = tuple(ca.external(f.name(), str(library)) for f in functions) if library else None
+    except RuntimeError:
+        externals = None
+    if externals is None:
         return functions
     for external in externals:
         _LIBRARY_OF[id(external)] = (external, library)
@@ -95,16 +92,32 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
 def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     """A hand-written C ``source`` compiled and loaded (cached like the rest), or None without
     a compiler, with an unwritable cache or with GEOPLAN_JIT=0."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if os.environ.get("GEOPLAN_JIT", "1") == "0" or compiler is None:
+    library = _built(name, source)
+    try:
+        return ctypes.CDLL(str(library)) if library else None
+    except OSError:
+        return None
+
+
+def _compiler() -> str | None:
+    """The C compiler to use, or None (none installed, or GEOPLAN_JIT=0)."""
+    if os.environ.get("GEOPLAN_JIT", "1") == "0":
+        return None
+    return shutil.which("cc") or shutil.which("gcc")
+
+
+def _built(name: str, source: str) -> Path | None:
+    """The cached shared library of ``source``, compiled on first use; None when it cannot be."""
+    compiler = _compiler()
+    if compiler is None:
         return None
     library = cache_dir() / f"{name}_{_key(source)}.so"
     try:
         if not library.exists():
             _compile(compiler, source, library)
-        return ctypes.CDLL(str(library))
     except (OSError, subprocess.SubprocessError):
         return None
+    return library
 
 
 def native_call(function: ca.Function) -> "_NativeCall | None":
@@ -232,9 +245,9 @@ def _dense_outputs(function: ca.Function) -> ca.Function:
     return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
 
 
-def _key(*texts: str) -> str:
-    """The cache key of a library: its source, the flags and the machine it is built for."""
-    parts = (*texts, *FLAGS, platform.machine(), platform.system())
+def _key(source: str) -> str:
+    """The cache key of a library: its source, CasADi's version, the flags and the machine."""
+    parts = (source, ca.__version__, *FLAGS, platform.machine(), platform.system())
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
 
 
