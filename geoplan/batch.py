@@ -84,7 +84,10 @@ def solve_all(tasks: list[tuple], jobs: int):
     pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_setup, initargs=(stop,))
     try:
         for future in as_completed([pool.submit(_worker_solve, task) for task in tasks]):
-            yield future.result()
+            outcome = future.result()
+            if outcome.interrupted:  # a worker was stopped by a signal: so is the run
+                raise KeyboardInterrupt
+            yield outcome
     except BrokenProcessPool:  # a worker was killed (the OOM killer, kill -9): say so, stop
         stop.set()
         raise RuntimeError("a worker process died (killed by a signal, out of memory?); the "
@@ -113,7 +116,7 @@ def _interrupt(signum, frame) -> None:
 
 
 def _raise_if_interrupted() -> None:
-    if _interrupted:
+    if interrupted():
         raise KeyboardInterrupt
 
 
