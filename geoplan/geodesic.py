@@ -8,9 +8,9 @@ on s explicitly); with inactive joints at rest it is exactly eq. 1.
 
 The flow is integrated by the Dormand-Prince 5(4) pair (the method of MATLAB's ODE45) with
 adaptive steps and its 4th-order dense output. On request the variational equation
-dS/ds = (df/dy) S is integrated alongside with the same steps, so S(1) is the exact derivative of the computed flow
-with respect to the initial velocity: the Jacobian Newton's method needs for the boundary-value
-problem (see :mod:`geoplan.shooting`).
+dS/ds = (df/dy) S is integrated alongside with the same steps, so S(1) is the exact derivative
+of the computed flow with respect to the initial velocity: the Jacobian Newton's method needs
+for the boundary-value problem (see :mod:`geoplan.shooting`).
 """
 
 from __future__ import annotations
