@@ -39,6 +39,8 @@ IPOPT_OPTIONS = {
     "ipopt.bound_relax_factor": 0.0,  # never step outside a joint limit, not even by 1e-8
     "ipopt.mu_strategy": "monotone",
     "ipopt.mu_init": 1e-6,            # starts are good guesses: begin near the solution
+    "ipopt.mumps_scaling": 0,         # MUMPS's scalings of the KKT matrix: 12 % of an iteration,
+    "ipopt.mumps_permuting_scaling": 0,  # and the same iterates without them (benchmarks/)
     "print_time": False,
     "record_time": True,
     "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
