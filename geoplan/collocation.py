@@ -20,7 +20,7 @@ import io
 import sys
 import time
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 
 import casadi as ca
 import numpy as np
@@ -46,6 +46,7 @@ IPOPT_OPTIONS = {
     "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
     "calc_lam_p": False,
 }
+EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
 
 
 @dataclass(frozen=True)
@@ -163,14 +164,17 @@ class CollocationNLP:
 
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
               regularization: float, targets: np.ndarray | None = None,
-              obstacles=None, margin: float = 0.0) -> CollocationSolution:
+              obstacles=None, margin: float = 0.0, exact_guess: bool = False) -> CollocationSolution:
         """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
 
         A free end (see ``free_ends``) ignores the active joints of its configuration and puts
         the tool at its column of ``targets`` (3, 2) [m] instead; its inactive joints stay given.
         ``obstacles`` (a collision.Obstacles of this NLP's structure) must clear every link sphere
-        by ``margin`` [m] at every mesh node and Gauss point.
+        by ``margin`` [m] at every mesh node and Gauss point. ``exact_guess``: the guess solves
+        the problem up to rounding (the straight line's inverse kinematics), so IPOPT's barrier
+        starts at EXACT_GUESS_MU instead of 1e-6 (the paper example: 2 iterations instead of 3).
         """
+        solver = self._exact_guess_solver if exact_guess else self.solver
         a = list(self.active)
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         if not self.free_ends[0]:
@@ -191,13 +195,13 @@ class CollocationNLP:
         lbg = np.zeros(ends + self.obstacle_constraints)
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
         with contextlib.redirect_stderr(io.StringIO()) as said:  # CasADi writes through sys.stderr
-            out = self.solver(x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
+            out = solver(x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
                               ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
         if "KeyboardInterruptException" in said.getvalue():
             raise KeyboardInterrupt  # Ctrl-C inside IPOPT: CasADi stopped the solve and ate it
         sys.stderr.write(said.getvalue())
         wall = time.perf_counter() - clock
-        stats = self.solver.stats()
+        stats = solver.stats()
         control = np.empty((self.robot.dof, self.columns))
         control[a] = np.asarray(out["x"]).reshape((len(a), self.columns), order="F")
         for j in self.inactive:
@@ -212,6 +216,11 @@ class CollocationNLP:
             solve_time_s=float(stats.get("t_wall_total", wall)),
             objective=float(out["f"]),
         )
+
+    @cached_property
+    def _exact_guess_solver(self):
+        options = dict(self.options, **{"ipopt.mu_init": EXACT_GUESS_MU})
+        return ca.nlpsol("geodesic_exact_guess", "ipopt", self.problem_definition, options)
 
     def resample(self, path) -> BezierPath:
         """``path`` (any callable path) as a Bezier path on this mesh, interpolating it."""

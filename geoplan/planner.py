@@ -21,6 +21,7 @@ from .timing import Trajectory, retime
 # Relative slack on the energy's lower bound that still counts as reaching it: the collocation's
 # discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
 BOUND_SLACK = 1e-9
+TIE_SLACK = 1e-9  # relative: lengths this close are one minimum found twice
 POLISHED_REGULARIZATION = 1e-8  # a larger regularisation is continued down to this one
 
 
@@ -45,7 +46,8 @@ def plan(problem: Problem) -> Result:
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
     starts, paths, margins, measures = [], [], [], []
     for name, guess in guesses.items():
-        solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets)
+        solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets,
+                                        exact_guess=name == "straight_line_ik")
         measures.append(path_measures(kin, p.metric, p.active, solution.path))
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             solution.solve_time_s, solution.objective, measures[-1].end_effector_length))
@@ -59,8 +61,11 @@ def plan(problem: Problem) -> Result:
     # the path only at the Gauss points and can underrate one that swings between them.
     converged = [i for i, start in enumerate(starts) if start.success]
     pool = converged or range(len(starts))
-    lengths = {i: measures[i].metric_length for i in pool}
-    best = min(pool, key=lambda i: lengths[i] if np.isfinite(lengths[i]) else np.inf)
+    lengths = {i: measures[i].metric_length if np.isfinite(measures[i].metric_length) else np.inf
+               for i in pool}
+    shortest = min(lengths.values())
+    # Starts that found the same minimum differ in its length by rounding: keep the first of them.
+    best = next((i for i in pool if lengths[i] <= shortest * (1 + TIE_SLACK)), min(pool))
     path, chosen, measured = paths[best], starts[best], measures[best]
     final_eps = p.regularization
     if converged and p.regularization > POLISHED_REGULARIZATION:
@@ -135,16 +140,17 @@ def initial_guesses(problem: Problem, nlp) -> dict:
 MARGIN_ROUNDS = 4
 
 
-def _solve_clear(nlp, problem: Problem, guess, eps: float, targets):
+def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess: bool = False):
     """Solve, keeping every link sphere clear of the obstacles between the check points too.
 
     Between two checks Delta s apart a sphere centre moves at most v Delta s (v its largest speed
     |dc/ds|), so a clearance of margin = v Delta s / 2 at the checks keeps it >= 0 in between.
     v comes from the previous path (the guess first); after each solve the clearance is checked
     on a dense resample (20 points per interval) and, while it is negative, the margin grows and
-    the solve is repeated from the last solution. Returns (solution, margin [m])."""
+    the solve is repeated from the last solution. Returns (solution, margin [m]). ``exact_guess``
+    (see CollocationNLP.solve) holds only without obstacles: the straight line may cross them."""
     if problem.obstacles is None:
-        return nlp.solve(problem.start, problem.goal, guess, eps, targets), 0.0
+        return nlp.solve(problem.start, problem.goal, guess, eps, targets, exact_guess=exact_guess), 0.0
     from .collision import clearance
 
     ends = clearance(problem.robot, problem.obstacles, np.stack([problem.start, problem.goal]))

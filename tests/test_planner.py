@@ -96,3 +96,16 @@ def test_result_on_failure_is_data(monkeypatch):
     assert summary["solver_status"] == "Maximum_Iterations_Exceeded"
     assert summary["starts_converged"] == 0 and summary["starts_tried"] == len(summary["starts"]) >= 2
     assert np.isfinite(summary["path_length_m"])
+
+
+def test_one_minimum_found_twice_keeps_the_first_start():
+    """The kinetic-energy metric has no lower bound to stop at, so every start runs; several reach
+    the straight line's minimum, their lengths equal to rounding. The first of them is chosen
+    (the straight line's IK), not whichever rounding favoured."""
+    result = geoplan.plan(geoplan.problem_from_dict(paper_document(metric="kinetic_energy")))
+    first = result.starts[0]
+    assert first.guess == "straight_line_ik" and first.success
+    twins = [s for s in result.starts[1:]
+             if s.success and abs(s.path_length_m - first.path_length_m) <= 1e-9 * first.path_length_m]
+    assert twins, "no other start found the same minimum: the test shows nothing"
+    assert result.chosen.guess == "straight_line_ik"
