@@ -18,8 +18,8 @@ from . import expressions
 from .errors import ProblemError
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, but a key given twice is an error, not a silent overwrite."""
+class _UniqueKeys:
+    """A loader mixin: a key given twice is an error, not a silent overwrite."""
 
     def construct_mapping(self, node, deep=False):
         seen = set()
@@ -30,6 +30,15 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                     None, None, f"key '{key}' given twice", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep)
+
+
+class _UniqueKeyLoader(_UniqueKeys, yaml.SafeLoader):
+    """PyYAML's safe loader, rejecting repeated keys; its messages are the clearer."""
+
+
+class _FastUniqueKeyLoader(_UniqueKeys, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """The same on PyYAML's C parser where it is built (13x faster); a document it rejects is
+    read again by _UniqueKeyLoader for the message."""
 
 
 def read_yaml(file: str):
@@ -43,7 +52,10 @@ def read_yaml(file: str):
     except (OSError, UnicodeDecodeError) as error:
         raise ProblemError(f"cannot be read ({error.__class__.__name__})", file=file) from None
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
+        try:
+            data = yaml.load(text, Loader=_FastUniqueKeyLoader)
+        except yaml.YAMLError:
+            data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

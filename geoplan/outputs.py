@@ -8,7 +8,6 @@ complete file or none, and files of an earlier run that this run does not write 
 
 from __future__ import annotations
 
-import io
 import json
 import os
 from pathlib import Path
@@ -32,10 +31,9 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def csv_text(header: list[str], rows: np.ndarray) -> str:
-    """CSV with a header line and rows printed to 15 significant digits."""
-    buffer = io.StringIO()
-    np.savetxt(buffer, rows, delimiter=",", fmt="%.15g", header=",".join(header), comments="")
-    return buffer.getvalue()
+    """CSV with a header line and rows printed to 15 significant digits (np.savetxt's text)."""
+    line = ",".join(["%.15g"] * len(header)) + "\n"
+    return ",".join(header) + "\n" + "".join(line % tuple(row) for row in np.asarray(rows).tolist())
 
 
 def path_table(result, path=None) -> tuple[list[str], np.ndarray]:

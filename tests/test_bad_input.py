@@ -96,3 +96,20 @@ def test_api_raises_the_same_message(tmp_path):
 def test_check_validates_without_solving(tmp_path, capsys):
     assert main(["check", str(PAPER_FILE)]) == 0
     assert "ok" in capsys.readouterr().out
+
+
+def test_fast_yaml_reader_reads_what_the_plain_one_reads():
+    """Files are read by PyYAML's C parser, falling back to the Python one for messages: both
+    give the same document for every shipped problem and robot file."""
+    import yaml
+
+    from conftest import ROOT
+    from geoplan.documents import _FastUniqueKeyLoader, _UniqueKeyLoader
+
+    if hasattr(yaml, "CSafeLoader"):
+        assert issubclass(_FastUniqueKeyLoader, yaml.CSafeLoader)
+    files = sorted((ROOT / "problems").rglob("*.yaml"))
+    assert len(files) >= 12
+    for file in files:
+        text = file.read_text()
+        assert yaml.load(text, Loader=_FastUniqueKeyLoader) == yaml.load(text, Loader=_UniqueKeyLoader)

@@ -114,3 +114,17 @@ def test_committed_results_cover_every_problem():
         name = geoplan.load_problem(problem).name
         assert (ROOT / "results" / name / "summary.json").exists(), name
         assert (ROOT / "results" / name / "report.md").exists(), name
+
+
+def test_csv_text_is_numpys():
+    """The CSV writer prints exactly what np.savetxt(fmt="%.15g") would."""
+    import io
+
+    from geoplan.outputs import csv_text
+
+    rng = np.random.default_rng(3)
+    rows = rng.normal(size=(50, 4)) * 10.0 ** rng.integers(-12, 12, size=(50, 4))
+    rows[0] = [0.0, -0.0, 1.0, np.pi]
+    buffer = io.StringIO()
+    np.savetxt(buffer, rows, delimiter=",", fmt="%.15g", header="a,b,c,d", comments="")
+    assert csv_text(["a", "b", "c", "d"], rows) == buffer.getvalue()
