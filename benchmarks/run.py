@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 import geoplan  # noqa: E402
 from geoplan import collocation  # noqa: E402
 from geoplan.path import joint_linear  # noqa: E402
-from geoplan.planner import retime_problem_path  # noqa: E402
+from geoplan.planner import initial_guesses, retime_problem_path  # noqa: E402
 from geoplan.shooting import solve_shooting  # noqa: E402
 
 PAPER = ROOT / "problems" / "youbot_paper.yaml"
@@ -97,9 +97,9 @@ def main() -> None:
     row("build the NLP, first time (50 intervals)", 1e3 * (time.perf_counter() - clock), "ms", 100)
     guess = nlp.resample(joint_linear(problem.start, problem.goal))
     result = geoplan.plan(problem)
-    warm = collocation.BezierPath(result.path.control, problem.degree)
-    ipopt = [nlp.solve(problem.start, problem.goal, warm, problem.regularization).solve_time_s
-             for _ in range(repeats)]
+    line = initial_guesses(problem, nlp)["straight_line_ik"]  # the planner's first start, as it runs it
+    ipopt = [nlp.solve(problem.start, problem.goal, line, problem.regularization,
+                       exact_guess=True).solve_time_s for _ in range(repeats)]
     row("IPOPT solve, paper example, 50 intervals (IK guess)", 1e3 * statistics.median(ipopt), "ms", 5)
     cold = [nlp.solve(problem.start, problem.goal, guess, problem.regularization).solve_time_s
             for _ in range(repeats)]

@@ -46,8 +46,8 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
         q = guess
         q[inactive] = start[inactive] + sm * (goal[inactive] - start[inactive])
         q = _newton(lambda x, t: [out.ravel() for out in step(x, t)], q, p0 + sm * (p1 - p0))
-        if q is None:
-            return None
+        if q is None or np.any(q < robot.lower) or np.any(q > robot.upper):
+            return None  # outside the limits here: the check of every sample below would say so
         solved[m] = q
     guess = np.column_stack([np.interp(s, s[knots], solved[:, j]) for j in range(robot.dof)])
     out = _newton(lambda x, t: [out.reshape(x.shape[0], -1) for out in steps(x, t)], guess,
