@@ -120,7 +120,7 @@ class CollocationNLP:
         x = ca.vec(control)
         p = ca.vertcat(start, goal, eps, ca.vec(targets), ca.vec(obstacle_par), floor, margin)
         lam_f = ca.MX.sym("lam_f")
-        constraints, hessian_terms = [], []
+        constraints, jacobians, hessian_terms = [], [], []
         end_position, end_hessian = _end_functions(robot, self.active)
         # Clearance from obstacles at every mesh node and Gauss point.
         check_value, s_check = _check_points(value, intervals, d, tau, h)
@@ -133,17 +133,22 @@ class CollocationNLP:
                 continue
             rest_end = fixed[list(self.inactive)] if self.inactive else ca.MX(0, 1)
             constraints.append(end_position(control[:, column], rest_end) - targets[:, end])
+            jacobians.append(ca.jacobian(constraints[-1], x))
             lam = lam_g[3 * (len(constraints) - 1): 3 * len(constraints)]
             block = end_hessian(control[:, column], rest_end, lam)
             hessian_terms.append(ca.MX(pattern, ca.mtimes(_block_scatter(pattern, k * column, k),
                                                           ca.vec(block))))
         if n_conditions:
-            clear_value, clear_hessian = _clearance_functions(robot, self.active, n_obstacles, with_floor)
+            clear_value, clear_jacobian, clear_hessian, entries = _clearance_functions(
+                robot, self.active, n_obstacles, with_floor)
             q_check = ca.mtimes(control, _sparse(check_value))
             rest_check = _moving_linearly(start, goal, self.inactive, s_check)
             shared = (ca.repmat(ca.vec(obstacle_par), 1, len(s_check)), ca.repmat(floor, 1, len(s_check)),
                       ca.repmat(margin, 1, len(s_check)))
             constraints.append(ca.vec(clear_value.map(len(s_check))(q_check, rest_check, *shared)))
+            spread, jacobian_pattern = _jacobian_scatter(check_value, k, n_conditions, entries)
+            per_check = clear_jacobian.map(len(s_check))(q_check, rest_check, *shared)
+            jacobians.append(ca.MX(jacobian_pattern, ca.mtimes(spread, ca.vec(per_check))))
             lam = ca.reshape(lam_g[3 * sum(self.free_ends):], n_conditions, len(s_check))
             blocks = clear_hessian.map(len(s_check))(q_check, rest_check, *shared, lam)
             hessian_terms.append(ca.MX(pattern, ca.mtimes(_value_scatter(check_value, k, pattern),
@@ -156,6 +161,8 @@ class CollocationNLP:
         self.problem_definition = {"x": x, "p": p, "f": energy}
         if constraints:
             self.problem_definition["g"] = ca.vertcat(*constraints)
+            options["jac_g"] = ca.Function("jac_g", [x, p], [self.problem_definition["g"],
+                                                             ca.vertcat(*jacobians)])
         self.options = options
         self.solver = ca.nlpsol("geodesic", "ipopt", self.problem_definition, options)
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
@@ -316,8 +323,10 @@ def _check_points(value: np.ndarray, intervals: int, d: int, tau: np.ndarray,
 
 
 def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int,
-                         with_floor: bool) -> tuple[ca.Function, ca.Function]:
-    """Clearances at one configuration, and the Hessian of lam^T clearances in q_a."""
+                         with_floor: bool) -> tuple[ca.Function, ca.Function, ca.Function, tuple]:
+    """Clearances at one configuration, the structural nonzeros of their Jacobian in q_a, the
+    Hessian of lam^T clearances in q_a (compiled), and those nonzeros' (rows, columns): the floor
+    ignores joint 1, a link ignores the joints after it."""
     from .collision import clearances_expr
 
     n, k = robot.dof, len(active)
@@ -329,8 +338,35 @@ def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int
     lam = ca.SX.sym("lam", clear.shape[0])
     inputs = [q_a, q_rest, ca.vec(obstacles), floor, margin]
     hess = ca.hessian(ca.dot(lam, clear), q_a)[0]
-    return (ca.Function("clearance", inputs, [clear]),
-            ca.Function("clearance_hessian", inputs + [lam], [ca.densify(hess)]))
+    jac = ca.jacobian(clear, q_a)
+    entries = jac.sparsity().get_triplet()
+    functions = compiled(ca.Function("clearance", inputs, [clear]),
+                         ca.Function("clearance_jacobian", inputs, [jac.get_nz(False, slice(None))]),
+                         ca.Function("clearance_hessian", inputs + [lam], [ca.densify(hess)]),
+                         differentiable=("clearance",))  # the solver's setup asks its reverse mode
+    return (*functions, entries)
+
+
+def _jacobian_scatter(check_value: np.ndarray, k: int, n_conditions: int,
+                      entries: tuple) -> tuple[ca.DM, ca.Sparsity]:
+    """The map from the stacked per-check Jacobian nonzeros (at (rows, columns) ``entries`` of
+    the n_conditions x k Jacobian in q_a), check after check, to the nonzeros of the clearance
+    constraints' Jacobian in vec(control), and its sparsity.
+
+    Constraint (condition i, check c) is row i + n_conditions c; variable (joint a, column m) is
+    a + k m; q_a at check c is sum_m control[:, m] check_value[m, c], so that entry is
+    check_value[m, c] times the check's d clearance_i / d q_a."""
+    columns, checks = check_value.shape
+    m, c = np.nonzero(check_value)
+    i, a = (np.asarray(e)[None, :] for e in entries)
+    per_check = i.shape[1]
+    rows, cols, sources, coefs = np.broadcast_arrays(
+        i + n_conditions * c[:, None], a + k * m[:, None],
+        np.arange(per_check)[None, :] + per_check * c[:, None], check_value[m, c][:, None])
+    rows, cols = rows.ravel(), cols.ravel()
+    pattern = ca.Sparsity.triplet(n_conditions * checks, k * columns, rows.tolist(), cols.tolist())
+    targets = np.searchsorted(_pattern_keys(pattern), cols * pattern.size1() + rows)
+    return _sparse_map(targets, sources.ravel(), coefs.ravel(), (pattern.nnz(), per_check * checks)), pattern
 
 
 def _value_scatter(check_value: np.ndarray, k: int, pattern: ca.Sparsity) -> ca.DM:
