@@ -37,13 +37,6 @@ class ProblemError(GeoplanError, ValueError):
         parts.append(self.what)
         return ": ".join(parts).replace("\n", " ")
 
-    def in_file(self, file: str) -> "ProblemError":
-        """The same error, attributed to ``file`` (when it names none yet)."""
-        if self.file:
-            return self
-        return ProblemError(self.what, file=file, key=self.key, value=self.value,
-                            has_value=self.has_value)
-
 
 def _short(value: object, limit: int = 60) -> str:
     text = repr(value)
