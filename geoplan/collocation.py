@@ -39,8 +39,8 @@ IPOPT_OPTIONS = {
     "ipopt.bound_relax_factor": 0.0,  # never step outside a joint limit, not even by 1e-8
     "ipopt.mu_strategy": "monotone",
     "ipopt.mu_init": 1e-6,            # starts are good guesses: begin near the solution
-    "ipopt.mumps_scaling": 0,         # MUMPS's scalings of the KKT matrix: 12 % of an iteration,
-    "ipopt.mumps_permuting_scaling": 0,  # and the same iterates without them (benchmarks/)
+    "ipopt.mumps_scaling": 0,         # MUMPS's scalings of the KKT matrix cost 12 % of an
+    "ipopt.mumps_permuting_scaling": 0,  # iteration; without them 40 cold solves ran the same iterates
     "print_time": False,
     "record_time": True,
     "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
@@ -203,7 +203,7 @@ class CollocationNLP:
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
         with contextlib.redirect_stderr(io.StringIO()) as said:  # CasADi writes through sys.stderr
             out = solver(x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
-                              ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+                         ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
         if "KeyboardInterruptException" in said.getvalue():
             raise KeyboardInterrupt  # Ctrl-C inside IPOPT: CasADi stopped the solve and ate it
         sys.stderr.write(said.getvalue())
@@ -325,8 +325,8 @@ def _check_points(value: np.ndarray, intervals: int, d: int, tau: np.ndarray,
 def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int,
                          with_floor: bool) -> tuple[ca.Function, ca.Function, ca.Function, tuple]:
     """Clearances at one configuration, the structural nonzeros of their Jacobian in q_a, the
-    Hessian of lam^T clearances in q_a (compiled), and those nonzeros' (rows, columns): the floor
-    ignores joint 1, a link ignores the joints after it."""
+    Hessian of lam^T clearances in q_a (compiled), and those nonzeros' (rows, columns): a link's
+    spheres do not move with the joints after it, nor (on the youBot) the floor's with joint 1."""
     from .collision import clearances_expr
 
     n, k = robot.dof, len(active)
