@@ -258,33 +258,48 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
 
 def _interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) -> tuple[ca.Function, ...]:
     """One interval's energy h sum_g w_g phi_g, its gradient (k, d + 1) and its Hessian
-    (k (d + 1), k (d + 1)) in the interval's control points c, each a function of
-    (c (k, d + 1), q_rest (n - k, d) at its Gauss points, eps, h its length). The Hessian is
-    sum_g h w_g B_g^T H_g B_g with B_g the map from c to (q_a, v) at point g: per-interval dense
-    blocks, so the NLP's Hessian is a plain sum of overlapping blocks. Compiled."""
+    (k (d + 1), k (d + 1), upper triangle: the NLP uses no other) in the interval's control
+    points c, each a function of (c (k, d + 1), q_rest (n - k, d) at its Gauss points, eps, h
+    its length). The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map from c to (q_a, v) at
+    point g: per-interval dense blocks, so the NLP's Hessian is a plain sum of overlapping
+    blocks. Compiled."""
     value_of, gradient_of, hessian_of = _point_functions(robot, metric, active)
     n, k = robot.dof, len(active)
     tau, weights = gauss_legendre(d)
-    b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1)  # (d, d + 1), b1 per unit tau
+    to_points, gradient_sum, hessian_sum = _interval_sums(k, d)
     c, rest = ca.MX.sym("c", k, d + 1), ca.MX.sym("q_rest", n - k, d)
     eps, h = ca.MX.sym("eps"), ca.MX.sym("h")
-    args = (ca.mtimes(c, ca.DM(b0.T)), rest, ca.mtimes(c, ca.DM(b1.T)) / h, ca.repmat(eps, 1, d))
+    q_a, v = to_points(c, h)
+    args = (q_a, rest, v, ca.repmat(eps, 1, d))
     energy = h * ca.mtimes(value_of.map(d)(*args), ca.DM(weights))
-    g = gradient_of.map(d)(*args)                                   # (2k, d): d/dq_a, d/dv
-    grad = (h * ca.mtimes(g[:k, :], ca.DM(weights[:, None] * b0))
-            + ca.mtimes(g[k:, :], ca.DM(weights[:, None] * b1)))
-    stacked = hessian_of.map(d)(*args)                              # (2k, 2k d)
-    scale = ca.vertcat(ca.DM.ones(k), ca.DM.ones(k) / h)            # v = c b1 / h
-    hess = 0
-    for point in range(d):
-        lift = _sparse(np.vstack([np.kron(b0[point], np.eye(k)), np.kron(b1[point], np.eye(k))]))
-        block = stacked[:, 2 * k * point: 2 * k * (point + 1)] * ca.mtimes(scale, scale.T)
-        hess += h * weights[point] * ca.mtimes([lift.T, block, lift])
     inputs = [c, rest, eps, h]
     return compiled(ca.Function("interval_value", inputs, [energy]),
-                    ca.Function("interval_gradient", inputs, [grad]),
-                    ca.Function("interval_hessian", inputs, [ca.densify(hess)]),
+                    ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(d)(*args), h)]),
+                    ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(d)(*args), h)]),
                     differentiable=("interval_value",))
+
+
+def _interval_sums(k: int, d: int) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """The linear maps around the Gauss points' functions, written out in scalar operations (the
+    Bezier lifts are mostly zeros: generic sparse products of them took 37 % of the Hessian):
+    (c, h) -> (q_a, v) at the points, v = c b1 / h; (point gradients (2k, d), h) -> the
+    gradient in c; (point Hessians (2k, 2k d), h) -> the upper triangle of the Hessian in c."""
+    tau, weights = gauss_legendre(d)
+    b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1)  # (d, d + 1), b1 per unit tau
+    c, h = ca.SX.sym("c", k, d + 1), ca.SX.sym("h")
+    to_points = ca.Function("to_points", [c, h], [ca.mtimes(c, ca.DM(b0.T)), ca.mtimes(c, ca.DM(b1.T)) / h])
+    g = ca.SX.sym("point_gradients", 2 * k, d)                      # d/dq_a, d/dv
+    grad = (h * ca.mtimes(g[:k, :], ca.DM(weights[:, None] * b0))
+            + ca.mtimes(g[k:, :], ca.DM(weights[:, None] * b1)))
+    stacked = ca.SX.sym("point_hessians", 2 * k, 2 * k * d)
+    scale = ca.vertcat(ca.DM.ones(k), ca.DM.ones(k) / h)
+    hess = ca.SX.zeros(k * (d + 1), k * (d + 1))
+    for point in range(d):
+        lift = ca.DM(np.vstack([np.kron(b0[point], np.eye(k)), np.kron(b1[point], np.eye(k))]))
+        block = stacked[:, 2 * k * point: 2 * k * (point + 1)] * ca.mtimes(scale, scale.T)
+        hess += h * weights[point] * ca.mtimes([lift.T, block, lift])
+    return (to_points, ca.Function("gradient_sum", [g, h], [grad]),
+            ca.Function("hessian_sum", [stacked, h], [ca.densify(ca.triu(hess))]))
 
 
 def full_configuration(q_a, q_rest, active: tuple[int, ...], n: int):
