@@ -121,6 +121,10 @@ def main() -> None:
                                   for _ in range(max(3, repeats // 4)))
         row(f"IPOPT solve, {n} intervals (build {build:.2f} s)", 1e3 * solve, "ms", 100 if n == 800 else None)
 
+    obstacle = geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml")
+    row("geoplan.plan() of youbot_obstacle (1 sphere, floor; 2 starts; median of 3)",
+        median_time(lambda: geoplan.plan(obstacle), 3), "s")
+
     count = 20 if args.quick else 200
     ok_c, ok_s, t_c, t_s = 0, 0, [], []
     for start, goal in random_ends(robot, count, seed=0):
