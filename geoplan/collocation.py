@@ -178,7 +178,7 @@ class CollocationNLP:
         the tool at its column of ``targets`` (3, 2) [m] instead; its inactive joints stay given.
         ``obstacles`` (a collision.Obstacles of this NLP's structure) must clear every link sphere
         by ``margin`` [m] at every mesh node and Gauss point. ``exact_guess``: the guess solves
-        the problem up to rounding (the straight line's inverse kinematics), so IPOPT's barrier
+        the problem up to rounding (the straight line's IK, for arc length), so IPOPT's barrier
         starts at EXACT_GUESS_MU instead of 1e-6 (the paper example: 2 iterations instead of 3).
         """
         solver = self._exact_guess_solver if exact_guess else self.solver

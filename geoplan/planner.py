@@ -46,8 +46,9 @@ def plan(problem: Problem) -> Result:
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
     starts, paths, margins, measures = [], [], [], []
     for name, guess in guesses.items():
+        # The straight line's IK is the geodesic itself where the metric's bound is the line's.
         solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets,
-                                        exact_guess=name == "straight_line_ik")
+                                        exact_guess=name == "straight_line_ik" and bound is not None)
         measures.append(path_measures(kin, p.metric, p.active, solution.path))
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             solution.solve_time_s, solution.objective, measures[-1].end_effector_length))
