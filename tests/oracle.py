@@ -112,3 +112,10 @@ def distance_to_line(points, a, b):
     d = (b - a) / np.linalg.norm(b - a)
     rel = points - a
     return np.linalg.norm(rel - np.outer(rel @ d, d), axis=1)
+
+
+def central_differences(f, x, h=1e-6):
+    """d f / d x (columns) by central differences: truncation ~h^2 |f'''| ~ 1e-12 to 1e-13,
+    rounding ~1e-16 |f| / h ~ 1e-10."""
+    x = np.asarray(x, dtype=float)
+    return np.column_stack([(f(x + h * e) - f(x - h * e)) / (2 * h) for e in np.eye(len(x))])

@@ -41,10 +41,7 @@ def test_jacobian_matches_finite_differences(q):
     rounding ~1e-10, so 1e-8 m/rad leaves a wide margin yet catches any wrong entry."""
     kin = kinematics(YOUBOT)
     jac = np.asarray(kin.jacobian(q))
-    step = 1e-6
-    fd = np.column_stack([(oracle.position(q + step * e) - oracle.position(q - step * e)) / (2 * step)
-                          for e in np.eye(5)])
-    assert np.abs(jac - fd).max() <= 1e-8
+    assert np.abs(jac - oracle.central_differences(oracle.position, q)).max() <= 1e-8
 
 
 def test_four_active_joints_metric_is_singular():

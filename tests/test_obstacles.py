@@ -87,16 +87,6 @@ def test_clearance_of_the_spheres_is_exact():
     assert clearance(YOUBOT, obstacles, np.zeros((1, 5)))[0] == pytest.approx(0.2 - 0.05 - 0.04, abs=1e-12)
 
 
-def central_differences(f, x, h=1e-6):
-    """d f / d x by central differences: truncation ~h^2 |f'''| ~ 1e-12, rounding ~1e-16 / h."""
-    columns = []
-    for j in range(len(x)):
-        e = np.zeros(len(x))
-        e[j] = h
-        columns.append((f(x + e) - f(x - e)) / (2 * h))
-    return np.column_stack(columns)
-
-
 def test_constraint_jacobian_and_hessian_match_central_differences():
     """The NLP's hand-assembled derivatives (per-check compiled blocks scattered into sparse
     patterns), with an obstacle, the floor and a free goal end, at a random point: the
@@ -118,11 +108,11 @@ def test_constraint_jacobian_and_hessian_match_central_differences():
     lam = rng.normal(size=jac_g.size1_out(0))
     dense = lambda m: np.asarray(ca.DM(m).full())  # noqa: E731
     jacobian = dense(jac_g(x, p)[1])
-    reference = central_differences(lambda y: dense(jac_g(y, p)[0]).ravel(), x)
+    reference = oracle.central_differences(lambda y: dense(jac_g(y, p)[0]).ravel(), x)
     assert np.abs(jacobian - reference).max() <= 1e-8
     assert np.abs(jacobian).max() > 0.1
     gradient = lambda y: dense(grad_f(y, p)[1]).ravel() + dense(jac_g(y, p)[1]).T @ lam  # noqa: E731
     upper = dense(hess_lag(x, p, 1.0, lam))
     hessian = upper + np.triu(upper, 1).T
-    reference = central_differences(gradient, x)
+    reference = oracle.central_differences(gradient, x)
     assert np.abs(hessian - (reference + reference.T) / 2).max() <= 1e-8 * max(1.0, np.abs(hessian).max())
