@@ -9,6 +9,7 @@ Targets are those of the performance issue; each row says whether the median mee
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import subprocess
@@ -161,12 +162,17 @@ def main() -> None:
         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")], capture_output=True, text=True)
     row("peak memory of geoplan run problems/youbot_paper.yaml", int(run.stdout.strip()) / 1024, "MB", 300)
 
-    versions = {name: __import__(name).__version__ for name in ("numpy", "casadi", "yaml")}
+    from importlib.metadata import version
+
+    from geoplan.compiled import _compiler
+    packages = ", ".join(f"{name} {version(name)}" for name in ("numpy", "casadi", "toppra", "pyyaml"))
+    compiler = _compiler()
+    compiler = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout.splitlines()[0] \
+        if compiler else "none (interpreted)"
     lines = ["# geoplan benchmarks", "",
-             f"Machine: {platform.processor() or platform.machine()}, {platform.system()}, Python "
-             f"{platform.python_version()}; numpy {versions['numpy']}, casadi {versions['casadi']}, "
-             f"pyyaml {versions['yaml']}. Medians of {repeats} runs unless said. "
-             f"Regenerate: `python benchmarks/run.py`.", "",
+             f"Machine: {platform.processor() or platform.machine()}, {platform.system()}, "
+             f"{os.cpu_count()} cores, Python {platform.python_version()}; {packages}; compiler: "
+             f"{compiler}. Medians of {repeats} runs unless said. Regenerate: `python benchmarks/run.py`.", "",
              "| measure | median | target | met |", "|---|---|---|---|"]
     lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
     (ROOT / "benchmarks" / "results.md").write_text("\n".join(lines) + "\n")
