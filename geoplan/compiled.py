@@ -131,8 +131,9 @@ def native_call(function: ca.Function) -> "_NativeCall | None":
 def point_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at one point, numpy arrays in and out (outputs shaped
     as the function's). Thread-safe: each thread gets work arrays of its own."""
-    if id(function) in _LIBRARY_OF:
-        return _NativeCall(function, _LIBRARY_OF[id(function)][1])
+    native = native_call(function)
+    if native is not None:
+        return native
     return lambda *inputs: [np.asarray(out) for out in function.call(list(inputs))]
 
 
@@ -140,8 +141,9 @@ def batch_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at m points: input i is an (m, nnz_i) array, one row
     per point (a matrix input flattened column-major), or a (nnz_i,) array that every point
     shares; each output comes as (m, nnz) likewise. Thread-safe, like :func:`point_function`."""
-    if id(function) in _LIBRARY_OF:
-        return _NativeCall(function, _LIBRARY_OF[id(function)][1]).batch
+    native = native_call(function)
+    if native is not None:
+        return native.batch
     return lambda *inputs: _casadi_batch(function, inputs)
 
 

@@ -66,7 +66,7 @@ def plan(problem: Problem) -> Result:
                for i in pool}
     shortest = min(lengths.values())
     # Starts that found the same minimum differ in its length by rounding: keep the first of them.
-    best = next((i for i in pool if lengths[i] <= shortest * (1 + TIE_SLACK)), min(pool))
+    best = next(i for i in pool if lengths[i] <= shortest * (1 + TIE_SLACK))
     path, chosen, measured = paths[best], starts[best], measures[best]
     final_eps = p.regularization
     if converged and p.regularization > POLISHED_REGULARIZATION:
