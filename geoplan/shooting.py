@@ -17,6 +17,9 @@ import numpy as np
 from .geodesic import Flow, geodesic_equation, integrate
 
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
+# [rad] a smaller miss that no step reduces is accepted too: it is the flow's rounding noise
+# (the planar 3R's metric, G + 1e-8 I, resolves its endpoint to about 3e-11 at any rtol).
+STALLED_TOLERANCE = 1e-9
 MAX_ITERATIONS = 30
 STEP_BUDGET = 4000           # integration steps over all of Newton's attempts (~50 per attempt)
 CHORD_CONTRACTION = 0.1      # a step that cuts the miss less than tenfold renews the Jacobian
@@ -114,7 +117,12 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
                 break
             step = step / 2
         else:
-            status, message = "failed", "Newton's step did not reduce the miss (diverging)"
+            if error <= STALLED_TOLERANCE:
+                iterations -= 1  # the step not taken
+                status, message = "solved", (f"Newton converged in {iterations} iterations to "
+                                             f"{error:.1e} rad, the flow's rounding noise")
+            else:
+                status, message = "failed", "Newton's step did not reduce the miss (diverging)"
             break
         if budget[0] <= 0:
             status, message = "failed", _gave_up(iterations)

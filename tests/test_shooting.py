@@ -5,7 +5,7 @@ import pytest
 
 import geoplan
 import oracle
-from conftest import paper_document
+from conftest import ROOT, paper_document
 from geoplan.cli import main
 from geoplan.compare import geodesic_residual
 from geoplan.geodesic import geodesic_equation
@@ -160,3 +160,15 @@ def test_native_loop_integrates_like_the_python_loop(monkeypatch, sensitivity):
         assert np.abs(native(s, order) - python(s, order)).max() <= 1e-9
     if sensitivity:
         assert np.abs(native.sensitivity - python.sensitivity).max() <= 1e-8
+
+
+def test_redundant_arm_shooting_reaches_the_rounding_floor():
+    """The planar 3R (three joints for a point in the plane; metric G + 1e-8 I): the flow's
+    endpoint is resolved to only ~3e-11 rad, so Newton stalls above its 1e-11 target. A stall
+    below 1e-9 rad is a solution, and a true one: the tool runs the straight line (length to
+    1e-9 m)."""
+    result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / "planar3r.yaml"))
+    shooting = result.summary()["methods"]["shooting"]
+    assert shooting["status"] == "solved", shooting["message"]
+    assert shooting["endpoint_error_rad"] <= 1e-9
+    assert abs(shooting["path_length_m"] - result.straight_line_m) <= 1e-9
