@@ -23,6 +23,10 @@ from .timing import Trajectory, retime
 BOUND_SLACK = 1e-9
 TIE_SLACK = 1e-9  # relative: lengths this close are one minimum found twice
 POLISHED_REGULARIZATION = 1e-8  # a larger regularisation is continued down to this one
+COARSE_INTERVALS = 5  # cold starts are solved on this mesh first, then refined (see _run_starts)
+# [rad] coarse solutions this close (every control point) are one minimum: on 100 random youBot
+# problems, pairs of starts reaching one minimum differed by <= 1.2e-7, distinct ones by >= 0.38.
+SAME_COARSE = 1e-4
 
 
 def plan(problem: Problem) -> Result:
@@ -44,19 +48,7 @@ def plan(problem: Problem) -> Result:
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    starts, paths, margins, measures = [], [], [], []
-    for name, guess in guesses.items():
-        # The straight line's IK is the geodesic itself where the metric's bound is the line's.
-        solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets,
-                                        exact_guess=name == "straight_line_ik" and bound is not None)
-        measures.append(path_measures(kin, p.metric, p.active, solution.path))
-        starts.append(Start(name, solution.success, solution.status, solution.iterations,
-                            solution.solve_time_s, solution.objective, measures[-1].end_effector_length))
-        paths.append(solution.path)
-        margins.append(margin)
-        if (solution.success and bound is not None
-                and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
-            break  # the lower bound is reached: no other start can do better
+    starts, paths, margins, measures = _run_starts(p, nlp, guesses, targets, bound)
 
     # The shortest in the metric, measured on a dense quadrature: the NLP's own objective sees
     # the path only at the Gauss points and can underrate one that swings between them.
@@ -121,6 +113,62 @@ def plan(problem: Problem) -> Result:
             status, message = "failed", f"retiming failed: {trajectory.message}"
             result = replace(result, status=status, message=message)
     return replace(result, extras=extras, alternatives=others, trajectory=trajectory)
+
+
+def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, list, list, list]:
+    """Solve from every guess in turn: (starts, paths, clearance margins, path measures).
+
+    The straight line's IK is solved on the problem's mesh directly: where the metric's bound is
+    the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
+    mesh of COARSE_INTERVALS intervals, and its solution refined on the problem's mesh; a start
+    whose coarse solution is one an earlier start reached (to SAME_COARSE) takes that start's
+    refined solution instead of solving again. Stops once a start reaches the metric's lower
+    ``bound`` on the energy (None: no bound applies): no other start can do better."""
+    kin = kinematics(p.robot)
+    coarse = _coarse_nlp(p)
+    starts, paths, margins, measures, seen = [], [], [], [], []
+    for name, guess in guesses.items():
+        first, twin = None, None
+        if coarse is not None and name != "straight_line_ik":
+            first = coarse.solve(p.start, p.goal, coarse.resample(guess), p.regularization, targets)
+            if first.success:
+                twin = next((i for control, i in seen
+                             if np.abs(control - first.path.control).max() <= SAME_COARSE), None)
+                if twin is None:
+                    seen.append((first.path.control, len(starts)))
+                    guess = nlp.resample(first.path)
+        coarse_iterations = first.iterations if first is not None else 0
+        coarse_time = first.solve_time_s if first is not None else 0.0
+        if twin is not None:  # the same minimum as an earlier start: its refined solution
+            other = starts[twin]
+            starts.append(replace(other, guess=name, iterations=0, solve_time_s=coarse_time,
+                                  coarse_iterations=coarse_iterations, same_as=other.guess))
+            paths.append(paths[twin])
+            margins.append(margins[twin])
+            measures.append(measures[twin])
+            continue
+        # The straight line's IK is the geodesic itself where the metric's bound is the line's.
+        solution, margin = _solve_clear(nlp, p, guess, p.regularization, targets,
+                                        exact_guess=name == "straight_line_ik" and bound is not None)
+        measures.append(path_measures(kin, p.metric, p.active, solution.path))
+        starts.append(Start(name, solution.success, solution.status, solution.iterations,
+                            coarse_time + solution.solve_time_s, solution.objective,
+                            measures[-1].end_effector_length, coarse_iterations))
+        paths.append(solution.path)
+        margins.append(margin)
+        if (solution.success and bound is not None
+                and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
+            break  # the lower bound is reached: no other start can do better
+    return starts, paths, margins, measures
+
+
+def _coarse_nlp(p: Problem):
+    """The coarse mesh's NLP for the cold starts, or None where the problem's mesh is solved
+    directly: small meshes (under 4 COARSE_INTERVALS intervals) and obstacles (whose clearance
+    margins belong to the mesh)."""
+    if p.obstacles is not None or p.intervals < 4 * COARSE_INTERVALS:
+        return None
+    return build_nlp(p.robot, p.metric, p.active, COARSE_INTERVALS, p.degree, p.free_ends)
 
 
 def initial_guesses(problem: Problem, nlp) -> dict:

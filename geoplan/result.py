@@ -12,7 +12,8 @@ from .problem import Problem
 
 @dataclass(frozen=True)
 class Start:
-    """One solve of the collocation NLP from one initial guess."""
+    """One solve of the collocation NLP from one initial guess (``iterations`` and ``status`` on
+    the problem's mesh; ``solve_time_s`` includes the coarse mesh's)."""
 
     guess: str              # "straight_line_ik", "joint_linear" or "via_q<j><+|->"
     success: bool
@@ -21,6 +22,8 @@ class Start:
     solve_time_s: float     # [s]
     objective: float        # discrete energy
     path_length_m: float    # end-effector length of this start's solution [m]
+    coarse_iterations: int = 0   # IPOPT iterations on the coarse mesh first (0: solved directly)
+    same_as: str | None = None   # its coarse solution was this earlier start's: that solution
 
 
 @dataclass(frozen=True)

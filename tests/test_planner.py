@@ -1,5 +1,7 @@
 """The planner on many problems: the straight line whenever it is reachable, limits always kept."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -109,3 +111,48 @@ def test_one_minimum_found_twice_keeps_the_first_start():
              if s.success and abs(s.path_length_m - first.path_length_m) <= 1e-9 * first.path_length_m]
     assert twins, "no other start found the same minimum: the test shows nothing"
     assert result.chosen.guess == "straight_line_ik"
+
+
+def test_cold_starts_share_a_coarse_minimum():
+    """Cold starts are solved on the coarse mesh first. A start whose coarse solution is an
+    earlier start's (re-solved here) takes that start's refined solution, says so, and costs no
+    iteration on the fine mesh; starts with another coarse solution are refined. The coarse
+    solutions of one minimum agree to 1e-6 rad and distinct minima differ by 1e-2 rad or more,
+    so SAME_COARSE (1e-4) tells them apart with room either side."""
+    from geoplan import collocation, planner
+    from conftest import ROOT
+
+    p = geoplan.load_problem(ROOT / "problems" / "youbot_several_minima.yaml")
+    p = replace(p, compare=(), timing=None)
+    result = geoplan.plan(p)
+    by_name = {s.guess: s for s in result.starts}
+    coarse = collocation.build_nlp(p.robot, p.metric, p.active, planner.COARSE_INTERVALS, p.degree)
+    fine = collocation.build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree)
+    solutions = {name: coarse.solve(p.start, p.goal, coarse.resample(guess), p.regularization).path.control
+                 for name, guess in planner.initial_guesses(p, fine).items()}
+    names = list(solutions)
+    assert names == [s.guess for s in result.starts] and "straight_line_ik" not in names
+    for i, start in enumerate(result.starts):
+        assert start.coarse_iterations > 0
+        gaps = {n: np.abs(solutions[n] - solutions[start.guess]).max() for n in names[:i]
+                if by_name[n].same_as is None}
+        assert all(gap <= 1e-6 or gap >= 1e-2 for gap in gaps.values())
+        earlier = [n for n, gap in gaps.items() if gap <= 1e-6]
+        assert start.same_as == (earlier[0] if earlier else None)
+        if start.same_as is not None:
+            twin = by_name[start.same_as]
+            assert start.iterations == 0
+            assert (start.path_length_m, start.objective, start.status) == (
+                twin.path_length_m, twin.objective, twin.status)
+    shared = sum(s.same_as is not None for s in result.starts)
+    assert 0 < shared < len(result.starts) - 1, "no start shared, or only one was refined: the test shows nothing"
+
+
+def test_small_meshes_are_solved_directly():
+    """Under 4 coarse meshes' intervals there is no coarse stage."""
+    from geoplan import planner
+
+    result = geoplan.plan(problem(LIMIT_START, LIMIT_GOAL, compare=[],
+                                  collocation={"intervals": 4 * planner.COARSE_INTERVALS - 1}))
+    assert result.solved and len(result.starts) > 1
+    assert all(s.coarse_iterations == 0 and s.same_as is None for s in result.starts)
