@@ -6,7 +6,10 @@ path velocity at both ends. TOPP-RA's passes run compiled (geoplan.reachability,
 toppra's own, which run instead without a C compiler), and the output is toppra's
 "ParametrizeConstAccel" (evaluated here, vectorised), which keeps to the limits where toppra's
 default overshoots them. Every output is verified on a dense resample and the largest ratio of
-|value| / limit is reported; an infeasible problem becomes a status.
+|value| / limit is reported. The limits hold at the gridpoints, so where a path turns sharply
+(riding a joint limit) they can be exceeded between them: the grid segments where the dense
+resample exceeds a limit by more than LIMIT_SLACK are quartered and TOPP-RA is run again. An
+infeasible problem becomes a status.
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ import numpy as np
 SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
 CHECK_SAMPLES = 1001    # dense resample on which limits are verified (5 per grid segment)
+LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refines the grid there
+REFINEMENTS = 8         # rounds of quartering the grid segments where a limit is exceeded
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 
@@ -102,33 +107,41 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
 
     spline = toppra.SplineInterpolator(s, waypoints)
     grid = np.linspace(0, 1, GRIDPOINTS)
-    path_speed, reason = path_speeds(spline, grid, limits, torques)
-    if path_speed is None:
-        return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
-                          limits=limits)
-
-    evaluate = ConstantAcceleration(spline, grid, path_speed)
-    duration = evaluate.duration
-    if not duration / sample_period < MAX_ROWS:  # also catches an infinite duration
-        slowest = int(np.argmin(path_speed[1:-1])) + 1
-        return Trajectory("failed", (
-            f"TOPP-RA: the time-optimal duration {duration:.3g} s would take more than {MAX_ROWS:,} "
-            f"samples of {sample_period:g} s; the path is slowest at s = {grid[slowest]:.3f} "
-            f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
-            f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
-            retime_time_s=time.perf_counter() - clock, limits=limits)
+    for _ in range(REFINEMENTS + 1):
+        path_speed, reason = path_speeds(spline, grid, limits, torques)
+        if path_speed is None:
+            return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
+                              limits=limits)
+        evaluate = ConstantAcceleration(spline, grid, path_speed)
+        duration = evaluate.duration
+        if not duration / sample_period < MAX_ROWS:  # also catches an infinite duration
+            slowest = int(np.argmin(path_speed[1:-1])) + 1
+            return Trajectory("failed", (
+                f"TOPP-RA: the time-optimal duration {duration:.3g} s would take more than {MAX_ROWS:,} "
+                f"samples of {sample_period:g} s; the path is slowest at s = {grid[slowest]:.3f} "
+                f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
+                f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
+                retime_time_s=time.perf_counter() - clock, limits=limits)
+        dense = np.linspace(0.0, duration, CHECK_SAMPLES)
+        qd, qdd = evaluate(dense, 1), evaluate(dense, 2)
+        ratios = np.maximum(np.abs(qd) / limits.velocity, np.abs(qdd) / limits.acceleration)
+        if limits.torque is not None:
+            tau = torques(evaluate(dense), qd, qdd)
+            ratios = np.maximum(ratios, np.abs(tau) / limits.torque)
+        over = np.unique(evaluate.segment(dense[ratios.max(axis=1) > 1 + LIMIT_SLACK]))
+        if not len(over):
+            break
+        # The limits hold at the gridpoints only: quarter the segments where they are exceeded.
+        split = grid[over, None] + np.diff(grid)[over, None] * np.array([0.25, 0.5, 0.75])
+        grid = np.sort(np.concatenate([grid, split.ravel()]))
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
         times = np.delete(times, -2)
-    dense = np.linspace(0.0, duration, CHECK_SAMPLES)
-    qd, qdd = evaluate(dense, 1), evaluate(dense, 2)
-    torque_ratio = None
-    if limits.torque is not None:
-        tau = torques(evaluate(dense), qd, qdd)
-        torque_ratio = float(np.max(np.abs(tau) / limits.torque))
+    torque_ratio = None if limits.torque is None else float(np.max(np.abs(tau) / limits.torque))
     return Trajectory(
         status="solved",
-        message="TOPP-RA: time-optimal under the limits",
+        message="TOPP-RA: time-optimal under the limits" + (
+            "" if not len(over) else f"; the dense check still exceeds them by {ratios.max() - 1:.2%}"),
         duration_s=duration,
         times=times,
         positions=evaluate(times),
@@ -228,9 +241,14 @@ class ConstantAcceleration:
         self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
         self.duration = float(self.t[-1])
 
+    def segment(self, t) -> np.ndarray:
+        """Index of the grid segment that holds time t [s]."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        return np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
+
     def __call__(self, t, order: int = 0) -> np.ndarray:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
+        i = self.segment(t)
         dt, u = t - self.t[i], self.accel[i]
         s = self.s[i] + dt * self.speed[i] + 0.5 * dt**2 * u
         if order == 0:

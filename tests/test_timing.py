@@ -1,6 +1,7 @@
 """TOPP-RA retiming: limits kept on a dense resample, time-optimal, on the path, failures reported."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import yaml
 
 import geoplan
 import oracle
-from conftest import PAPER_FILE, paper_document
+from conftest import PAPER_FILE, ROOT, paper_document
 from geoplan.cli import main
 from geoplan.dynamics import dynamics
 from geoplan.path import joint_linear
@@ -36,6 +37,21 @@ def test_limits_hold_on_dense_resample(paper_trajectory):
     assert np.max(np.abs(qdd) / ACC) <= 1.005
     tau = dynamics(YOUBOT).torques(q, qd, qdd)
     assert np.max(np.abs(tau) / YOUBOT.torque_limits) <= 1.01
+    assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
+
+
+@pytest.mark.parametrize("name", ["youbot_joint_limit", "youbot_several_minima"])
+def test_limits_hold_where_the_path_turns_sharply(name):
+    """Paths riding a joint limit turn sharply in joint space (|q''| up to 1e5 rad per unit s^2
+    on youbot_several_minima), where TOPP-RA's gridpoints alone let the acceleration reach 2-3
+    times its limit in between. The grid is refined there: ratios <= 1.005 on 20001 samples."""
+    problem = geoplan.load_problem(ROOT / "problems" / f"{name}.yaml")
+    result = geoplan.plan(replace(problem, compare=()))
+    traj, limits = result.trajectory, result.problem.timing.limits
+    assert traj.solved
+    t = np.linspace(0, traj.duration_s, 20001)
+    assert np.max(np.abs(traj.evaluate(t, 1)) / limits.velocity) <= 1.005
+    assert np.max(np.abs(traj.evaluate(t, 2)) / limits.acceleration) <= 1.005
     assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
 
 
