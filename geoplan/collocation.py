@@ -41,6 +41,9 @@ IPOPT_OPTIONS = {
     "ipopt.mu_init": 1e-6,            # starts are good guesses: begin near the solution
     "ipopt.mumps_scaling": 0,         # MUMPS's scalings of the KKT matrix cost 12 % of an
     "ipopt.mumps_permuting_scaling": 0,  # iteration; without them 40 cold solves ran the same iterates
+    # The fixed ends' bound multipliers are not used; computing them doubled the gradient calls
+    # (same iterates on 40 cold solves, 6 % less time per iteration).
+    "ipopt.fixed_variable_treatment": "make_parameter_nodual",
     "print_time": False,
     "record_time": True,
     "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
