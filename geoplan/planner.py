@@ -164,8 +164,9 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
 
 def _coarse_nlp(p: Problem):
     """The coarse mesh's NLP for the cold starts, or None where the problem's mesh is solved
-    directly: small meshes (under 4 COARSE_INTERVALS intervals) and obstacles (whose clearance
-    margins belong to the mesh)."""
+    directly: small meshes (under 4 COARSE_INTERVALS intervals) and obstacles (on
+    youbot_obstacle the joint-linear start refined from a coarse solution took 137 iterations
+    instead of 102 and found a longer path)."""
     if p.obstacles is not None or p.intervals < 4 * COARSE_INTERVALS:
         return None
     return build_nlp(p.robot, p.metric, p.active, COARSE_INTERVALS, p.degree, p.free_ends)
