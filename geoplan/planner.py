@@ -125,11 +125,11 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
     refined solution instead of solving again. Stops once a start reaches the metric's lower
     ``bound`` on the energy (None: no bound applies): no other start can do better."""
     kin = kinematics(p.robot)
-    coarse = _coarse_nlp(p)
     starts, paths, margins, measures, seen = [], [], [], [], []
     for name, guess in guesses.items():
         first, twin = None, None
-        if coarse is not None and name != "straight_line_ik":
+        coarse = _coarse_nlp(p) if name != "straight_line_ik" else None  # built once, when needed
+        if coarse is not None:
             first = coarse.solve(p.start, p.goal, coarse.resample(guess), p.regularization, targets)
             if first.success:
                 twin = next((i for control, i in seen
