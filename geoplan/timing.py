@@ -22,9 +22,13 @@ import numpy as np
 
 SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
-CHECK_SAMPLES = 1001    # dense resample on which limits are verified (5 per grid segment)
+# Evenly spaced s per grid segment at which the limits are verified: a quick check and, once it
+# passes, a fine one where the quick one came within FINE_MARGIN of a limit (between the quick
+# check's samples random paths exceeded its largest ratio by up to 1.4 %). The first segments'
+# midpoints are the spline's other knots, where q''' jumps.
+QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
 LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refines the grid there
-REFINEMENTS = 8         # rounds of quartering the grid segments where a limit is exceeded
+REFINEMENTS = 16        # rounds of quartering the grid segments where a limit is exceeded
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 
@@ -122,38 +126,56 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
                 f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
                 f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
                 retime_time_s=time.perf_counter() - clock, limits=limits)
-        dense = np.linspace(0.0, duration, CHECK_SAMPLES)
-        qd, qdd = evaluate(dense, 1), evaluate(dense, 2)
-        ratios = np.maximum(np.abs(qd) / limits.velocity, np.abs(qdd) / limits.acceleration)
-        if limits.torque is not None:
-            tau = torques(evaluate(dense), qd, qdd)
-            ratios = np.maximum(ratios, np.abs(tau) / limits.torque)
-        over = np.unique(evaluate.segment(dense[ratios.max(axis=1) > 1 + LIMIT_SLACK]))
+        over, ratios, worst = _exceeded(evaluate, limits, torques, QUICK_CHECK)
         if not len(over):
-            break
+            near = worst >= 1 - FINE_MARGIN  # (kind, segment)
+            fine_torques = torques if len(worst) > 2 and near[2].any() else None
+            segments = np.flatnonzero(near.any(axis=0))
+            over, fine, _ = _exceeded(evaluate, limits, fine_torques, FINE_CHECK, segments)
+            ratios = tuple(max(a, b) for a, b in zip(ratios, fine))
+            if not len(over):
+                break
         # The limits hold at the gridpoints only: quarter the segments where they are exceeded.
         split = grid[over, None] + np.diff(grid)[over, None] * np.array([0.25, 0.5, 0.75])
         grid = np.sort(np.concatenate([grid, split.ravel()]))
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
         times = np.delete(times, -2)
-    torque_ratio = None if limits.torque is None else float(np.max(np.abs(tau) / limits.torque))
     return Trajectory(
         status="solved",
         message="TOPP-RA: time-optimal under the limits" + (
-            "" if not len(over) else f"; the dense check still exceeds them by {ratios.max() - 1:.2%}"),
+            "" if not len(over) else f"; the dense check still exceeds them by {max(ratios) - 1:.2%}"),
         duration_s=duration,
         times=times,
         positions=evaluate(times),
         velocities=evaluate(times, 1),
         accelerations=evaluate(times, 2),
-        max_velocity_ratio=float(np.max(np.abs(qd) / limits.velocity)),
-        max_acceleration_ratio=float(np.max(np.abs(qdd) / limits.acceleration)),
-        max_torque_ratio=torque_ratio,
+        max_velocity_ratio=ratios[0],
+        max_acceleration_ratio=ratios[1],
+        max_torque_ratio=ratios[2] if limits.torque is not None else None,
         retime_time_s=time.perf_counter() - clock,
         evaluate=evaluate,
         limits=limits,
     )
+
+
+def _exceeded(evaluate, limits: Limits, torques, per_segment: int,
+              segments: np.ndarray | None = None) -> tuple[np.ndarray, tuple[float, ...], np.ndarray]:
+    """(the grid segments where a limit is exceeded by more than LIMIT_SLACK, the largest
+    |value| / limit of velocity, acceleration and torque (0 unchecked), the largest ratio of each
+    kind in each segment (kinds, segments)), checked at ``per_segment`` evenly spaced s in
+    ``segments`` (default all); torques only with ``torques`` and torque limits."""
+    with_torque = torques is not None and limits.torque is not None
+    segment, q, qd, qdd = evaluate.check_states(per_segment, with_torque, segments)
+    ratios = [np.abs(qd) / limits.velocity, np.abs(qdd) / limits.acceleration]
+    if with_torque:
+        ratios.append(np.abs(torques(q, qd, qdd)) / limits.torque)
+    by_kind = [np.maximum.reduce([r[:, j] for j in range(r.shape[1])]) for r in ratios]  # max(axis=1) / 5
+    in_segment = np.zeros((len(ratios), len(evaluate.accel)))
+    for row, worst in zip(in_segment, by_kind):
+        np.maximum.at(row, segment, worst)
+    over = np.unique(segment[np.maximum.reduce(by_kind) > 1 + LIMIT_SLACK])
+    return over, tuple(float(r.max(initial=0.0)) for r in ratios) + (0.0,) * (3 - len(ratios)), in_segment
 
 
 def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple[np.ndarray | None, str]:
@@ -240,6 +262,22 @@ class ConstantAcceleration:
         self.accel = (speed[1:] ** 2 - speed[:-1] ** 2) / (2 * ds)     # sddot on each segment
         self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
         self.duration = float(self.t[-1])
+
+    def check_states(self, per_segment: int, positions: bool,
+                     segments: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """(segment, q or None, qd, qdd) at ``per_segment`` evenly spaced s in each of ``segments``
+        (default every grid segment, and the end): sdot^2 = sdot_i^2 + 2 sddot (s - s_i) there
+        [rad, rad/s, rad/s^2]."""
+        last = len(self.accel) - 1
+        segment = np.repeat(np.arange(last + 1) if segments is None else segments, per_segment)
+        s = self.s[segment] + np.diff(self.s)[segment] * np.tile(np.arange(per_segment) / per_segment,
+                                                                  len(segment) // per_segment)
+        if segments is None:
+            segment, s = np.append(segment, last), np.append(s, self.s[-1])
+        u = self.accel[segment]
+        sd = np.sqrt(np.maximum(self.speed[segment] ** 2 + 2 * u * (s - self.s[segment]), 0.0))[:, None]
+        d1, d2 = self.path(s, 1), self.path(s, 2)
+        return segment, self.path(s) if positions else None, d1 * sd, d2 * sd**2 + d1 * u[:, None]
 
     def segment(self, t) -> np.ndarray:
         """Index of the grid segment that holds time t [s]."""

@@ -145,7 +145,7 @@ def test_cold_starts_share_a_coarse_minimum():
             assert (start.path_length_m, start.objective, start.status) == (
                 twin.path_length_m, twin.objective, twin.status)
     shared = sum(s.same_as is not None for s in result.starts)
-    assert 0 < shared < len(result.starts) - 1, "no start shared, or only one was refined: the test shows nothing"
+    assert 0 < shared < len(result.starts) - 1, "none shared, or only one refined: the test shows nothing"
 
 
 def test_small_meshes_are_solved_directly():

@@ -55,6 +55,36 @@ def test_limits_hold_where_the_path_turns_sharply(name):
     assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
 
 
+def test_limits_hold_on_random_problems(monkeypatch):
+    """Ten seeded random youBot problems (joints 1-3 uniform in 90 % of their ranges, as in the
+    benchmarks): every retimed collocation path keeps velocity and acceleration within 1.005 of
+    the limits on 20001 samples. Without the grid refinement most of them do not."""
+    from geoplan import timing
+
+    rng = np.random.default_rng(11)
+    problems = []
+    for _ in range(10):
+        ends = rng.uniform(YOUBOT.lower * 0.9, YOUBOT.upper * 0.9, size=(2, 5))
+        ends[:, 3:] = (np.pi / 2, 0.0)
+        doc = paper_document(start=ends[0].tolist(), goal=ends[1].tolist(), multistart=False, compare=[],
+                             timing={})
+        problems.append(geoplan.problem_from_dict(doc))
+    results = [geoplan.plan(p) for p in problems]
+
+    def worst(traj, limits):
+        t = np.linspace(0, traj.duration_s, 20001)
+        return max(np.max(np.abs(traj.evaluate(t, 1)) / limits.velocity),
+                   np.max(np.abs(traj.evaluate(t, 2)) / limits.acceleration))
+
+    for result in results:
+        assert result.solved
+        assert worst(result.trajectory, result.problem.timing.limits) <= 1.005
+    monkeypatch.setattr(timing, "REFINEMENTS", 0)
+    unrefined = [worst(geoplan.planner.retime_problem_path(r.problem, r.path), r.problem.timing.limits)
+                 for r in results]
+    assert sum(ratio > 1.005 for ratio in unrefined) >= 5
+
+
 def test_rest_at_both_ends(paper_trajectory):
     """Velocity zero at both ends (1e-6 rad/s)."""
     qd = paper_trajectory.evaluate([0.0, paper_trajectory.duration_s], 1)
