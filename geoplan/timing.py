@@ -126,10 +126,10 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
                 f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
                 f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
                 retime_time_s=time.perf_counter() - clock, limits=limits)
-        over, ratios, worst = _exceeded(evaluate, limits, torques, QUICK_CHECK)
+        over, ratios, in_segment = _exceeded(evaluate, limits, torques, QUICK_CHECK)
         if not len(over):
-            near = worst >= 1 - FINE_MARGIN  # (kind, segment)
-            fine_torques = torques if len(worst) > 2 and near[2].any() else None
+            near = in_segment >= 1 - FINE_MARGIN  # (kind, segment)
+            fine_torques = torques if len(near) > 2 and near[2].any() else None
             segments = np.flatnonzero(near.any(axis=0))
             over, fine, _ = _exceeded(evaluate, limits, fine_torques, FINE_CHECK, segments)
             ratios = tuple(max(a, b) for a, b in zip(ratios, fine))
@@ -170,10 +170,10 @@ def _exceeded(evaluate, limits: Limits, torques, per_segment: int,
     ratios = [np.abs(qd) / limits.velocity, np.abs(qdd) / limits.acceleration]
     if with_torque:
         ratios.append(np.abs(torques(q, qd, qdd)) / limits.torque)
-    by_kind = [np.maximum.reduce([r[:, j] for j in range(r.shape[1])]) for r in ratios]  # max(axis=1) / 5
+    by_kind = [np.maximum.reduce([r[:, j] for j in range(r.shape[1])]) for r in ratios]  # r.max(axis=1)
     in_segment = np.zeros((len(ratios), len(evaluate.accel)))
-    for row, worst in zip(in_segment, by_kind):
-        np.maximum.at(row, segment, worst)
+    for row, largest in zip(in_segment, by_kind):
+        np.maximum.at(row, segment, largest)
     over = np.unique(segment[np.maximum.reduce(by_kind) > 1 + LIMIT_SLACK])
     return over, tuple(float(r.max(initial=0.0)) for r in ratios) + (0.0,) * (3 - len(ratios)), in_segment
 
@@ -279,14 +279,9 @@ class ConstantAcceleration:
         d1, d2 = self.path(s, 1), self.path(s, 2)
         return segment, self.path(s) if positions else None, d1 * sd, d2 * sd**2 + d1 * u[:, None]
 
-    def segment(self, t) -> np.ndarray:
-        """Index of the grid segment that holds time t [s]."""
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        return np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
-
     def __call__(self, t, order: int = 0) -> np.ndarray:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        i = self.segment(t)
+        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
         dt, u = t - self.t[i], self.accel[i]
         s = self.s[i] + dt * self.speed[i] + 0.5 * dt**2 * u
         if order == 0:

@@ -7,7 +7,7 @@ import pytest
 
 import geoplan
 import oracle
-from conftest import paper_document
+from conftest import ROOT, paper_document
 from geoplan.kinematics import kinematics
 from geoplan.measures import end_effector_length
 from geoplan.path import joint_linear
@@ -120,7 +120,6 @@ def test_cold_starts_share_a_coarse_minimum():
     solutions of one minimum agree to 1e-6 rad and distinct minima differ by 1e-2 rad or more,
     so SAME_COARSE (1e-4) tells them apart with room either side."""
     from geoplan import collocation, planner
-    from conftest import ROOT
 
     p = geoplan.load_problem(ROOT / "problems" / "youbot_several_minima.yaml")
     p = replace(p, compare=(), timing=None)
