@@ -269,9 +269,10 @@ class ConstantAcceleration:
         (default every grid segment, and the end): sdot^2 = sdot_i^2 + 2 sddot (s - s_i) there
         [rad, rad/s, rad/s^2]."""
         last = len(self.accel) - 1
-        segment = np.repeat(np.arange(last + 1) if segments is None else segments, per_segment)
-        s = self.s[segment] + np.diff(self.s)[segment] * np.tile(np.arange(per_segment) / per_segment,
-                                                                  len(segment) // per_segment)
+        chosen = np.arange(last + 1) if segments is None else segments
+        segment = np.repeat(chosen, per_segment)
+        fractions = np.tile(np.arange(per_segment) / per_segment, len(chosen))
+        s = self.s[segment] + np.diff(self.s)[segment] * fractions
         if segments is None:
             segment, s = np.append(segment, last), np.append(s, self.s[-1])
         u = self.accel[segment]
