@@ -40,6 +40,13 @@ def test_limits_hold_on_dense_resample(paper_trajectory):
     assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
 
 
+def resampled_ratios(traj, limits, samples=20001) -> tuple[float, float]:
+    """Largest |qd| / velocity limit and |qdd| / acceleration limit on ``samples`` uniform times."""
+    t = np.linspace(0, traj.duration_s, samples)
+    return (float(np.max(np.abs(traj.evaluate(t, 1)) / limits.velocity)),
+            float(np.max(np.abs(traj.evaluate(t, 2)) / limits.acceleration)))
+
+
 @pytest.mark.parametrize("name", ["youbot_joint_limit", "youbot_several_minima"])
 def test_limits_hold_where_the_path_turns_sharply(name):
     """Paths riding a joint limit turn sharply in joint space (|q''| up to 1e5 rad per unit s^2
@@ -49,9 +56,7 @@ def test_limits_hold_where_the_path_turns_sharply(name):
     result = geoplan.plan(replace(problem, compare=()))
     traj, limits = result.trajectory, result.problem.timing.limits
     assert traj.solved
-    t = np.linspace(0, traj.duration_s, 20001)
-    assert np.max(np.abs(traj.evaluate(t, 1)) / limits.velocity) <= 1.005
-    assert np.max(np.abs(traj.evaluate(t, 2)) / limits.acceleration) <= 1.005
+    assert max(resampled_ratios(traj, limits)) <= 1.005
     assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
 
 
@@ -70,18 +75,12 @@ def test_limits_hold_on_random_problems(monkeypatch):
                              timing={})
         problems.append(geoplan.problem_from_dict(doc))
     results = [geoplan.plan(p) for p in problems]
-
-    def worst(traj, limits):
-        t = np.linspace(0, traj.duration_s, 20001)
-        return max(np.max(np.abs(traj.evaluate(t, 1)) / limits.velocity),
-                   np.max(np.abs(traj.evaluate(t, 2)) / limits.acceleration))
-
     for result in results:
         assert result.solved
-        assert worst(result.trajectory, result.problem.timing.limits) <= 1.005
+        assert max(resampled_ratios(result.trajectory, result.problem.timing.limits)) <= 1.005
     monkeypatch.setattr(timing, "REFINEMENTS", 0)
-    unrefined = [worst(geoplan.planner.retime_problem_path(r.problem, r.path), r.problem.timing.limits)
-                 for r in results]
+    unrefined = [max(resampled_ratios(geoplan.planner.retime_problem_path(r.problem, r.path),
+                                      r.problem.timing.limits)) for r in results]
     assert sum(ratio > 1.005 for ratio in unrefined) >= 5
 
 
