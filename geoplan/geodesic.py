@@ -268,17 +268,17 @@ class Flow:
         inactive = [j for j in range(len(self.start)) if j not in a]
         if order == 0:
             powers = np.stack([x, x**2, x**3, x**4], axis=1)
-            y = self.states[step] + h[:, None] * np.einsum("mdr,rc,mc->md", self.stages[step], _P, powers)
+            y = self.states[step] + h[:, None] * _dense(self.stages[step], powers)
             out[:, a] = y[:, :k]
             out[:, inactive] = self.start[inactive] + s[:, None] * delta[inactive]
         elif order == 1:
-            y = self.states[step] + h[:, None] * np.einsum("mdr,rc,mc->md", self.stages[step], _P,
-                                                          np.stack([x, x**2, x**3, x**4], axis=1))
+            y = self.states[step] + h[:, None] * _dense(self.stages[step],
+                                                        np.stack([x, x**2, x**3, x**4], axis=1))
             out[:, a] = y[:, k:]
             out[:, inactive] = delta[inactive]
         elif order == 2:
             powers = np.stack([np.ones_like(x), 2 * x, 3 * x**2, 4 * x**3], axis=1)
-            dy = np.einsum("mdr,rc,mc->md", self.stages[step], _P, powers)
+            dy = _dense(self.stages[step], powers)
             out[:, a] = dy[:, k:]
         else:
             raise ValueError("order must be 0, 1 or 2")
@@ -368,6 +368,13 @@ def _integrate_natively(eq, native, start, goal, y, sens, h, rtol, atol, max_ste
                3: f"step size underflow near s = {s:.6g} (singular metric?)"}[code]
     return _flow(eq, start, goal, knots[:n + 1], states[:n + 1], stages[:n].transpose(0, 2, 1),
                  sens if sensitivity else None, code == 0, message)
+
+
+def _dense(stages: np.ndarray, powers: np.ndarray) -> np.ndarray:
+    """sum_r stages[m, :, r] (P powers[m])_r, (m, 2k): the dense output's polynomial at each
+    sample (the stage weights first: a three-operand einsum took 4 ms of a 25 ms plan)."""
+    weights = powers @ _P.T
+    return np.matmul(stages, weights[:, :, None])[:, :, 0]
 
 
 def _flow(eq, start, goal, knots, states, stages, sensitivity, success, message) -> Flow:
