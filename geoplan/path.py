@@ -8,6 +8,7 @@ hull property the whole path does too, not only its nodes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 from math import comb, factorial
 
 import numpy as np
@@ -57,13 +58,20 @@ class BezierPath:
     @classmethod
     def from_samples(cls, samples: np.ndarray, degree: int) -> "BezierPath":
         """The path through samples (N d + 1, n) taken at s = m / (N d), interpolating on each interval."""
+        samples = np.asarray(samples, dtype=float)
         n_int = (len(samples) - 1) // degree
-        to_control = np.linalg.inv(bernstein(degree, np.linspace(0, 1, degree + 1)))
-        control = np.empty((samples.shape[1], len(samples)))
-        for k in range(n_int):
-            block = samples[k * degree: k * degree + degree + 1]
-            control[:, k * degree: k * degree + degree + 1] = (to_control @ block).T
-        return cls(control, degree)
+        blocks = samples[np.arange(n_int)[:, None] * degree + np.arange(degree + 1)]  # (N, d + 1, n)
+        per_interval = _to_control(degree) @ blocks
+        # Each interval's first d control points, then the last interval's end (an interval's
+        # end point is the next one's start).
+        control = np.vstack([per_interval[:, :degree].reshape(-1, samples.shape[1]), per_interval[-1, degree]])
+        return cls(control.T.copy(), degree)
+
+
+@cache
+def _to_control(degree: int) -> np.ndarray:
+    """The map from d + 1 equally spaced samples of a Bezier curve to its control points."""
+    return np.linalg.inv(bernstein(degree, np.linspace(0, 1, degree + 1)))
 
 
 def joint_linear(start: np.ndarray, goal: np.ndarray) -> BezierPath:
