@@ -260,7 +260,9 @@ class ConstantAcceleration:
         self.path, self.s, self.speed = path, s, speed
         ds = np.diff(s)
         self.accel = (speed[1:] ** 2 - speed[:-1] ** 2) / (2 * ds)     # sddot on each segment
-        self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
+        # A segment at rest at both ends takes forever: retime reports that duration as a failure.
+        with np.errstate(divide="ignore"):
+            self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
         self.duration = float(self.t[-1])
 
     def check_states(self, per_segment: int, positions: bool,

@@ -264,3 +264,24 @@ def test_a_stalling_path_fails_instead_of_filling_memory(paper_result):
     traj = retime(paper_result.path, Limits(limits.velocity, limits.acceleration), sample_period=1e-9)
     assert not traj.solved and traj.times is None
     assert "more than 1,000,000 samples of 1e-09 s" in traj.message and "slowest at s =" in traj.message
+
+
+def test_a_path_speed_of_zero_between_the_ends_is_a_failure_without_a_warning(monkeypatch, paper_result):
+    """TOPP-RA's speed 0 at two neighbouring gridpoints (seen on a 200-interval path that passes
+    the joint-1 axis) is an infinite duration: a failed retiming that says so, with no numpy
+    RuntimeWarning on the user's terminal."""
+    import warnings
+
+    from geoplan import timing
+
+    def stalled(spline, grid, limits, torques=None):
+        speed = np.ones(len(grid))
+        speed[[0, 50, 51, -1]] = 0.0
+        return speed, ""
+
+    monkeypatch.setattr(timing, "path_speeds", stalled)
+    limits = paper_result.problem.timing.limits
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        traj = retime(paper_result.path, Limits(limits.velocity, limits.acceleration))
+    assert not traj.solved and "duration inf s" in traj.message and "path speed 0 per s" in traj.message
