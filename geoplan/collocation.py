@@ -44,11 +44,19 @@ IPOPT_OPTIONS = {
     # The fixed ends' bound multipliers are not used; computing them doubled the gradient calls
     # (same iterates on 40 cold solves, 6 % less time per iteration).
     "ipopt.fixed_variable_treatment": "make_parameter_nodual",
+    # MUMPS's default 1000 % headroom on its workspace made every factorization of an obstacle
+    # problem's KKT system allocate and clear pages: a quarter of youbot_obstacle's solve time went
+    # to the kernel (same iterates with 100 %; IPOPT enlarges it if ever too small).
+    "ipopt.mumps_mem_percent": 100,
     "print_time": False,
     "record_time": True,
     "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
     "calc_lam_p": False,
 }
+# With obstacles the start is not near the solution in its thousands of clearance rows: from the
+# monotone barrier at 1e-6 youbot_obstacle's starts took 144 and 102 iterations, with IPOPT's
+# adaptive barrier 51 and 62, to the same minima (lengths equal to 1e-10).
+OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
 
 
@@ -157,7 +165,7 @@ class CollocationNLP:
             hessian_terms.append(ca.MX(pattern, ca.mtimes(_value_scatter(check_value, k, pattern),
                                                           ca.vec(blocks))))
         hessian = lam_f * ca.MX(pattern, ca.mtimes(scatter, ca.vec(hess))) + sum(hessian_terms)
-        options = dict(IPOPT_OPTIONS)
+        options = dict(IPOPT_OPTIONS, **(OBSTACLE_OPTIONS if n_conditions else {}))
         options["grad_f"] = ca.Function("grad_f", [x, p], [energy, ca.vec(grad_control)])
         options["hess_lag"] = ca.Function("hess_lag", [x, p, lam_f, lam_g], [hessian])
         self.columns = columns
