@@ -1,6 +1,6 @@
 """geoplan benchmarks: medians of repeated runs, written to benchmarks/results.md.
 
-    python benchmarks/run.py            # every figure (a few minutes)
+    python benchmarks/run.py            # every figure (about 15 minutes)
     python benchmarks/run.py --quick    # fewer repeats and problems
 
 Targets are those of the performance issue; each row says whether the median meets it.
@@ -142,13 +142,15 @@ def main() -> None:
     row(f"shooting (joint-linear guess) on {count} random problems: solved", 100 * ok_s / count, "%")
     row(f"shooting on {count} random problems: median time", 1e3 * statistics.median(t_s), "ms")
 
-    batch = 100 if args.quick else 1000
+    # A sweep takes 25-90 s, so it is timed a few times (a single run varied by 30 % here).
+    batch, sweeps = (100, 1) if args.quick else (1000, 3)
     for label, changes in (("the paper's settings: shooting, torque retiming", {}),
                            ("the paper's settings with multistart false", {"multistart": False}),
                            ("planning only: compare [], no timing, multistart false",
                             {"compare": [], "timing": None, "multistart": False})):
-        row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label})",
-            batch_seconds(robot, batch, changes), "s", 30 if batch == 1000 else None)
+        row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label}; median of {sweeps})",
+            statistics.median(batch_seconds(robot, batch, changes) for _ in range(sweeps)), "s",
+            30 if batch == 1000 else None)
 
     help_times = []
     for _ in range(5):
