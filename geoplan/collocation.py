@@ -20,7 +20,7 @@ import io
 import sys
 import time
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cache, cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -90,7 +90,8 @@ class CollocationNLP:
     """
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
-                 free_ends: tuple[bool, bool] = (False, False), obstacles: tuple[int, bool] = (0, False)):
+                 free_ends: tuple[bool, bool] = (False, False), obstacles: tuple[int, bool] = (0, False),
+                 rows: tuple[int, ...] | None = None):
         self.robot, self.metric, self.active = robot, metric, tuple(active)
         self.free_ends = tuple(free_ends)
         self.obstacle_structure = tuple(obstacles)
@@ -98,15 +99,9 @@ class CollocationNLP:
         self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
         n, k, d = robot.dof, len(self.active), degree
         columns = intervals * d + 1
-        points = intervals * d
         tau, weights = gauss_legendre(d)
         h = 1.0 / intervals
 
-        # Values at every Gauss point, linear in the control points (for the clearance checks).
-        value = np.zeros((columns, points))
-        b0 = bezier_basis(d, tau, 0)
-        for i in range(intervals):
-            value[i * d: i * d + d + 1, i * d: i * d + d] = b0.T
         s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
 
         value_of, gradient_of, hessian_of = _interval_functions(robot, metric, self.active, d)
@@ -134,10 +129,14 @@ class CollocationNLP:
         constraints, jacobians, hessian_terms = [], [], []
         end_position, end_hessian = _end_functions(robot, self.active)
         # Clearance from obstacles at every mesh node and Gauss point.
-        check_value, s_check = _check_points(value, intervals, d, tau, h)
+        check_value, s_check = _check_points(intervals, d)
         n_conditions = link_spheres(robot)[1] * (n_obstacles + with_floor)
         self.check_points = len(s_check)
-        self.obstacle_constraints = n_conditions * len(s_check)
+        # The clearance rows imposed (condition i at check c is row i + n_conditions c): all of
+        # them, or the ``rows`` of an active set (see planner._solve_active).
+        every_row = np.arange(n_conditions * len(s_check))
+        self.rows = every_row if rows is None else np.asarray(rows, dtype=int)
+        self.obstacle_constraints = len(self.rows)
         lam_g = ca.MX.sym("lam_g", 3 * sum(self.free_ends) + self.obstacle_constraints)
         for end, (column, fixed) in enumerate(((0, start), (columns - 1, goal))):
             if not self.free_ends[end]:
@@ -156,14 +155,23 @@ class CollocationNLP:
             rest_check = _moving_linearly(start, goal, self.inactive, s_check)
             shared = (ca.repmat(ca.vec(obstacle_par), 1, len(s_check)), ca.repmat(floor, 1, len(s_check)),
                       ca.repmat(margin, 1, len(s_check)))
-            constraints.append(ca.vec(clear_value.map(len(s_check))(q_check, rest_check, *shared)))
-            spread, jacobian_pattern = _jacobian_scatter(check_value, k, n_conditions, entries)
+            every = ca.vec(clear_value.map(len(s_check))(q_check, rest_check, *shared))
+            self._clearances = ca.Function("clearances", [x, p], [every])
+        if n_conditions and len(self.rows):
+            kept = self.rows.tolist()
+            constraints.append(every[kept] if rows is not None else every)
+            spread, jacobian_pattern, value_scatter = _clearance_maps(k, d, intervals, n_conditions,
+                                                                      entries)
             per_check = clear_jacobian.map(len(s_check))(q_check, rest_check, *shared)
-            jacobians.append(ca.MX(jacobian_pattern, ca.mtimes(spread, ca.vec(per_check))))
-            lam = ca.reshape(lam_g[3 * sum(self.free_ends):], n_conditions, len(s_check))
-            blocks = clear_hessian.map(len(s_check))(q_check, rest_check, *shared, lam)
-            hessian_terms.append(ca.MX(pattern, ca.mtimes(_value_scatter(check_value, k, pattern),
-                                                          ca.vec(blocks))))
+            jacobian = ca.MX(jacobian_pattern, ca.mtimes(spread, ca.vec(per_check)))
+            jacobians.append(jacobian[kept, :] if rows is not None else jacobian)
+            lam = lam_g[3 * sum(self.free_ends):]
+            if rows is not None:  # the multipliers of the rows left out are 0
+                lam = ca.mtimes(_sparse_map(self.rows, np.arange(len(kept)), np.ones(len(kept)),
+                                            (len(every_row), len(kept))), lam)
+            blocks = clear_hessian.map(len(s_check))(q_check, rest_check, *shared,
+                                                      ca.reshape(lam, n_conditions, len(s_check)))
+            hessian_terms.append(ca.MX(pattern, ca.mtimes(value_scatter, ca.vec(blocks))))
         hessian = lam_f * ca.MX(pattern, ca.mtimes(scatter, ca.vec(hess))) + sum(hessian_terms)
         options = dict(IPOPT_OPTIONS, **(OBSTACLE_OPTIONS if n_conditions else {}))
         options["grad_f"] = ca.Function("grad_f", [x, p], [energy, ca.vec(grad_control)])
@@ -175,7 +183,6 @@ class CollocationNLP:
             options["jac_g"] = ca.Function("jac_g", [x, p], [self.problem_definition["g"],
                                                              ca.vertcat(*jacobians)])
         self.options = options
-        self.solver = ca.nlpsol("geodesic", "ipopt", self.problem_definition, options)
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
         self._lbx = np.repeat(lower[:, None], columns, axis=1)
         self._ubx = np.repeat(upper[:, None], columns, axis=1)
@@ -200,16 +207,9 @@ class CollocationNLP:
         if not self.free_ends[1]:
             lbx[:, -1] = ubx[:, -1] = goal[a]
         x0 = np.clip(guess.control[a], lbx, ubx)
-        targets = np.zeros((3, 2)) if targets is None else np.asarray(targets, dtype=float)
         clock = time.perf_counter()
         ends = 3 * sum(self.free_ends)
-        obstacle_par = np.zeros((4, max(self.obstacle_structure[0], 1)))
-        floor = 0.0
-        if obstacles is not None:
-            obstacle_par[:, :len(obstacles.radii)] = np.vstack([obstacles.centers.T, obstacles.radii])
-            floor = obstacles.floor if obstacles.floor is not None else 0.0
-        params = np.concatenate([start, goal, [regularization], targets.ravel(order="F"),
-                                 obstacle_par.ravel(order="F"), [floor, margin]])
+        params = self._parameters(start, goal, regularization, targets, obstacles, margin)
         lbg = np.zeros(ends + self.obstacle_constraints)
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
         with contextlib.redirect_stderr(io.StringIO()) as said:  # CasADi writes through sys.stderr
@@ -236,9 +236,33 @@ class CollocationNLP:
         )
 
     @cached_property
+    def solver(self):
+        return ca.nlpsol("geodesic", "ipopt", self.problem_definition, self.options)
+
+    @cached_property
     def _exact_guess_solver(self):
         options = dict(self.options, **{"ipopt.mu_init": EXACT_GUESS_MU})
         return ca.nlpsol("geodesic_exact_guess", "ipopt", self.problem_definition, options)
+
+    def _parameters(self, start, goal, regularization: float, targets, obstacles,
+                    margin: float) -> np.ndarray:
+        """The NLP's parameter vector p."""
+        targets = np.zeros((3, 2)) if targets is None else np.asarray(targets, dtype=float)
+        obstacle_par = np.zeros((4, max(self.obstacle_structure[0], 1)))
+        floor = 0.0
+        if obstacles is not None:
+            obstacle_par[:, :len(obstacles.radii)] = np.vstack([obstacles.centers.T, obstacles.radii])
+            floor = obstacles.floor if obstacles.floor is not None else 0.0
+        return np.concatenate([start, goal, [regularization], targets.ravel(order="F"),
+                               obstacle_par.ravel(order="F"), [floor, margin]])
+
+    def clearances(self, start: np.ndarray, goal: np.ndarray, path: BezierPath, obstacles,
+                   margin: float = 0.0) -> np.ndarray:
+        """Every clearance condition at the check points of ``path`` (this mesh) less ``margin``
+        [m], in the order of the constraint rows (an NLP with obstacles only)."""
+        x = path.control[list(self.active)].ravel(order="F")
+        params = self._parameters(start, goal, 0.0, None, obstacles, margin)
+        return np.asarray(self._clearances(x, params)).ravel()
 
     def resample(self, path) -> BezierPath:
         """``path`` (any callable path) as a Bezier path on this mesh, interpolating it."""
@@ -267,6 +291,7 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
             ca.Function("point_hessian", inputs, [ca.densify(hess)]))
 
 
+@cache  # shared by every mesh's and active set's NLP
 def _interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) -> tuple[ca.Function, ...]:
     """One interval's energy h sum_g w_g phi_g, its gradient (k, d + 1) and its Hessian
     (k (d + 1), k (d + 1), upper triangle: the NLP uses no other) in the interval's control
@@ -332,10 +357,14 @@ def _sparse(matrix: np.ndarray) -> ca.DM:
     return ca.sparsify(ca.DM(matrix))
 
 
-def _check_points(value: np.ndarray, intervals: int, d: int, tau: np.ndarray,
-                  h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Value basis (columns, checks) and s of the clearance checks: every mesh node and Gauss point."""
-    columns = value.shape[0]
+@cache
+def _check_points(intervals: int, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """Value basis (columns, checks) and s of the clearance checks: every mesh node and Gauss
+    point (the path there is linear in the control points)."""
+    tau, h, columns = gauss_legendre(d)[0], 1.0 / intervals, intervals * d + 1
+    value = np.zeros((columns, intervals * d))  # at every Gauss point
+    for i in range(intervals):
+        value[i * d: i * d + d + 1, i * d: i * d + d] = bezier_basis(d, tau, 0).T
     basis, s_check = [], []
     for i in range(intervals + 1):
         node = np.zeros(columns)
@@ -348,6 +377,7 @@ def _check_points(value: np.ndarray, intervals: int, d: int, tau: np.ndarray,
     return np.array(basis).T, np.array(s_check)
 
 
+@cache  # shared by every mesh's and active set's NLP
 def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int,
                          with_floor: bool) -> tuple[ca.Function, ca.Function, ca.Function, tuple]:
     """Clearances at one configuration, the structural nonzeros of their Jacobian in q_a, the
@@ -365,12 +395,22 @@ def _clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int
     inputs = [q_a, q_rest, ca.vec(obstacles), floor, margin]
     hess = ca.hessian(ca.dot(lam, clear), q_a)[0]
     jac = ca.jacobian(clear, q_a)
-    entries = jac.sparsity().get_triplet()
+    entries = tuple(tuple(e) for e in jac.sparsity().get_triplet())  # hashable: a cache key
     functions = compiled(ca.Function("clearance", inputs, [clear]),
                          ca.Function("clearance_jacobian", inputs, [jac.get_nz(False, slice(None))]),
                          ca.Function("clearance_hessian", inputs + [lam], [ca.densify(hess)]),
                          differentiable=("clearance",))  # the solver's setup asks its reverse mode
     return (*functions, entries)
+
+
+@cache
+def _clearance_maps(k: int, d: int, intervals: int, n_conditions: int,
+                    entries: tuple) -> tuple[ca.DM, ca.Sparsity, ca.DM]:
+    """:func:`_jacobian_scatter` and :func:`_value_scatter` of a mesh's clearance checks: the
+    same for every active set of rows, so built once."""
+    check_value = _check_points(intervals, d)[0]
+    spread, pattern = _jacobian_scatter(check_value, k, n_conditions, entries)
+    return spread, pattern, _value_scatter(check_value, k, _hessian_scatter(k, d, intervals)[1])
 
 
 def _jacobian_scatter(check_value: np.ndarray, k: int, n_conditions: int,
@@ -456,6 +496,7 @@ def _pattern_keys(pattern: ca.Sparsity) -> np.ndarray:
     return np.array(cols) * pattern.size1() + np.array(rows)
 
 
+@cache
 def _hessian_scatter(k: int, d: int, intervals: int) -> tuple[ca.DM, ca.Sparsity]:
     """The map from the stacked interval Hessian blocks (m x m, m = k (d + 1), column-major,
     interval after interval) to the nonzeros of the NLP Hessian's upper triangle, and that
@@ -490,3 +531,10 @@ def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, deg
     """The NLP for this robot, metric, active joints, mesh, Cartesian ends and number of
     obstacles (and floor), built once and then reused for every start, goal and obstacle place."""
     return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles)
+
+
+@lru_cache(maxsize=16)
+def subset_nlp(nlp: CollocationNLP, rows: tuple[int, ...]) -> CollocationNLP:
+    """``nlp`` with only the clearance ``rows`` imposed (an active set); the last few are kept."""
+    return CollocationNLP(nlp.robot, nlp.metric, nlp.active, nlp.intervals, nlp.degree, nlp.free_ends,
+                          nlp.obstacle_structure, rows)

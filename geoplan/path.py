@@ -64,7 +64,8 @@ class BezierPath:
         per_interval = _to_control(degree) @ blocks
         # Each interval's first d control points, then the last interval's end (an interval's
         # end point is the next one's start).
-        control = np.vstack([per_interval[:, :degree].reshape(-1, samples.shape[1]), per_interval[-1, degree]])
+        control = np.vstack([per_interval[:, :degree].reshape(-1, samples.shape[1]),
+                             per_interval[-1, degree]])
         return cls(control.T.copy(), degree)
 
 

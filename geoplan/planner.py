@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .collocation import build_nlp
+from .collocation import build_nlp, subset_nlp
 from .compare import compare_methods
 from .dynamics import dynamics
 from .guesses import point_ik, straight_line_ik, via_point_guesses
@@ -188,6 +188,10 @@ def initial_guesses(problem: Problem, nlp) -> dict:
 
 
 MARGIN_ROUNDS = 4
+# [m] clearance rows (one link sphere and obstacle at one check point) within this of their
+# margin are imposed; the rest are left out of the NLP while they stay clear by half of it.
+ACTIVE_DISTANCE = 0.05
+ACTIVE_ROUNDS = 8
 
 
 def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess: bool = False):
@@ -205,15 +209,38 @@ def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess:
 
     ends = clearance(problem.robot, problem.obstacles, np.stack([problem.start, problem.goal]))
     cap = 0.9 * max(float(ends.min()), 0.0)  # the fixed ends must satisfy their own checks
-    margin, path = min(_margin(problem, guess, nlp), cap), guess
+    margin, path, solves = min(_margin(problem, guess, nlp), cap), guess, []
     for _ in range(MARGIN_ROUNDS):
-        solution = nlp.solve(problem.start, problem.goal, path, eps, targets, problem.obstacles, margin)
+        solves += _solve_active(nlp, problem, path, eps, targets, margin)
+        solution = solves[-1]
         worst = dense_clearance(problem, solution.path)
         if not solution.success or worst >= 0.0:
             break
         path = solution.path
         margin = min(max(_margin(problem, path, nlp), margin) - worst, cap)
-    return solution, margin
+    return replace(solution, iterations=sum(s.iterations for s in solves),
+                   solve_time_s=sum(s.solve_time_s for s in solves)), margin
+
+
+def _solve_active(nlp, problem: Problem, guess, eps: float, targets, margin: float) -> list:
+    """The solves of ``nlp`` from ``guess`` with an active set of clearance rows, the last one
+    its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are
+    imposed, and the solve is repeated from its solution with the rows it brought that near,
+    until every row left out clears its margin by ACTIVE_DISTANCE / 2 there. Those rows are
+    inactive, so the last solution solves the whole NLP. On youbot_obstacle 4530 rows cost
+    16 ms per IPOPT iteration; the few hundred near ones, a few."""
+    p, path, solves = problem, guess, []
+    clear = nlp.clearances(p.start, p.goal, guess, p.obstacles, margin)
+    rows = np.flatnonzero(clear < ACTIVE_DISTANCE)
+    for _ in range(ACTIVE_ROUNDS):
+        solves.append(subset_nlp(nlp, tuple(rows.tolist())).solve(
+            p.start, p.goal, path, eps, targets, p.obstacles, margin))
+        clear = nlp.clearances(p.start, p.goal, solves[-1].path, p.obstacles, margin)
+        left_out = np.setdiff1d(np.flatnonzero(clear < ACTIVE_DISTANCE / 2), rows)
+        if not solves[-1].success or not len(left_out):
+            break
+        rows, path = np.union1d(rows, np.flatnonzero(clear < ACTIVE_DISTANCE)), solves[-1].path
+    return solves
 
 
 def _margin(problem: Problem, path, nlp) -> float:

@@ -116,3 +116,65 @@ def test_constraint_jacobian_and_hessian_match_central_differences():
     hessian = upper + np.triu(upper, 1).T
     reference = oracle.central_differences(gradient, x)
     assert np.abs(hessian - (reference + reference.T) / 2).max() <= 1e-8 * max(1.0, np.abs(hessian).max())
+
+
+def test_an_active_set_nlp_is_the_whole_nlp_restricted_to_its_rows():
+    """An NLP imposing only some clearance rows (an active set) has exactly those rows of the
+    whole NLP's constraints and Jacobian, and its Lagrangian Hessian is the whole one's with the
+    other rows' multipliers 0 (to 1e-12: the same arithmetic, summed in another order)."""
+    import casadi as ca
+
+    from geoplan.collocation import build_nlp, subset_nlp
+    from geoplan.metrics import ArcLength
+
+    whole = build_nlp(YOUBOT, ArcLength(), (0, 1, 2), 6, 5, (False, True), (1, True))
+    rows = tuple(range(3, whole.obstacle_constraints, 7))
+    part = subset_nlp(whole, rows)
+    assert part.obstacle_constraints == len(rows) < whole.obstacle_constraints
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1.0, 1.0, whole.options["jac_g"].size1_in(0))
+    p = np.concatenate([oracle.PAPER_START, oracle.PAPER_GOAL, [1e-10], rng.normal(size=6) * 0.1,
+                        CENTER, [RADIUS], [-0.1, 0.002]])
+    dense = lambda m: np.asarray(ca.DM(m).full())  # noqa: E731
+    kept = np.r_[0:3, 3 + np.array(rows)]  # the free goal's 3 rows come first in both
+    g_whole, j_whole = (dense(m) for m in whole.options["jac_g"](x, p))
+    g_part, j_part = (dense(m) for m in part.options["jac_g"](x, p))
+    assert np.abs(g_part - g_whole[kept]).max() <= 1e-12
+    assert np.abs(j_part - j_whole[kept]).max() <= 1e-12
+    lam = rng.normal(size=len(kept))
+    lam_whole = np.zeros(len(g_whole))
+    lam_whole[kept] = lam
+    h_part = dense(part.options["hess_lag"](x, p, 1.0, lam))
+    h_whole = dense(whole.options["hess_lag"](x, p, 1.0, lam_whole))
+    assert np.abs(h_part - h_whole).max() <= 1e-12 * np.abs(h_whole).max()
+
+
+def test_the_active_set_plan_is_the_whole_nlps(monkeypatch):
+    """A sphere where the joint-linear start's first solve brings rows it left out near (a
+    second round of the active set): the plan equals the one with every clearance row imposed,
+    in length to 1e-9 and in the joints to 1e-4 rad (the energy is that flat here: two IPOPT
+    barrier strategies on the whole NLP gave paths 1.2e-5 rad apart, of equal length to 1e-10)."""
+    from dataclasses import replace
+
+    from geoplan import planner
+    from geoplan.collision import Obstacles
+
+    problem = replace(geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml"),
+                      obstacles=Obstacles(np.array([[0.2064, 0.0749, 0.1505]]), np.array([0.016]), -0.1))
+    rounds, solve_active = [], planner._solve_active
+
+    def counted(*args):
+        solves = solve_active(*args)
+        rounds.append(len(solves))
+        return solves
+
+    monkeypatch.setattr(planner, "_solve_active", counted)
+    active = geoplan.plan(problem)
+    assert active.solved and max(rounds) >= 2
+    monkeypatch.setattr(planner, "ACTIVE_DISTANCE", np.inf)
+    whole = geoplan.plan(problem)
+    assert whole.solved and max(rounds[-2:]) == 1
+    assert abs(active.path_length_m / whole.path_length_m - 1) <= 1e-9
+    s = np.linspace(0, 1, 2001)
+    assert np.abs(active.path(s) - whole.path(s)).max() <= 1e-4
+    assert active.summary()["obstacles"]["min_clearance_m"] >= 0.0
