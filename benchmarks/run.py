@@ -47,6 +47,17 @@ def paper(**changes):
     return geoplan.problem_from_dict(data, file=str(PAPER))
 
 
+def first_build_ms() -> float:
+    """Time [ms] to build the paper example's NLP and its solver in a fresh process (compiled
+    code cached on disk, as after any first run)."""
+    code = ("import time, geoplan; from geoplan import collocation;"
+            f"p = geoplan.load_problem(r'{PAPER}'); clock = time.perf_counter();"
+            "collocation.build_nlp(p.robot, p.metric, p.active, 50, p.degree).solver;"
+            "print(1e3 * (time.perf_counter() - clock))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    return float(out.stdout.strip())
+
+
 def random_ends(robot, count: int, seed: int):
     """(start, goal) pairs like the paper's: joints 1-3 uniform in 90 % of their ranges, joint 4
     at pi/2, joint 5 at 0."""
@@ -93,9 +104,9 @@ def main() -> None:
 
     problem = paper()
     robot, metric, active = problem.robot, problem.metric, problem.active
-    clock = time.perf_counter()
+    row("build the NLP and its IPOPT solver, first time in a process (50 intervals; median of 5 processes)",
+        statistics.median(first_build_ms() for _ in range(5)), "ms", 100)
     nlp = collocation.build_nlp(robot, metric, active, 50, problem.degree)
-    row("build the NLP, first time (50 intervals)", 1e3 * (time.perf_counter() - clock), "ms", 100)
     guess = nlp.resample(joint_linear(problem.start, problem.goal))
     result = geoplan.plan(problem)
     line = initial_guesses(problem, nlp)["straight_line_ik"]  # the planner's first start, as it runs it

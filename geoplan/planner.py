@@ -227,8 +227,9 @@ def _solve_active(nlp, problem: Problem, guess, eps: float, targets, margin: flo
     its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are
     imposed, and the solve is repeated from its solution with the rows it brought that near,
     until every row left out clears its margin by ACTIVE_DISTANCE / 2 there. Those rows are
-    inactive, so the last solution solves the whole NLP. On youbot_obstacle 4530 rows cost
-    16 ms per IPOPT iteration; the few hundred near ones, a few."""
+    inactive, so the last solution solves the whole NLP. youbot_obstacle's two starts impose
+    766 and 633 of its 4530 rows: 3.4 ms per IPOPT iteration instead of 16 ms, and fewer
+    iterations."""
     p, path, solves = problem, guess, []
     clear = nlp.clearances(p.start, p.goal, guess, p.obstacles, margin)
     rows = np.flatnonzero(clear < ACTIVE_DISTANCE)
