@@ -89,7 +89,7 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
     while True:
         error = float(np.abs(miss).max())
         if flow.success and error <= ENDPOINT_TOLERANCE:
-            status, message = "solved", f"Newton converged in {iterations} iterations"
+            status, message = "solved", f"Newton converged in {_count(iterations)}"
             break
         if not flow.success and budget[0] <= 0:
             status, message = "failed", _gave_up(iterations)
@@ -119,7 +119,7 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
         else:
             if error <= STALLED_TOLERANCE:
                 iterations -= 1  # the step not taken
-                status, message = "solved", (f"Newton converged in {iterations} iterations to "
+                status, message = "solved", (f"Newton converged in {_count(iterations)} to "
                                              f"{error:.1e} rad, the flow's rounding noise")
             else:
                 status, message = "failed", "Newton's step did not reduce the miss (diverging)"
@@ -135,5 +135,10 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
 
 
 def _gave_up(iterations: int) -> str:
-    return (f"gave up after {STEP_BUDGET} integration steps in {iterations} Newton iterations "
+    return (f"gave up after {STEP_BUDGET} integration steps in {_count(iterations, 'Newton iteration')} "
             "(the geodesic equation is stiff or singular near this path)")
+
+
+def _count(n: int, noun: str = "iteration") -> str:
+    """'1 iteration', '2 iterations'."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"

@@ -172,3 +172,11 @@ def test_redundant_arm_shooting_reaches_the_rounding_floor():
     assert shooting["status"] == "solved", shooting["message"]
     assert shooting["endpoint_error_rad"] <= 1e-9
     assert abs(shooting["path_length_m"] - result.straight_line_m) <= 1e-9
+
+
+def test_shooting_messages_count_in_words():
+    """'1 iteration', '3 iterations': the messages users read in summary.json and on stderr."""
+    from geoplan.shooting import _count, _gave_up
+
+    assert _count(1) == "1 iteration" and _count(0) == "0 iterations" and _count(3) == "3 iterations"
+    assert " in 1 Newton iteration (" in _gave_up(1) and " in 2 Newton iterations (" in _gave_up(2)
