@@ -8,8 +8,8 @@ toppra's own, which run instead without a C compiler), and the output is toppra'
 default overshoots them. Every output is verified on a dense resample and the largest ratio of
 |value| / limit is reported. The limits hold at the gridpoints, so where a path turns sharply
 (riding a joint limit) they can be exceeded between them: the grid segments where the dense
-resample exceeds a limit by more than LIMIT_SLACK are quartered and TOPP-RA is run again. An
-infeasible problem becomes a status.
+resample exceeds a limit by more than LIMIT_SLACK are quartered and TOPP-RA is run again, as are
+those where TOPP-RA's speed stalls near a corner of the path. An infeasible problem becomes a status.
 """
 
 from __future__ import annotations
@@ -28,7 +28,11 @@ GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.
 # midpoints are the spline's other knots, where q''' jumps.
 QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
 LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refines the grid there
-REFINEMENTS = 16        # rounds of quartering the grid segments where a limit is exceeded
+REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
+# A segment whose path speed at both ends is below STALL times the largest has stalled: near a
+# corner of the path (a geodesic passing the joint-1 axis turns joint 1 in a sliver of s) the
+# discretised constraints left only 0 there, an infinite duration. It is quartered too.
+STALL = 1e-3
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 
@@ -111,11 +115,15 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
 
     spline = toppra.SplineInterpolator(s, waypoints)
     grid = np.linspace(0, 1, GRIDPOINTS)
-    for _ in range(REFINEMENTS + 1):
+    for refinement in range(REFINEMENTS + 1):
         path_speed, reason = path_speeds(spline, grid, limits, torques)
         if path_speed is None:
             return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
                               limits=limits)
+        stalled = np.flatnonzero(np.maximum(path_speed[:-1], path_speed[1:]) < STALL * path_speed.max())
+        if len(stalled) and refinement < REFINEMENTS:
+            grid = _quartered(grid, stalled)
+            continue
         evaluate = ConstantAcceleration(spline, grid, path_speed)
         duration = evaluate.duration
         if not duration / sample_period < MAX_ROWS:  # also catches an infinite duration
@@ -135,9 +143,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
             ratios = tuple(max(a, b) for a, b in zip(ratios, fine))
             if not len(over):
                 break
-        # The limits hold at the gridpoints only: quarter the segments where they are exceeded.
-        split = grid[over, None] + np.diff(grid)[over, None] * np.array([0.25, 0.5, 0.75])
-        grid = np.sort(np.concatenate([grid, split.ravel()]))
+        grid = _quartered(grid, over)  # the limits hold at the gridpoints only
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
         times = np.delete(times, -2)
@@ -157,6 +163,12 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         evaluate=evaluate,
         limits=limits,
     )
+
+
+def _quartered(grid: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """``grid`` with each of ``segments`` (indices of its intervals) split into four."""
+    split = grid[segments, None] + np.diff(grid)[segments, None] * np.array([0.25, 0.5, 0.75])
+    return np.sort(np.concatenate([grid, split.ravel()]))
 
 
 def _exceeded(evaluate, limits: Limits, torques, per_segment: int,

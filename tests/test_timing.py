@@ -60,6 +60,24 @@ def test_limits_hold_where_the_path_turns_sharply(name):
     assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
 
 
+def test_a_geodesic_past_the_joint_1_axis_retimes():
+    """A 200-interval geodesic passing 3 um from the joint-1 axis turns joint 1 by 2.5 rad in
+    2 % of s; TOPP-RA's speed fell to 0 on neighbouring gridpoints there (a 6e7 s duration,
+    failed). The segments where it stalls are quartered as those that break a limit are: solved,
+    within the limits to 1.005 on 20001 samples, and no faster than moving every joint at its
+    velocity limit allows (int max_j |q_j'| / v_j ds, a lower bound)."""
+    doc = paper_document(start=[-1.083628, 0.378818, -1.708037, np.pi / 2, 0],
+                         goal=[1.392267, 0.475402, -0.861912, np.pi / 2, 0],
+                         collocation={"intervals": 200}, compare=[],
+                         timing=yaml.safe_load(PAPER_FILE.read_text())["timing"])
+    result = geoplan.plan(geoplan.problem_from_dict(doc))
+    traj, limits = result.trajectory, result.problem.timing.limits
+    assert result.solved and traj.solved, traj.message
+    assert max(resampled_ratios(traj, limits)) <= 1.005 and traj.max_torque_ratio <= 1.005
+    s = np.linspace(0, 1, 200001)
+    assert traj.duration_s >= np.trapezoid(np.max(np.abs(result.path(s, 1)) / limits.velocity, axis=1), s)
+
+
 def test_limits_hold_on_random_problems(monkeypatch):
     """Ten seeded random youBot problems (joints 1-3 uniform in 90 % of their ranges, as in the
     benchmarks): every retimed collocation path keeps velocity and acceleration within 1.005 of
