@@ -123,14 +123,31 @@ def test_motion_stays_on_the_path(paper_result, paper_trajectory):
         assert best <= 1e-6
 
 
+def acceleration_ceiling(d1: np.ndarray, d2: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    """The largest x = sdot^2 at each sample for which some sddot keeps every joint within
+    |q'' x + q' sddot| <= acc: joint j allows sddot in [-acc_j / |q'_j|, acc_j / |q'_j|] - beta_j x
+    (beta = q'' / q'), so joints j and k agree while (beta_k - beta_j) x <= acc_j / |q'_j| +
+    acc_k / |q'_k|; a joint at rest (q' = 0) needs |q''| x <= acc."""
+    moving = np.abs(d1) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        half = np.where(moving, acc / np.abs(d1), np.inf)                  # (m, n)
+        beta = np.where(moving, d2 / np.where(moving, d1, 1.0), 0.0)
+        gap = beta[:, None, :] - beta[:, :, None]                          # [j, k]: beta_k - beta_j
+        pairs = np.where(gap > 0, (half[:, :, None] + half[:, None, :]) / gap, np.inf)
+        still = np.where(~moving & (np.abs(d2) > 0), acc / np.abs(d2), np.inf)
+    return np.minimum(pairs.min(axis=(1, 2)), still.min(axis=1))
+
+
 def time_optimal_duration(path, vel, acc, samples=20001):
     """Independent check: forward-backward integration of the phase plane (x = sdot^2) on a fine
-    grid under |q' sdot| <= vel and |q'' x + q' sddot| <= acc, rest at both ends."""
+    grid under |q' sdot| <= vel and |q'' x + q' sddot| <= acc, rest at both ends; x stays under
+    both ceilings, so every state keeps an admissible sddot."""
     s = np.linspace(0, 1, samples)
     ds = s[1] - s[0]
     d1, d2 = path(s, 1), path(s, 2)
     with np.errstate(divide="ignore"):
         x_max = np.min(np.where(np.abs(d1) > 1e-12, (vel / np.abs(d1)) ** 2, np.inf), axis=1)
+    x_max = np.minimum(x_max, acceleration_ceiling(d1, d2, acc))
 
     def u_range(i, x):  # admissible sddot at grid point i for x = sdot^2
         lo, hi = -np.inf, np.inf
@@ -162,6 +179,35 @@ def test_duration_is_time_optimal(paper_result, which):
     assert traj.solved
     reference = time_optimal_duration(path, VEL, ACC)
     assert abs(traj.duration_s / reference - 1) <= 0.01
+
+
+def test_duration_is_time_optimal_where_the_path_turns_sharply():
+    """A path that turns joint 1 by 2.4 rad within about a tenth of s (tanh, width 0.05) while
+    the others move linearly: the acceleration ceiling binds there. TOPP-RA's duration is no
+    shorter than the phase-plane check's (its trajectory keeps the limits) and at most 5 % longer:
+    its first-order discretisation on 201 gridpoints is conservative by O(delta |q''| / |q'|),
+    3.1 % here (0.7 % on 801)."""
+    start, goal = np.array([0.0, 0.5, 1.0, np.pi / 2, 0.0]), np.array([0.3, 0.2, 0.6, np.pi / 2, 0.0])
+    turn, centre, width = 2.4, 0.9, 0.05
+
+    def path(s, order=0):
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        t = np.tanh((s - centre) / width)
+        out = np.zeros((len(s), 5))
+        if order == 0:
+            out[:] = start + s[:, None] * (goal - start)
+            out[:, 0] += turn * (1 + t) / 2
+        elif order == 1:
+            out[:] = goal - start
+            out[:, 0] += turn * (1 - t**2) / (2 * width)
+        else:
+            out[:, 0] = -turn * t * (1 - t**2) / width**2
+        return out
+
+    traj = retime(path, Limits(VEL, ACC))
+    reference = time_optimal_duration(path, VEL, ACC)
+    assert traj.solved
+    assert reference * (1 - 1e-3) <= traj.duration_s <= 1.05 * reference
 
 
 def test_trajectory_csv(tmp_path, paper_trajectory):
