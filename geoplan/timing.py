@@ -9,7 +9,10 @@ default overshoots them. Every output is verified on a dense resample and the la
 |value| / limit is reported. The limits hold at the gridpoints, so where a path turns sharply
 (riding a joint limit) they can be exceeded between them: the grid segments where the dense
 resample exceeds a limit by more than LIMIT_SLACK are quartered and TOPP-RA is run again, as are
-those where TOPP-RA's speed stalls near a corner of the path. An infeasible problem becomes a status.
+those where TOPP-RA's speed stalls near a corner of the path. Segments where the path turns fast
+are quartered beforehand, since there the discretisation is conservative (see CURVED). How far
+the spline strays from the path is reported (see path_spline). An infeasible problem becomes a
+status.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
+# [rad] a spline that strays further from the path says so in the message (see path_spline)
+SPLINE_DEVIATION_NOTE = 1e-3
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
 # Evenly spaced s per grid segment at which the limits are verified: a quick check and, once it
 # passes, a fine one where the quick one came within FINE_MARGIN of a limit (between the quick
@@ -31,8 +36,15 @@ LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refin
 REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
 # A segment whose path speed at both ends is below STALL times the largest has stalled: near a
 # corner of the path (a geodesic passing the joint-1 axis turns joint 1 in a sliver of s) the
-# discretised constraints left only 0 there, an infinite duration. It is quartered too.
-STALL = 1e-3
+# discretised constraints left only 0 there (or 1.5e-10), an infinite duration. It is quartered
+# too. (At 1e-3 the slow stretches of sharp paths were quartered again and again.)
+STALL = 1e-6
+MAX_GRIDPOINTS = 20001  # no refinement grows the grid beyond this
+# TOPP-RA's first-order discretisation is conservative by about delta |q''| / |q'| on a segment:
+# where that exceeds CURVED the segment is quartered first (up to CURVED_ROUNDS times). On 60
+# random youBot paths riding joint limits, durations were 7 % (median; up to 30 %) above those
+# of a 16 times finer grid, and are within 3 % of them now.
+CURVED, CURVED_ROUNDS = 0.05, 3
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 
@@ -69,6 +81,7 @@ class Trajectory:
     max_velocity_ratio: float = float("nan")
     max_acceleration_ratio: float = float("nan")
     max_torque_ratio: float | None = None
+    path_deviation_rad: float = float("nan")  # largest |spline - path| the trajectory follows
     retime_time_s: float = 0.0
     evaluate: object = None              # evaluate(t, order) -> (len(t), n), the dense trajectory
 
@@ -82,7 +95,7 @@ class Trajectory:
         out = {"status": self.status, "message": self.message, "duration_s": self.duration_s,
                "max_velocity_ratio": self.max_velocity_ratio,
                "max_acceleration_ratio": self.max_acceleration_ratio,
-               "retime_time_s": self.retime_time_s}
+               "path_deviation_rad": self.path_deviation_rad, "retime_time_s": self.retime_time_s}
         if self.max_torque_ratio is not None:
             out["max_torque_ratio"] = self.max_torque_ratio
         if self.limits is not None:
@@ -108,20 +121,19 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         zeros = np.zeros((1, n))
         return Trajectory("solved", "zero-length path", 0.0, np.zeros(1), waypoints[:1], zeros,
                           zeros, 0.0, 0.0, 0.0 if limits.torque is not None else None,
-                          time.perf_counter() - clock, lambda t, order=0: np.repeat(
+                          path_deviation_rad=0.0, retime_time_s=time.perf_counter() - clock,
+                          evaluate=lambda t, order=0: np.repeat(
                               waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
-                          limits)
-    import toppra
-
-    spline = toppra.SplineInterpolator(s, waypoints)
-    grid = np.linspace(0, 1, GRIDPOINTS)
+                          limits=limits)
+    spline, deviation = path_spline(path)
+    grid = _curvature_refined(spline, np.linspace(0, 1, GRIDPOINTS))
     for refinement in range(REFINEMENTS + 1):
         path_speed, reason = path_speeds(spline, grid, limits, torques)
         if path_speed is None:
             return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
                               limits=limits)
         stalled = np.flatnonzero(np.maximum(path_speed[:-1], path_speed[1:]) < STALL * path_speed.max())
-        if len(stalled) and refinement < REFINEMENTS:
+        if len(stalled) and refinement < REFINEMENTS and _room(grid, stalled):
             grid = _quartered(grid, stalled)
             continue
         evaluate = ConstantAcceleration(spline, grid, path_speed)
@@ -143,6 +155,8 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
             ratios = tuple(max(a, b) for a, b in zip(ratios, fine))
             if not len(over):
                 break
+        if not _room(grid, over):
+            break  # as fine as allowed: the message says by how much the limits are exceeded
         grid = _quartered(grid, over)  # the limits hold at the gridpoints only
     times = np.append(np.arange(0.0, duration, sample_period), duration)
     if len(times) > 1 and duration - times[-2] < 1e-9:
@@ -150,7 +164,9 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
     return Trajectory(
         status="solved",
         message="TOPP-RA: time-optimal under the limits" + (
-            "" if not len(over) else f"; the dense check still exceeds them by {max(ratios) - 1:.2%}"),
+            "" if not len(over) else f"; the dense check still exceeds them by {max(ratios) - 1:.2%}") + (
+            "" if deviation <= SPLINE_DEVIATION_NOTE else f"; the spline it follows strays from "
+            f"the path by up to {deviation:.2g} rad where it turns sharply"),
         duration_s=duration,
         times=times,
         positions=evaluate(times),
@@ -159,10 +175,45 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         max_velocity_ratio=ratios[0],
         max_acceleration_ratio=ratios[1],
         max_torque_ratio=ratios[2] if limits.torque is not None else None,
+        path_deviation_rad=deviation,
         retime_time_s=time.perf_counter() - clock,
         evaluate=evaluate,
         limits=limits,
     )
+
+
+def path_spline(path) -> tuple[object, float]:
+    """(toppra's C2 cubic spline through SPLINE_KNOTS evenly spaced samples of ``path``, its
+    largest deviation from the path [rad] at 4 points between each pair of knots).
+
+    The trajectory follows this spline. Where the path turns sharply within a knot spacing (paths
+    riding a joint limit), the spline strays: by 0.04 rad on youbot_several_minima, a median of
+    0.03 rad on random youBot problems. More knots there follow the path, but then its turns
+    need accelerations the grid's checks do not see (up to 6 times the limit), so the deviation
+    is reported instead, and noted in the message above SPLINE_DEVIATION_NOTE."""
+    import toppra
+
+    s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
+    spline = toppra.SplineInterpolator(s, path(s))
+    check = (s[:-1, None] + np.diff(s)[:, None] * np.array([0.125, 0.375, 0.625, 0.875])).ravel()
+    return spline, float(np.abs(spline(check) - path(check)).max())
+
+
+def _curvature_refined(spline, grid: np.ndarray) -> np.ndarray:
+    """``grid`` with every segment where the path's direction turns fast (delta max|q''| >
+    CURVED max|q'| at its start) quartered, repeatedly (see CURVED)."""
+    for _ in range(CURVED_ROUNDS):
+        d1, d2 = spline(grid[:-1], 1), spline(grid[:-1], 2)
+        curved = np.flatnonzero(np.diff(grid) * np.abs(d2).max(axis=1) > CURVED * np.abs(d1).max(axis=1))
+        if not len(curved) or not _room(grid, curved):
+            break
+        grid = _quartered(grid, curved)
+    return grid
+
+
+def _room(grid: np.ndarray, segments: np.ndarray) -> bool:
+    """Whether quartering ``segments`` keeps the grid within MAX_GRIDPOINTS."""
+    return len(grid) + 3 * len(segments) <= MAX_GRIDPOINTS
 
 
 def _quartered(grid: np.ndarray, segments: np.ndarray) -> np.ndarray:

@@ -60,6 +60,25 @@ def test_limits_hold_where_the_path_turns_sharply(name):
     assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
 
 
+@pytest.mark.parametrize("name", ["youbot_paper", "youbot_several_minima"])
+def test_the_spline_the_trajectory_follows_reports_how_far_it_strays(name):
+    """The retimed trajectory follows a spline through 401 samples of the path: its reported
+    deviation is the largest |spline - path| found on 20001 evenly spaced s, to 10 % (both sample
+    the same maximum, at different points: 4 per knot interval against 50). The paper's geodesic
+    is followed to 1e-9 rad; youbot_several_minima turns sharply while riding a joint limit, and
+    the spline strays there by more than 1e-3 rad, which the message says."""
+    result = geoplan.plan(replace(geoplan.load_problem(ROOT / "problems" / f"{name}.yaml"), compare=()))
+    traj = result.trajectory
+    s = np.linspace(0, 1, 20001)
+    dense = np.abs(traj.evaluate.path(s) - result.path(s)).max()
+    assert abs(traj.path_deviation_rad - dense) <= 0.1 * dense
+    assert traj.summary()["path_deviation_rad"] == traj.path_deviation_rad
+    if name == "youbot_paper":
+        assert traj.path_deviation_rad <= 1e-9 and "strays" not in traj.message
+    else:
+        assert traj.path_deviation_rad > 1e-3 and "strays from the path by up to" in traj.message
+
+
 def test_a_geodesic_past_the_joint_1_axis_retimes():
     """A 200-interval geodesic passing 3 um from the joint-1 axis turns joint 1 by 2.5 rad in
     2 % of s; TOPP-RA's speed fell to 0 on neighbouring gridpoints there (a 6e7 s duration,
@@ -184,9 +203,9 @@ def test_duration_is_time_optimal(paper_result, which):
 def test_duration_is_time_optimal_where_the_path_turns_sharply():
     """A path that turns joint 1 by 2.4 rad within about a tenth of s (tanh, width 0.05) while
     the others move linearly: the acceleration ceiling binds there. TOPP-RA's duration is no
-    shorter than the phase-plane check's (its trajectory keeps the limits) and at most 5 % longer:
-    its first-order discretisation on 201 gridpoints is conservative by O(delta |q''| / |q'|),
-    3.1 % here (0.7 % on 801)."""
+    shorter than the phase-plane check's (its trajectory keeps the limits) and at most 2 % longer:
+    its first-order discretisation is conservative by O(delta |q''| / |q'|), 3.1 % on the 201
+    uniform gridpoints, 0.7 % with the segments where that exceeds 0.05 quartered (CURVED)."""
     start, goal = np.array([0.0, 0.5, 1.0, np.pi / 2, 0.0]), np.array([0.3, 0.2, 0.6, np.pi / 2, 0.0])
     turn, centre, width = 2.4, 0.9, 0.05
 
@@ -207,7 +226,7 @@ def test_duration_is_time_optimal_where_the_path_turns_sharply():
     traj = retime(path, Limits(VEL, ACC))
     reference = time_optimal_duration(path, VEL, ACC)
     assert traj.solved
-    assert reference * (1 - 1e-3) <= traj.duration_s <= 1.05 * reference
+    assert reference * (1 - 1e-3) <= traj.duration_s <= 1.02 * reference
 
 
 def test_trajectory_csv(tmp_path, paper_trajectory):
