@@ -125,7 +125,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
                           evaluate=lambda t, order=0: np.repeat(
                               waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
                           limits=limits)
-    spline, deviation = path_spline(path)
+    spline, deviation = path_spline(path, waypoints)
     grid = _curvature_refined(spline, np.linspace(0, 1, GRIDPOINTS))
     for refinement in range(REFINEMENTS + 1):
         path_speed, reason = path_speeds(spline, grid, limits, torques)
@@ -182,9 +182,10 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
     )
 
 
-def path_spline(path) -> tuple[object, float]:
-    """(toppra's C2 cubic spline through SPLINE_KNOTS evenly spaced samples of ``path``, its
-    largest deviation from the path [rad] at 4 points between each pair of knots).
+def path_spline(path, waypoints: np.ndarray | None = None) -> tuple[object, float]:
+    """(toppra's C2 cubic spline through SPLINE_KNOTS evenly spaced samples of ``path`` (the
+    ``waypoints``, if given), its largest deviation from the path [rad] at 4 points between each
+    pair of knots).
 
     The trajectory follows this spline. Where the path turns sharply within a knot spacing (paths
     riding a joint limit), the spline strays: by 0.04 rad on youbot_several_minima, a median of
@@ -194,7 +195,7 @@ def path_spline(path) -> tuple[object, float]:
     import toppra
 
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
-    spline = toppra.SplineInterpolator(s, path(s))
+    spline = toppra.SplineInterpolator(s, path(s) if waypoints is None else waypoints)
     check = (s[:-1, None] + np.diff(s)[:, None] * np.array([0.125, 0.375, 0.625, 0.875])).ravel()
     return spline, float(np.abs(spline(check) - path(check)).max())
 
