@@ -41,10 +41,11 @@ REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, 
 STALL = 1e-6
 MAX_GRIDPOINTS = 20001  # no refinement grows the grid beyond this
 # TOPP-RA's first-order discretisation is conservative by about delta |q''| / |q'| on a segment:
-# where that exceeds CURVED the segment is quartered first (up to CURVED_ROUNDS times). On 60
-# random youBot paths riding joint limits, durations were 7 % (median; up to 30 %) above those
-# of a 16 times finer grid, and are within 3 % of them now.
-CURVED, CURVED_ROUNDS = 0.05, 3
+# where that exceeds CURVED the segment is quartered first (up to CURVED_ROUNDS times). On 30
+# random youBot paths riding joint limits, durations were 12 % (median; up to 30 %) above those
+# of a 16 times finer grid; now 0.3 % (up to 3.7 %), for 0.6 ms more per retime (0.05: 0.03 %,
+# 3.5 ms more).
+CURVED, CURVED_ROUNDS = 0.1, 3
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 

@@ -205,7 +205,7 @@ def test_duration_is_time_optimal_where_the_path_turns_sharply():
     the others move linearly: the acceleration ceiling binds there. TOPP-RA's duration is no
     shorter than the phase-plane check's (its trajectory keeps the limits) and at most 2 % longer:
     its first-order discretisation is conservative by O(delta |q''| / |q'|), 3.1 % on the 201
-    uniform gridpoints, 0.7 % with the segments where that exceeds 0.05 quartered (CURVED)."""
+    uniform gridpoints, 0.7 % with the segments where that exceeds 0.1 quartered (CURVED)."""
     start, goal = np.array([0.0, 0.5, 1.0, np.pi / 2, 0.0]), np.array([0.3, 0.2, 0.6, np.pi / 2, 0.0])
     turn, centre, width = 2.4, 0.9, 0.05
 
