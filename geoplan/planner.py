@@ -227,7 +227,9 @@ def _solve_active(nlp, problem: Problem, guess, eps: float, targets, margin: flo
     its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are
     imposed, and the solve is repeated from its solution with the rows it brought that near,
     until every row left out clears its margin by ACTIVE_DISTANCE / 2 there. Those rows are
-    inactive, so the last solution solves the whole NLP. youbot_obstacle's two starts impose
+    inactive, so the last solution solves the whole NLP (after ACTIVE_ROUNDS repeats it may not;
+    at most 2 were needed on 24 random obstacle problems, and the caller's dense clearance check
+    still catches a path that enters an obstacle). youbot_obstacle's two starts impose
     766 and 633 of its 4530 rows: 3.4 ms per IPOPT iteration instead of 16 ms, and fewer
     iterations."""
     p, path, solves = problem, guess, []
