@@ -1,18 +1,18 @@
 """Time parameterisation by TOPP-RA: from a path q(s) to a time-optimal trajectory q(t).
 
-The path is sampled densely and made a C2 cubic spline in s (toppra's), with joint velocity and
-acceleration limits (and optionally joint torque limits through the inverse dynamics) and zero
-path velocity at both ends. TOPP-RA's passes run compiled (geoplan.reachability, checked against
-toppra's own, which run instead without a C compiler), and the output is toppra's
-"ParametrizeConstAccel" (evaluated here, vectorised), which keeps to the limits where toppra's
-default overshoots them. Every output is verified on a dense resample and the largest ratio of
-|value| / limit is reported. The limits hold at the gridpoints, so where a path turns sharply
-(riding a joint limit) they can be exceeded between them: the grid segments where the dense
-resample exceeds a limit by more than LIMIT_SLACK are quartered and TOPP-RA is run again, as are
-those where TOPP-RA's speed stalls near a corner of the path. Segments where the path turns fast
-are quartered beforehand, since there the discretisation is conservative (see CURVED). How far
-the spline strays from the path is reported (see path_spline). An infeasible problem becomes a
-status.
+The path is sampled densely and made a C2 cubic spline in s (toppra's; within 1e-4 rad of the
+path, see path_spline), with joint velocity and acceleration limits (and optionally joint
+torque limits through the inverse dynamics) and zero path velocity at both ends. TOPP-RA's
+passes run compiled (geoplan.reachability, checked against toppra's own, which run instead
+without a C compiler), and the output is toppra's "ParametrizeConstAccel" (evaluated here,
+vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
+verified on a dense resample and the largest ratio of |value| / limit is reported. The limits
+hold at the gridpoints, so where a path turns sharply (riding a joint limit) they can be
+exceeded between them: the grid segments where the dense resample exceeds a limit by more than
+LIMIT_SLACK are quartered and TOPP-RA is run again, as are those where TOPP-RA's speed stalls
+near a corner of the path. Segments where the path turns fast are quartered beforehand, since
+there the discretisation is conservative (see CURVED). How far the spline strays from the path
+is reported. An infeasible problem becomes a status.
 """
 
 from __future__ import annotations
@@ -23,8 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SPLINE_KNOTS = 401      # samples of the path that the C2 spline interpolates
-# [rad] a spline that strays further from the path says so in the message (see path_spline)
+SPLINE_KNOTS = 401      # evenly spaced samples of the path that the C2 spline interpolates first
+SPLINE_TOLERANCE = 1e-4  # [rad] knots are added where the spline strays further (see path_spline)
+SPLINE_ROUNDS, MAX_KNOTS = 16, 8001
+CHECK_FRACTIONS = np.array([0.125, 0.375, 0.625, 0.875])  # of a knot interval, where it is checked
+# [rad] a spline that strays further from the path (MAX_KNOTS reached) says so in the message
 SPLINE_DEVIATION_NOTE = 1e-3
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
 # Evenly spaced s per grid segment at which the limits are verified: a quick check and, once it
@@ -127,7 +130,10 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
                               waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
                           limits=limits)
     spline, deviation = path_spline(path, waypoints)
-    grid = _curvature_refined(spline, np.linspace(0, 1, GRIDPOINTS))
+    # The knots added where the path turns sharply are gridpoints too: q'' changes fast there.
+    short = np.flatnonzero(np.diff(spline.knots) < 0.99 / (SPLINE_KNOTS - 1))
+    grid = np.union1d(np.linspace(0, 1, GRIDPOINTS), spline.knots[np.union1d(short, short + 1)])
+    grid = _curvature_refined(spline, grid)
     for refinement in range(REFINEMENTS + 1):
         path_speed, reason = path_speeds(spline, grid, limits, torques)
         if path_speed is None:
@@ -184,21 +190,32 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
 
 
 def path_spline(path, waypoints: np.ndarray | None = None) -> tuple[object, float]:
-    """(toppra's C2 cubic spline through SPLINE_KNOTS evenly spaced samples of ``path`` (the
-    ``waypoints``, if given), its largest deviation from the path [rad] at 4 points between each
-    pair of knots).
+    """(toppra's C2 cubic spline through samples of ``path``, its largest deviation from the path
+    [rad]), the knots in its ``knots``: SPLINE_KNOTS evenly spaced (their samples the
+    ``waypoints``, if given), then knot intervals quartered, with their neighbours, where the spline
+    strays more than SPLINE_TOLERANCE at 4 points between two knots (SPLINE_ROUNDS times at most,
+    MAX_KNOTS in all). The trajectory follows this spline.
 
-    The trajectory follows this spline. Where the path turns sharply within a knot spacing (paths
-    riding a joint limit), the spline strays: by 0.04 rad on youbot_several_minima, a median of
-    0.03 rad on random youBot problems. More knots there follow the path, but then its turns
-    need accelerations the grid's checks do not see (up to 6 times the limit), so the deviation
-    is reported instead, and noted in the message above SPLINE_DEVIATION_NOTE."""
+    Where the path turns sharply within a knot spacing (paths riding a joint limit, or passing
+    the joint-1 axis; its C0 mesh nodes, where q' jumps), the evenly spaced spline strayed by
+    0.04 rad on youbot_several_minima and a median of 0.04 rad (up to 0.33) on random youBot
+    problems; the added knots keep it within SPLINE_TOLERANCE there."""
     import toppra
 
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
-    spline = toppra.SplineInterpolator(s, path(s) if waypoints is None else waypoints)
-    check = (s[:-1, None] + np.diff(s)[:, None] * np.array([0.125, 0.375, 0.625, 0.875])).ravel()
-    return spline, float(np.abs(spline(check) - path(check)).max())
+    q = path(s) if waypoints is None else waypoints
+    for round_ in range(SPLINE_ROUNDS + 1):
+        spline = toppra.SplineInterpolator(s, q)
+        check = (s[:-1, None] + np.diff(s)[:, None] * CHECK_FRACTIONS).ravel()
+        strays = np.abs(spline(check) - path(check)).max(axis=1).reshape(len(s) - 1, -1).max(axis=1)
+        far = np.flatnonzero(strays > SPLINE_TOLERANCE)
+        far = np.unique(np.clip(np.concatenate([far - 1, far, far + 1]), 0, len(s) - 2))
+        if not len(far) or round_ == SPLINE_ROUNDS or len(s) + 3 * len(far) > MAX_KNOTS:
+            break
+        s = _quartered(s, far)
+        q = path(s)
+    spline.knots = s
+    return spline, float(strays.max())
 
 
 def _curvature_refined(spline, grid: np.ndarray) -> np.ndarray:

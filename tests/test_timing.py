@@ -61,22 +61,32 @@ def test_limits_hold_where_the_path_turns_sharply(name):
 
 
 @pytest.mark.parametrize("name", ["youbot_paper", "youbot_several_minima"])
-def test_the_spline_the_trajectory_follows_reports_how_far_it_strays(name):
-    """The retimed trajectory follows a spline through 401 samples of the path: its reported
-    deviation is the largest |spline - path| found on 20001 evenly spaced s, to 10 % (both sample
-    the same maximum, at different points: 4 per knot interval against 50). The paper's geodesic
-    is followed to 1e-9 rad; youbot_several_minima turns sharply while riding a joint limit, and
-    the spline strays there by more than 1e-3 rad, which the message says."""
+def test_the_trajectory_follows_the_path(name, monkeypatch):
+    """The retimed trajectory follows a C2 spline through samples of the path, with knots added
+    where it strays more than SPLINE_TOLERANCE = 1e-4 rad at 4 points per knot interval. Measured
+    independently here (64 points per knot interval and 200001 evenly spaced s) it keeps within
+    1.1e-4 rad: between the check's points the spline strayed up to 0.9 % further on 41 random
+    youBot paths. The reported deviation is that largest one to 1 %. youbot_several_minima turns
+    joint 1 by 0.6 rad while the tool passes 0.5 mm from the joint-1 axis: with its 401 evenly
+    spaced knots alone the spline strayed 0.042 rad, as it does here when MAX_KNOTS allows no
+    more, which the message then says."""
+    from geoplan import timing
+
     result = geoplan.plan(replace(geoplan.load_problem(ROOT / "problems" / f"{name}.yaml"), compare=()))
     traj = result.trajectory
-    s = np.linspace(0, 1, 20001)
+    knots = traj.evaluate.path.knots
+    s = np.concatenate([np.linspace(0, 1, 200001),
+                        (knots[:-1, None] + np.diff(knots)[:, None] * (np.arange(64) + 0.5) / 64).ravel()])
     dense = np.abs(traj.evaluate.path(s) - result.path(s)).max()
-    assert abs(traj.path_deviation_rad - dense) <= 0.1 * dense
+    assert dense <= 1.1e-4 and abs(traj.path_deviation_rad - dense) <= 0.01 * dense
     assert traj.summary()["path_deviation_rad"] == traj.path_deviation_rad
+    assert "strays" not in traj.message
     if name == "youbot_paper":
-        assert traj.path_deviation_rad <= 1e-9 and "strays" not in traj.message
+        assert traj.path_deviation_rad <= 1e-9 and len(knots) == timing.SPLINE_KNOTS
     else:
-        assert traj.path_deviation_rad > 1e-3 and "strays from the path by up to" in traj.message
+        monkeypatch.setattr(timing, "MAX_KNOTS", timing.SPLINE_KNOTS)
+        capped = geoplan.planner.retime_problem_path(result.problem, result.path)
+        assert capped.path_deviation_rad > 1e-3 and "strays from the path by up to" in capped.message
 
 
 def test_a_geodesic_past_the_joint_1_axis_retimes():
