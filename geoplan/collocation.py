@@ -2,9 +2,10 @@
 
 The transcription: minimise the path energy E = int_0^1 q_a'^T (G(q) + eps I) q_a' ds over C0
 piecewise polynomials of degree d on N uniform intervals, with q_a(0) = start and q_a(1) = goal.
-This is Legendre-Gauss collocation of q_a' = u with u collocated at the d Gauss points of each
-interval (the quadrature of the energy uses the same points), which converges at order 2d at the
-interval ends. The polynomials are written in the Bernstein (Bezier) basis and their control
+The energy is integrated by Gauss-Legendre quadrature with d + QUADRATURE_EXTRA points per
+interval (with the d Gauss points alone this would be Legendre-Gauss collocation of q_a' = u;
+the extra points keep the optimiser from exploiting the quadrature where G changes fast). The
+polynomials are written in the Bernstein (Bezier) basis and their control
 points carry the joint limits as plain bounds: by the convex hull property the path then stays
 inside the limits everywhere, not only at the nodes (slightly conservative where a limit is active).
 
@@ -30,6 +31,13 @@ from .compiled import compiled
 from .path import BezierPath, bezier_basis
 from .robot import Robot
 
+# The energy's quadrature has d + QUADRATURE_EXTRA Gauss points per interval. With d, the
+# collocation's own points, the optimiser exploited the rule where G changes within millimetres
+# (the tool passing the joint-1 axis): on an elbow flip there (tests/test_planner.py) the NLP's
+# energy was 2-14 % below the path's, joint 1 swung back and forth, and the paths of 50, 100 and
+# 200 intervals differed by 0.9 %; on 100 random youBot problems the paths were up to 11 %
+# longer than the shortest found (37 within 1e-4 of it, 97 now), and planning took 50 % longer.
+QUADRATURE_EXTRA = 3
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
@@ -81,7 +89,7 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 class CollocationNLP:
     """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`).
 
-    The energy is a weighted sum over the Gauss points of phi(q, v) = v^T (G(q) + eps I) v, each
+    The energy is a weighted sum over the quadrature's Gauss points of phi(q, v) = v^T (G(q) + eps I) v, each
     point's (q_a, v) linear in the control points. Its gradient and Hessian are assembled from
     one compiled per-interval function (value, gradient, Hessian in the interval's d + 1 control
     points) mapped over the intervals: the Hessian's nonzeros are the sum of these overlapping
@@ -99,7 +107,7 @@ class CollocationNLP:
         self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
         n, k, d = robot.dof, len(self.active), degree
         columns = intervals * d + 1
-        tau, weights = gauss_legendre(d)
+        tau, weights = gauss_legendre(d + QUADRATURE_EXTRA)
         h = 1.0 / intervals
 
         s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
@@ -295,42 +303,44 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
 def _interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) -> tuple[ca.Function, ...]:
     """One interval's energy h sum_g w_g phi_g, its gradient (k, d + 1) and its Hessian
     (k (d + 1), k (d + 1), upper triangle: the NLP uses no other) in the interval's control
-    points c, each a function of (c (k, d + 1), q_rest (n - k, d) at its Gauss points, eps, h
-    its length). The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map from c to (q_a, v) at
+    points c, each a function of (c (k, d + 1), q_rest (n - k, m) at its m = d + QUADRATURE_EXTRA
+    Gauss points, eps, h its length). The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map from c to (q_a, v) at
     point g: per-interval dense blocks, so the NLP's Hessian is a plain sum of overlapping
     blocks. Compiled."""
     value_of, gradient_of, hessian_of = _point_functions(robot, metric, active)
     n, k = robot.dof, len(active)
-    tau, weights = gauss_legendre(d)
+    m = d + QUADRATURE_EXTRA
+    tau, weights = gauss_legendre(m)
     to_points, gradient_sum, hessian_sum = _interval_sums(k, d)
-    c, rest = ca.MX.sym("c", k, d + 1), ca.MX.sym("q_rest", n - k, d)
+    c, rest = ca.MX.sym("c", k, d + 1), ca.MX.sym("q_rest", n - k, m)
     eps, h = ca.MX.sym("eps"), ca.MX.sym("h")
     q_a, v = to_points(c, h)
-    args = (q_a, rest, v, ca.repmat(eps, 1, d))
-    energy = h * ca.mtimes(value_of.map(d)(*args), ca.DM(weights))
+    args = (q_a, rest, v, ca.repmat(eps, 1, m))
+    energy = h * ca.mtimes(value_of.map(m)(*args), ca.DM(weights))
     inputs = [c, rest, eps, h]
     return compiled(ca.Function("interval_value", inputs, [energy]),
-                    ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(d)(*args), h)]),
-                    ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(d)(*args), h)]),
+                    ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(m)(*args), h)]),
+                    ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(m)(*args), h)]),
                     differentiable=("interval_value",))
 
 
 def _interval_sums(k: int, d: int) -> tuple[ca.Function, ca.Function, ca.Function]:
     """The linear maps around the Gauss points' functions, written out in scalar operations (the
     Bezier lifts are mostly zeros: generic sparse products of them took 37 % of the Hessian):
-    (c, h) -> (q_a, v) at the points, v = c b1 / h; (point gradients (2k, d), h) -> the
-    gradient in c; (point Hessians (2k, 2k d), h) -> the upper triangle of the Hessian in c."""
-    tau, weights = gauss_legendre(d)
-    b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1)  # (d, d + 1), b1 per unit tau
+    (c, h) -> (q_a, v) at the points, v = c b1 / h; (point gradients (2k, m), h) -> the
+    gradient in c; (point Hessians (2k, 2k m), h) -> the upper triangle of the Hessian in c."""
+    m = d + QUADRATURE_EXTRA
+    tau, weights = gauss_legendre(m)
+    b0, b1 = bezier_basis(d, tau, 0), bezier_basis(d, tau, 1)  # (m, d + 1), b1 per unit tau
     c, h = ca.SX.sym("c", k, d + 1), ca.SX.sym("h")
     to_points = ca.Function("to_points", [c, h], [ca.mtimes(c, ca.DM(b0.T)), ca.mtimes(c, ca.DM(b1.T)) / h])
-    g = ca.SX.sym("point_gradients", 2 * k, d)                      # d/dq_a, d/dv
+    g = ca.SX.sym("point_gradients", 2 * k, m)                      # d/dq_a, d/dv
     grad = (h * ca.mtimes(g[:k, :], ca.DM(weights[:, None] * b0))
             + ca.mtimes(g[k:, :], ca.DM(weights[:, None] * b1)))
-    stacked = ca.SX.sym("point_hessians", 2 * k, 2 * k * d)
+    stacked = ca.SX.sym("point_hessians", 2 * k, 2 * k * m)
     scale = ca.vertcat(ca.DM.ones(k), ca.DM.ones(k) / h)
     hess = ca.SX.zeros(k * (d + 1), k * (d + 1))
-    for point in range(d):
+    for point in range(m):
         lift = ca.DM(np.vstack([np.kron(b0[point], np.eye(k)), np.kron(b1[point], np.eye(k))]))
         block = stacked[:, 2 * k * point: 2 * k * (point + 1)] * ca.mtimes(scale, scale.T)
         hess += h * weights[point] * ca.mtimes([lift.T, block, lift])

@@ -197,9 +197,9 @@ def path_spline(path, waypoints: np.ndarray | None = None) -> tuple[object, floa
     MAX_KNOTS in all). The trajectory follows this spline.
 
     Where the path turns sharply within a knot spacing (paths riding a joint limit, or passing
-    the joint-1 axis; its C0 mesh nodes, where q' jumps), the evenly spaced spline strayed by
-    0.04 rad on youbot_several_minima and a median of 0.04 rad (up to 0.33) on random youBot
-    problems; the added knots keep it within SPLINE_TOLERANCE there."""
+    the joint-1 axis; its C0 mesh nodes, where q' jumps), the evenly spaced spline strays by
+    0.1 rad on youbot_several_minima, and strayed by a median of 0.04 rad (up to 0.33) on random
+    youBot problems; the added knots keep it within SPLINE_TOLERANCE there."""
     import toppra
 
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)

@@ -147,6 +147,28 @@ def test_cold_starts_share_a_coarse_minimum():
     assert 0 < shared < len(result.starts) - 1, "none shared, or only one refined: the test shows nothing"
 
 
+def test_the_nlps_energy_is_the_paths_where_the_tool_passes_the_joint_1_axis():
+    """An elbow flip whose tool passes 0.5 mm from the joint-1 axis, where G changes within
+    millimetres. The NLP's energy is the planned path's, int |dp/ds|^2 ds on a 32000 x 8-point
+    Gauss grid, to 1e-5 (the 8-point rule's error here is about 1e-6), and the shortest path
+    hardly depends on the mesh: 50, 100 and 200 intervals agree to 3e-4 in length (they are
+    0.59900, 0.59894 and 0.59901 m: the 200-interval refine stops in a local minimum 4e-4 above
+    the 100-interval path's energy, which its mesh contains). With the energy integrated at the
+    d = 5 collocation points only, the NLP's energy was 2 to 14 % below the path's, the paths
+    were 0.6008, 0.6064 and 0.6047 m long, and joint 1 swung back and forth near the axis."""
+    from geoplan.measures import end_effector_speeds, quadrature_grid
+
+    start, goal = [-1.8924, 0.0598, 1.2967, np.pi / 2, 0], [-2.467, -0.1436, -1.6144, np.pi / 2, 0]
+    kin, lengths = kinematics(YOUBOT), []
+    for intervals in (50, 100, 200):
+        result = geoplan.plan(problem(start, goal, compare=[], collocation={"intervals": intervals}))
+        s, w = quadrature_grid(result.path, 32000)
+        energy = w @ end_effector_speeds(kin, result.path, s) ** 2
+        assert result.solved and abs(result.chosen.objective / energy - 1) <= 1e-5
+        lengths.append(result.path_length_m)
+    assert max(lengths) / min(lengths) - 1 <= 3e-4, lengths
+
+
 def test_small_meshes_are_solved_directly():
     """Under 4 coarse meshes' intervals there is no coarse stage."""
     from geoplan import planner

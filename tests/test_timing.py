@@ -49,7 +49,7 @@ def resampled_ratios(traj, limits, samples=20001) -> tuple[float, float]:
 
 @pytest.mark.parametrize("name", ["youbot_joint_limit", "youbot_several_minima"])
 def test_limits_hold_where_the_path_turns_sharply(name):
-    """Paths riding a joint limit turn sharply in joint space (|q''| up to 1e5 rad per unit s^2
+    """Paths riding a joint limit turn sharply in joint space (|q''| up to 1.4e5 rad per unit s^2
     on youbot_several_minima), where TOPP-RA's gridpoints alone let the acceleration reach 2-3
     times its limit in between. The grid is refined there: ratios <= 1.005 on 20001 samples."""
     problem = geoplan.load_problem(ROOT / "problems" / f"{name}.yaml")
@@ -67,8 +67,8 @@ def test_the_trajectory_follows_the_path(name, monkeypatch):
     independently here (64 points per knot interval and 200001 evenly spaced s) it keeps within
     1.1e-4 rad: between the check's points the spline strayed up to 0.9 % further on 41 random
     youBot paths. The reported deviation is that largest one to 1 %. youbot_several_minima turns
-    joint 1 by 0.6 rad while the tool passes 0.5 mm from the joint-1 axis: with its 401 evenly
-    spaced knots alone the spline strayed 0.042 rad, as it does here when MAX_KNOTS allows no
+    joint 1 by 1.1 rad while the tool passes 1 um from the joint-1 axis: with its 401 evenly
+    spaced knots alone the spline strays 0.1 rad there, as it does here when MAX_KNOTS allows no
     more, which the message then says."""
     from geoplan import timing
 
