@@ -5,9 +5,9 @@ piecewise polynomials of degree d on N uniform intervals, with q_a(0) = start an
 The energy is integrated by Gauss-Legendre quadrature with d + QUADRATURE_EXTRA points per
 interval (with the d Gauss points alone this would be Legendre-Gauss collocation of q_a' = u;
 the extra points keep the optimiser from exploiting the quadrature where G changes fast). The
-polynomials are written in the Bernstein (Bezier) basis and their control
-points carry the joint limits as plain bounds: by the convex hull property the path then stays
-inside the limits everywhere, not only at the nodes (slightly conservative where a limit is active).
+polynomials are written in the Bernstein (Bezier) basis and their control points carry the joint
+limits as plain bounds: by the convex hull property the path then stays inside the limits
+everywhere, not only at the nodes (slightly conservative where a limit is active).
 
 eps is a tiny joint-space regularisation that keeps the problem well posed where G is singular
 (the end-effector on the joint-1 axis); it is a parameter of the NLP, like start and goal, so one
@@ -89,8 +89,8 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 class CollocationNLP:
     """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`).
 
-    The energy is a weighted sum over the quadrature's Gauss points of phi(q, v) = v^T (G(q) + eps I) v, each
-    point's (q_a, v) linear in the control points. Its gradient and Hessian are assembled from
+    The energy is a weighted sum over the quadrature's Gauss points of phi(q, v) =
+    v^T (G(q) + eps I) v, each point's (q_a, v) linear in the control points. Its gradient and Hessian are assembled from
     one compiled per-interval function (value, gradient, Hessian in the interval's d + 1 control
     points) mapped over the intervals: the Hessian's nonzeros are the sum of these overlapping
     dense blocks, a fixed sparse map. This costs a fraction of CasADi's Hessian of the whole
@@ -304,9 +304,9 @@ def _interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) -
     """One interval's energy h sum_g w_g phi_g, its gradient (k, d + 1) and its Hessian
     (k (d + 1), k (d + 1), upper triangle: the NLP uses no other) in the interval's control
     points c, each a function of (c (k, d + 1), q_rest (n - k, m) at its m = d + QUADRATURE_EXTRA
-    Gauss points, eps, h its length). The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map from c to (q_a, v) at
-    point g: per-interval dense blocks, so the NLP's Hessian is a plain sum of overlapping
-    blocks. Compiled."""
+    Gauss points, eps, h its length). The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map
+    from c to (q_a, v) at point g: per-interval dense blocks, so the NLP's Hessian is a plain sum
+    of overlapping blocks. Compiled."""
     value_of, gradient_of, hessian_of = _point_functions(robot, metric, active)
     n, k = robot.dof, len(active)
     m = d + QUADRATURE_EXTRA

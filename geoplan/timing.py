@@ -192,9 +192,9 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
 def path_spline(path, waypoints: np.ndarray | None = None) -> tuple[object, float]:
     """(toppra's C2 cubic spline through samples of ``path``, its largest deviation from the path
     [rad]), the knots in its ``knots``: SPLINE_KNOTS evenly spaced (their samples the
-    ``waypoints``, if given), then knot intervals quartered, with their neighbours, where the spline
-    strays more than SPLINE_TOLERANCE at 4 points between two knots (SPLINE_ROUNDS times at most,
-    MAX_KNOTS in all). The trajectory follows this spline.
+    ``waypoints``, if given), then knot intervals quartered, with their neighbours, where the
+    spline strays more than SPLINE_TOLERANCE at 4 points between two knots (SPLINE_ROUNDS times
+    at most, MAX_KNOTS in all). The trajectory follows this spline.
 
     Where the path turns sharply within a knot spacing (paths riding a joint limit, or passing
     the joint-1 axis; its C0 mesh nodes, where q' jumps), the evenly spaced spline strays by
