@@ -63,7 +63,10 @@ IPOPT_OPTIONS = {
 }
 # With obstacles the start is not near the solution in its thousands of clearance rows: from the
 # monotone barrier at 1e-6 youbot_obstacle's starts took 144 and 102 iterations, with IPOPT's
-# adaptive barrier 51 and 62, to the same minima (lengths equal to 1e-10).
+# adaptive barrier 51 and 62, to the same minima (lengths equal to 1e-10). Not from a solution
+# at a larger regularisation (solve's ``warm``): there, with 5 active joints and 50 intervals,
+# the adaptive barrier fell to 1e-11 with the dual infeasibility stuck at 7e-4 for 3000
+# iterations; the monotone one converged in 91.
 OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
 
@@ -197,7 +200,8 @@ class CollocationNLP:
 
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
               regularization: float, targets: np.ndarray | None = None,
-              obstacles=None, margin: float = 0.0, exact_guess: bool = False) -> CollocationSolution:
+              obstacles=None, margin: float = 0.0, exact_guess: bool = False,
+              warm: bool = False) -> CollocationSolution:
         """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
 
         A free end (see ``free_ends``) ignores the active joints of its configuration and puts
@@ -206,8 +210,11 @@ class CollocationNLP:
         by ``margin`` [m] at every mesh node and Gauss point. ``exact_guess``: the guess solves
         the problem up to rounding (the straight line's IK, for arc length), so IPOPT's barrier
         starts at EXACT_GUESS_MU instead of 1e-6 (the paper example: 2 iterations instead of 3).
+        ``warm``: the guess is the solution of a nearby problem (a larger regularisation), so the
+        monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS).
         """
-        solver = self._exact_guess_solver if exact_guess else self.solver
+        solver = (self._exact_guess_solver if exact_guess else self._warm_solver if warm
+                  else self.solver)
         a = list(self.active)
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         if not self.free_ends[0]:
@@ -246,6 +253,13 @@ class CollocationNLP:
     @cached_property
     def solver(self):
         return ca.nlpsol("geodesic", "ipopt", self.problem_definition, self.options)
+
+    @cached_property
+    def _warm_solver(self):
+        if not self.obstacle_structure[0] and not self.obstacle_structure[1]:
+            return self.solver  # the same options
+        options = dict(self.options, **{key: IPOPT_OPTIONS[key] for key in OBSTACLE_OPTIONS})
+        return ca.nlpsol("geodesic_warm", "ipopt", self.problem_definition, options)
 
     @cached_property
     def _exact_guess_solver(self):

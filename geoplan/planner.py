@@ -22,7 +22,10 @@ from .timing import Trajectory, retime
 # discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
 BOUND_SLACK = 1e-9
 TIE_SLACK = 1e-9  # relative: lengths this close are one minimum found twice
-POLISHED_REGULARIZATION = 1e-8  # a larger regularisation is continued down to this one
+# A larger regularisation is continued down to this one (see _polish). It lengthens a path by
+# about 40 eps^2 relative (4.6e-11 on youbot_grasp_point). Continuing on to 1e-8 took 100-400
+# iterations a step on random 5-joint youBot problems at 50 intervals, 3.7 times the planning.
+POLISHED_REGULARIZATION = 1e-6
 COARSE_INTERVALS = 5  # cold starts are solved on this mesh first, then refined (see _run_starts)
 # [rad] coarse solutions this close (every control point) are one minimum: on 100 random youBot
 # problems, pairs of starts reaching one minimum differed by <= 1.2e-7, distinct ones by >= 0.38.
@@ -194,7 +197,8 @@ ACTIVE_DISTANCE = 0.05
 ACTIVE_ROUNDS = 8
 
 
-def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess: bool = False):
+def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess: bool = False,
+                 warm: bool = False):
     """Solve, keeping every link sphere clear of the obstacles between the check points too.
 
     Between two checks Delta s apart a sphere centre moves at most v Delta s (v its largest speed
@@ -202,16 +206,18 @@ def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess:
     v comes from the previous path (the guess first); after each solve the clearance is checked
     on a dense resample (20 points per interval) and, while it is negative, the margin grows and
     the solve is repeated from the last solution. Returns (solution, margin [m]). ``exact_guess``
-    (see CollocationNLP.solve) holds only without obstacles: the straight line may cross them."""
+    (see CollocationNLP.solve) holds only without obstacles: the straight line may cross them;
+    ``warm``: the guess solves the problem at a larger eps (see CollocationNLP.solve)."""
     if problem.obstacles is None:
-        return nlp.solve(problem.start, problem.goal, guess, eps, targets, exact_guess=exact_guess), 0.0
+        return nlp.solve(problem.start, problem.goal, guess, eps, targets, exact_guess=exact_guess,
+                         warm=warm), 0.0
     from .collision import clearance
 
     ends = clearance(problem.robot, problem.obstacles, np.stack([problem.start, problem.goal]))
     cap = 0.9 * max(float(ends.min()), 0.0)  # the fixed ends must satisfy their own checks
     margin, path, solves = min(_margin(problem, guess, nlp), cap), guess, []
     for _ in range(MARGIN_ROUNDS):
-        solves += _solve_active(nlp, problem, path, eps, targets, margin)
+        solves += _solve_active(nlp, problem, path, eps, targets, margin, warm)
         solution = solves[-1]
         worst = dense_clearance(problem, solution.path)
         if not solution.success or worst >= 0.0:
@@ -222,7 +228,8 @@ def _solve_clear(nlp, problem: Problem, guess, eps: float, targets, exact_guess:
                    solve_time_s=sum(s.solve_time_s for s in solves)), margin
 
 
-def _solve_active(nlp, problem: Problem, guess, eps: float, targets, margin: float) -> list:
+def _solve_active(nlp, problem: Problem, guess, eps: float, targets, margin: float,
+                  warm: bool = False) -> list:
     """The solves of ``nlp`` from ``guess`` with an active set of clearance rows, the last one
     its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are
     imposed, and the solve is repeated from its solution with the rows it brought that near,
@@ -237,7 +244,7 @@ def _solve_active(nlp, problem: Problem, guess, eps: float, targets, margin: flo
     rows = np.flatnonzero(clear < ACTIVE_DISTANCE)
     for _ in range(ACTIVE_ROUNDS):
         solves.append(subset_nlp(nlp, tuple(rows.tolist())).solve(
-            p.start, p.goal, path, eps, targets, p.obstacles, margin))
+            p.start, p.goal, path, eps, targets, p.obstacles, margin, warm=warm))
         clear = nlp.clearances(p.start, p.goal, solves[-1].path, p.obstacles, margin)
         left_out = np.setdiff1d(np.flatnonzero(clear < ACTIVE_DISTANCE / 2), rows)
         if not solves[-1].success or not len(left_out):
@@ -268,14 +275,15 @@ def dense_clearance(problem: Problem, path) -> float:
 
 
 def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:
-    """Continue the solution to smaller regularisations, eps / 100 at a time down to 1e-8, each
-    solve warm-started from the last: a large eps makes a rank-deficient problem well posed but
-    bends the path by O(eps) (4e-5 m for the planar arm at 1e-4); its limit keeps the choice of
-    the least joint motion. Returns the last converged path and its eps."""
+    """Continue the solution to smaller regularisations, eps / 100 at a time down to
+    POLISHED_REGULARIZATION, each solve warm-started from the last: a large eps makes a
+    rank-deficient problem well posed but bends the path by O(eps) (4e-5 m for the planar arm at
+    1e-4); its limit keeps the choice of the least joint motion. Returns the last converged path
+    and its eps."""
     eps = problem.regularization
     while eps > POLISHED_REGULARIZATION:
         trial = max(eps / 100, POLISHED_REGULARIZATION)
-        solution, _ = _solve_clear(nlp, problem, path, trial, targets)
+        solution, _ = _solve_clear(nlp, problem, path, trial, targets, warm=True)
         if not solution.success:
             break
         path, eps = solution.path, trial

@@ -18,7 +18,7 @@ from .geodesic import Flow, geodesic_equation, integrate
 
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
 # [rad] a smaller miss that no step reduces is accepted too: it is the flow's rounding noise
-# (the planar 3R's metric, G + 1e-8 I, resolves its endpoint to about 3e-11 at any rtol).
+# (the planar 3R's metric G + 1e-8 I resolved its endpoint to about 3e-11 at any rtol).
 STALLED_TOLERANCE = 1e-9
 MAX_ITERATIONS = 30
 STEP_BUDGET = 4000           # integration steps over all of Newton's attempts (~50 per attempt)

@@ -1,5 +1,7 @@
 """Beyond the paper, part 1: Cartesian goals, all five joints, the pose and kinetic-energy metrics."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -70,6 +72,31 @@ def test_five_active_joints_shortest_with_least_motion():
     assert five.problem.regularization == 1e-4  # the documented default for a rank-3 metric
     assert five.summary()["length_ratio"] <= 1 + 1e-4
     assert joint_motion(five.path) <= joint_motion(three.path)
+
+
+def test_five_active_joints_are_polished_to_1e_6_in_few_iterations(monkeypatch):
+    """A rank-3 metric on five joints is solved at eps 1e-4 and continued to 1e-6, where the path
+    is the straight line to 1e-10 in length (the regularisation lengthens it by about 40 eps^2:
+    4e-7 at 1e-4, 4.6e-11 here). Continuing on to 1e-8 took 167 iterations in that last step
+    here (100 to 400 on random 5-joint problems at 50 intervals, 3.7 times the planning time)
+    for those 1.3e-11 m."""
+    from geoplan.collocation import CollocationNLP
+    from geoplan.planner import POLISHED_REGULARIZATION
+
+    iterations, solve = [], CollocationNLP.solve
+
+    def counted(nlp, *args, **kwargs):
+        solution = solve(nlp, *args, **kwargs)
+        if kwargs.get("warm"):
+            iterations.append(solution.iterations)
+        return solution
+
+    monkeypatch.setattr(CollocationNLP, "solve", counted)
+    problem = geoplan.load_problem(ROOT / "problems" / "youbot_grasp_point.yaml")
+    result = geoplan.plan(replace(problem, compare=(), timing=None))
+    assert result.problem.final_regularization == POLISHED_REGULARIZATION == 1e-6
+    assert abs(result.path_length_m / result.straight_line_m - 1) <= 1e-10
+    assert len(iterations) == 1 and iterations[0] <= 30, iterations
 
 
 GOAL_TURNING = [np.pi / 18, np.pi / 12, np.pi / 18, 1.2, 0.8]

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import yaml
 
 import geoplan
 import oracle
@@ -178,3 +179,18 @@ def test_the_active_set_plan_is_the_whole_nlps(monkeypatch):
     s = np.linspace(0, 1, 2001)
     assert np.abs(active.path(s) - whole.path(s)).max() <= 1e-4
     assert active.summary()["obstacles"]["min_clearance_m"] >= 0.0
+
+
+def test_obstacle_avoidance_through_redundancy_is_polished():
+    """youbot_obstacle with all five joints (the paper's future work) on 50 intervals: solved at
+    eps 1e-4, then continued to 1e-6 from that solution with IPOPT's monotone barrier, in 91
+    iterations. With the adaptive barrier of the cold starts that step ran into IPOPT's limit of
+    500 iterations (5 s; 3000 did not converge either: the barrier fell to 1e-11 with the dual
+    infeasibility stuck at 7e-4), and the path kept eps 1e-4. Every link sphere stays clear."""
+    from geoplan.planner import POLISHED_REGULARIZATION
+
+    doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
+    doc.update(active=[1, 2, 3, 4, 5], compare=[], collocation={"intervals": 50})
+    result = geoplan.plan(geoplan.problem_from_dict(doc))
+    assert result.solved and result.problem.final_regularization == POLISHED_REGULARIZATION
+    assert result.extras["obstacles"]["min_clearance_m"] >= 0.0
