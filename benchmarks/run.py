@@ -90,6 +90,51 @@ def batch_seconds(robot, count: int, changes: dict) -> float:
     return seconds
 
 
+def stage_times(robot, count: int) -> dict:
+    """Mean wall time [s] per problem of each stage of planning ``count`` random paper-like
+    problems with the paper's settings in this process, their files written as `geoplan run`
+    writes them: where a sweep's time goes. The stages are timed by wrapping their functions."""
+    import tempfile
+
+    import yaml
+    from geoplan import compare, outputs, planner
+
+    template = yaml.safe_load(PAPER.read_text())
+    problems = [geoplan.problem_from_dict(dict(template, name=f"random_{i:04d}", start=s.tolist(),
+                                               goal=g.tolist()), file=str(PAPER))
+                for i, (s, g) in enumerate(random_ends(robot, count, seed=2))]
+    spent = dict.fromkeys(("coarse IPOPT solves", "fine IPOPT solves", "shooting", "retiming",
+                           "writing the files", "total"), 0.0)
+
+    def timed(function, stage_of):
+        def wrapper(*args, **kwargs):
+            clock = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[stage_of(*args)] += time.perf_counter() - clock
+        return wrapper
+
+    saved = (collocation.CollocationNLP.solve, compare.solve_shooting, planner.retime_problem_path)
+    collocation.CollocationNLP.solve = timed(saved[0], lambda nlp, *_: (
+        "coarse IPOPT solves" if nlp.intervals == planner.COARSE_INTERVALS else "fine IPOPT solves"))
+    compare.solve_shooting = timed(saved[1], lambda *_: "shooting")
+    planner.retime_problem_path = timed(saved[2], lambda *_: "retiming")
+    write = timed(outputs.write_results, lambda *_: "writing the files")
+    try:
+        geoplan.plan(problems[0])  # builds and loads the compiled functions
+        spent.update(dict.fromkeys(spent, 0.0))
+        with tempfile.TemporaryDirectory() as folder:
+            for problem in problems:
+                clock = time.perf_counter()
+                write(geoplan.plan(problem), Path(folder) / problem.name)
+                spent["total"] += time.perf_counter() - clock
+    finally:
+        collocation.CollocationNLP.solve, compare.solve_shooting, planner.retime_problem_path = saved
+    spent["everything else"] = 2 * spent["total"] - sum(spent.values())
+    return {stage: seconds / count for stage, seconds in spent.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
@@ -162,6 +207,13 @@ def main() -> None:
         row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label}; median of {sweeps})",
             statistics.median(batch_seconds(robot, batch, changes) for _ in range(sweeps)), "s",
             30 if batch == 1000 else None)
+
+    # Where the time of a paper's-settings problem goes (1000 of them in 30 s on 2 cores leave
+    # 60 ms of CPU each).
+    stages = 20 if args.quick else 200
+    for stage, seconds in stage_times(robot, stages).items():
+        row(f"paper's settings, {stage}: mean per problem of {stages} random problems in one process",
+            1e3 * seconds, "ms")
 
     help_times = []
     for _ in range(5):
