@@ -294,4 +294,4 @@ def retime_problem_path(problem: Problem, path) -> Trajectory:
     """Retime ``path`` under the problem's ``timing`` section (torques by the robot's dynamics)."""
     settings = problem.timing
     torques = dynamics(problem.robot).torques if settings.torque else None
-    return retime(path, settings.limits, settings.sample_period, torques)
+    return retime(path, settings.limits, settings.sample_period, torques, settings.path_tolerance)

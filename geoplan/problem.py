@@ -20,7 +20,7 @@ from .collision import Obstacles
 from .compare import METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
 from .robot import BUILTIN_ROBOTS, Robot
-from .timing import Limits, TimingSettings
+from .timing import SPLINE_TOLERANCE, Limits, TimingSettings
 
 MAX_INTERVALS = 5000
 MAX_OBSTACLES = 20
@@ -220,7 +220,7 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
     """The ``timing`` section; limits default to the robot's."""
     data = {} if data is None else data
     r.mapping(data, "timing", optional=("velocity", "acceleration", "torque", "torque_limits",
-                                        "sample_period"))
+                                        "sample_period", "path_tolerance"))
     n = robot.dof
 
     def limits(key, default, unit):
@@ -246,4 +246,6 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
         torque=torque,
         sample_period=r.number(data.get("sample_period", 0.01), "timing.sample_period",
                                low=0.0, low_open=True, high=10.0, unit=" s"),
+        path_tolerance=r.number(data.get("path_tolerance", SPLINE_TOLERANCE), "timing.path_tolerance",
+                                low=0.0, low_open=True, high=0.1, unit=" rad"),
     )

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 SPLINE_KNOTS = 401      # evenly spaced samples of the path that the C2 spline interpolates first
-SPLINE_TOLERANCE = 1e-4  # [rad] knots are added where the spline strays further (see path_spline)
+# [rad] default tolerance: knots are added where the spline strays further (see path_spline);
+# a spline that still strays further (MAX_KNOTS reached) says so in the message
+SPLINE_TOLERANCE = 1e-4
 SPLINE_ROUNDS, MAX_KNOTS = 16, 8001
 CHECK_FRACTIONS = np.array([0.125, 0.375, 0.625, 0.875])  # of a knot interval, where it is checked
-# [rad] a spline that strays further from the path (MAX_KNOTS reached) says so in the message
-SPLINE_DEVIATION_NOTE = 1e-3
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
 # Evenly spaced s per grid segment at which the limits are verified: a quick check and, once it
 # passes, a fine one where the quick one came within FINE_MARGIN of a limit (between the quick
@@ -69,6 +69,7 @@ class TimingSettings:
     limits: Limits
     torque: bool = False          # also limit joint torques by the robot's dynamics
     sample_period: float = 0.01   # [s] between rows of trajectory.csv
+    path_tolerance: float = SPLINE_TOLERANCE  # [rad] how far the trajectory may stray from the path
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,7 @@ class Trajectory:
     max_acceleration_ratio: float = float("nan")
     max_torque_ratio: float | None = None
     path_deviation_rad: float = float("nan")  # largest |spline - path| the trajectory follows
+    path_tolerance_rad: float = SPLINE_TOLERANCE  # the deviation allowed
     retime_time_s: float = 0.0
     evaluate: object = None              # evaluate(t, order) -> (len(t), n), the dense trajectory
 
@@ -99,7 +101,8 @@ class Trajectory:
         out = {"status": self.status, "message": self.message, "duration_s": self.duration_s,
                "max_velocity_ratio": self.max_velocity_ratio,
                "max_acceleration_ratio": self.max_acceleration_ratio,
-               "path_deviation_rad": self.path_deviation_rad, "retime_time_s": self.retime_time_s}
+               "path_deviation_rad": self.path_deviation_rad,
+               "path_tolerance_rad": self.path_tolerance_rad, "retime_time_s": self.retime_time_s}
         if self.max_torque_ratio is not None:
             out["max_torque_ratio"] = self.max_torque_ratio
         if self.limits is not None:
@@ -110,8 +113,10 @@ class Trajectory:
         return out
 
 
-def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> Trajectory:
-    """Time-optimal trajectory along ``path`` (callable q(s), s in [0, 1]) under ``limits``.
+def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
+           tolerance: float = SPLINE_TOLERANCE) -> Trajectory:
+    """Time-optimal trajectory along ``path`` (callable q(s), s in [0, 1]) under ``limits``,
+    within ``tolerance`` [rad] of the path (see path_spline).
 
     ``torques(q, qd, qdd) -> tau``, all (m, n) arrays [rad, rad/s, rad/s^2 -> N m], is the inverse
     dynamics, needed when ``limits.torque`` is given (for instance ``dynamics(robot).torques``).
@@ -125,11 +130,12 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         zeros = np.zeros((1, n))
         return Trajectory("solved", "zero-length path", 0.0, np.zeros(1), waypoints[:1], zeros,
                           zeros, 0.0, 0.0, 0.0 if limits.torque is not None else None,
-                          path_deviation_rad=0.0, retime_time_s=time.perf_counter() - clock,
+                          path_deviation_rad=0.0, path_tolerance_rad=tolerance,
+                          retime_time_s=time.perf_counter() - clock,
                           evaluate=lambda t, order=0: np.repeat(
                               waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
                           limits=limits)
-    spline, deviation = path_spline(path, waypoints)
+    spline, deviation = path_spline(path, waypoints, tolerance)
     # The knots added where the path turns sharply are gridpoints too: q'' changes fast there.
     short = np.flatnonzero(np.diff(spline.knots) < 0.99 / (SPLINE_KNOTS - 1))
     grid = np.union1d(np.linspace(0, 1, GRIDPOINTS), spline.knots[np.union1d(short, short + 1)])
@@ -137,8 +143,8 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
     for refinement in range(REFINEMENTS + 1):
         path_speed, reason = path_speeds(spline, grid, limits, torques)
         if path_speed is None:
-            return Trajectory("failed", f"TOPP-RA: {reason}", retime_time_s=time.perf_counter() - clock,
-                              limits=limits)
+            return Trajectory("failed", f"TOPP-RA: {reason}", path_tolerance_rad=tolerance,
+                              retime_time_s=time.perf_counter() - clock, limits=limits)
         stalled = np.flatnonzero(np.maximum(path_speed[:-1], path_speed[1:]) < STALL * path_speed.max())
         if len(stalled) and refinement < REFINEMENTS and _room(grid, stalled):
             grid = _quartered(grid, stalled)
@@ -152,7 +158,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
                 f"samples of {sample_period:g} s; the path is slowest at s = {grid[slowest]:.3f} "
                 f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
                 f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
-                retime_time_s=time.perf_counter() - clock, limits=limits)
+                path_tolerance_rad=tolerance, retime_time_s=time.perf_counter() - clock, limits=limits)
         over, ratios, in_segment = _exceeded(evaluate, limits, torques, QUICK_CHECK)
         if not len(over):
             near = in_segment >= 1 - FINE_MARGIN  # (kind, segment)
@@ -172,8 +178,8 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         status="solved",
         message="TOPP-RA: time-optimal under the limits" + (
             "" if not len(over) else f"; the dense check still exceeds them by {max(ratios) - 1:.2%}") + (
-            "" if deviation <= SPLINE_DEVIATION_NOTE else f"; the spline it follows strays from "
-            f"the path by up to {deviation:.2g} rad where it turns sharply"),
+            "" if deviation <= tolerance else f"; the spline it follows strays from the path by "
+            f"up to {deviation:.2g} rad where it turns sharply (tolerance {tolerance:g} rad)"),
         duration_s=duration,
         times=times,
         positions=evaluate(times),
@@ -183,23 +189,27 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None) -> T
         max_acceleration_ratio=ratios[1],
         max_torque_ratio=ratios[2] if limits.torque is not None else None,
         path_deviation_rad=deviation,
+        path_tolerance_rad=tolerance,
         retime_time_s=time.perf_counter() - clock,
         evaluate=evaluate,
         limits=limits,
     )
 
 
-def path_spline(path, waypoints: np.ndarray | None = None) -> tuple[object, float]:
+def path_spline(path, waypoints: np.ndarray | None = None,
+                tolerance: float = SPLINE_TOLERANCE) -> tuple[object, float]:
     """(toppra's C2 cubic spline through samples of ``path``, its largest deviation from the path
     [rad]), the knots in its ``knots``: SPLINE_KNOTS evenly spaced (their samples the
     ``waypoints``, if given), then knot intervals quartered, with their neighbours, where the
-    spline strays more than SPLINE_TOLERANCE at 4 points between two knots (SPLINE_ROUNDS times
-    at most, MAX_KNOTS in all). The trajectory follows this spline.
+    spline strays more than ``tolerance`` [rad] at 4 points between two knots (SPLINE_ROUNDS
+    times at most, MAX_KNOTS in all). The trajectory follows this spline.
 
     Where the path turns sharply within a knot spacing (paths riding a joint limit, or passing
     the joint-1 axis; its C0 mesh nodes, where q' jumps), the evenly spaced spline strays by
     0.1 rad on youbot_several_minima, and strayed by a median of 0.04 rad (up to 0.33) on random
-    youBot problems; the added knots keep it within SPLINE_TOLERANCE there."""
+    youBot problems; the added knots keep it within the tolerance there. A larger tolerance
+    cuts those turns: on 41 random youBot paths 1e-3 rad shortened the durations by a median of
+    2.6 % (up to 14 %), 1e-2 rad by 7.8 % (up to 17 %)."""
     import toppra
 
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
@@ -208,7 +218,7 @@ def path_spline(path, waypoints: np.ndarray | None = None) -> tuple[object, floa
         spline = toppra.SplineInterpolator(s, q)
         check = (s[:-1, None] + np.diff(s)[:, None] * CHECK_FRACTIONS).ravel()
         strays = np.abs(spline(check) - path(check)).max(axis=1).reshape(len(s) - 1, -1).max(axis=1)
-        far = np.flatnonzero(strays > SPLINE_TOLERANCE)
+        far = np.flatnonzero(strays > tolerance)
         far = np.unique(np.clip(np.concatenate([far - 1, far, far + 1]), 0, len(s) - 2))
         if not len(far) or round_ == SPLINE_ROUNDS or len(s) + 3 * len(far) > MAX_KNOTS:
             break

@@ -43,6 +43,10 @@ BAD = {
     "empty_file": ("", "empty"),
     "bad_name": (edit("name: youbot_paper", "name: ../../etc"), "name"),
     "negative_regularization": (PAPER + "regularization: -1\n", "regularization"),
+    "path_tolerance_zero": (edit("  sample_period: 0.01", "  path_tolerance: 0\n  sample_period: 0.01"),
+                            "timing.path_tolerance"),
+    "path_tolerance_too_large": (edit("  sample_period: 0.01", "  path_tolerance: 1\n  sample_period: 0.01"),
+                                 "timing.path_tolerance"),
 }
 
 

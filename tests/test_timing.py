@@ -89,6 +89,25 @@ def test_the_trajectory_follows_the_path(name, monkeypatch):
         assert capped.path_deviation_rad > 1e-3 and "strays from the path by up to" in capped.message
 
 
+def test_a_looser_path_tolerance_cuts_the_sharp_turns_and_is_faster():
+    """timing.path_tolerance 1e-2 rad on youbot_several_minima: the trajectory keeps within 1.1
+    times that of the path (64 points per knot interval), is shorter in time than at the
+    default 1e-4 rad (it cuts the turn past the joint-1 axis; 41 random paths: 7.8 % shorter,
+    median), still keeps the limits to 1.005 on 20001 samples, and the summary says its
+    tolerance."""
+    doc = yaml.safe_load((ROOT / "problems" / "youbot_several_minima.yaml").read_text())
+    tight = geoplan.plan(geoplan.problem_from_dict(dict(doc, compare=[])))
+    doc["timing"] = {"path_tolerance": 1e-2}
+    loose = geoplan.plan(geoplan.problem_from_dict(dict(doc, compare=[])))
+    traj, limits = loose.trajectory, loose.problem.timing.limits
+    knots = traj.evaluate.path.knots
+    s = (knots[:-1, None] + np.diff(knots)[:, None] * (np.arange(64) + 0.5) / 64).ravel()
+    assert traj.solved and 1e-3 < np.abs(traj.evaluate.path(s) - loose.path(s)).max() <= 1.1e-2
+    assert traj.duration_s < 0.95 * tight.trajectory.duration_s
+    assert max(resampled_ratios(traj, limits)) <= 1.005
+    assert traj.summary()["path_tolerance_rad"] == 1e-2 and tight.trajectory.summary()["path_tolerance_rad"] == 1e-4
+
+
 def test_a_geodesic_past_the_joint_1_axis_retimes():
     """A 200-interval geodesic passing 3 um from the joint-1 axis turns joint 1 by 2.5 rad in
     2 % of s; TOPP-RA's speed fell to 0 on neighbouring gridpoints there (a 6e7 s duration,
