@@ -115,6 +115,13 @@ def plan(problem: Problem) -> Result:
         if result.solved and not trajectory.solved:
             status, message = "failed", f"retiming failed: {trajectory.message}"
             result = replace(result, status=status, message=message)
+        if obstacle_block is not None and trajectory.solved:
+            # The trajectory follows a spline within timing.path_tolerance of the path: check it too.
+            gap = obstacle_block["trajectory_min_clearance_m"] = trajectory_clearance(p, trajectory)
+            if result.solved and gap < 0:
+                result = replace(result, status="failed", message=(
+                    f"the retimed trajectory, within {trajectory.path_tolerance_rad:g} rad of the path "
+                    f"(timing.path_tolerance), brings a link sphere {-gap:.3g} m into an obstacle"))
     return replace(result, extras=extras, alternatives=others, trajectory=trajectory)
 
 
@@ -272,6 +279,18 @@ def dense_clearance(problem: Problem, path) -> float:
         return float("inf")
     s = dense_samples(problem.intervals)
     return float(clearance(problem.robot, problem.obstacles, path(s)).min())
+
+
+def trajectory_clearance(problem: Problem, trajectory) -> float:
+    """Smallest clearance [m] of any link sphere along the spline a solved ``trajectory`` follows,
+    at 20 samples per mesh interval and at every knot of the spline."""
+    from .collision import clearance
+
+    spline = getattr(trajectory.evaluate, "path", None)
+    if spline is None:  # a path that does not move
+        return float(clearance(problem.robot, problem.obstacles, trajectory.positions).min())
+    s = np.union1d(dense_samples(problem.intervals), spline.knots)
+    return float(clearance(problem.robot, problem.obstacles, spline(s)).min())
 
 
 def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:

@@ -289,8 +289,10 @@ def problem_report(folder: Path) -> Path:
         block = summary["obstacles"]
         facts.append(f"- obstacles: {block['count']} sphere(s), floor {block['floor_m']} m; smallest "
                      f"clearance of any link sphere (radius {block['collision_radius_m']} m) on the "
-                     f"dense check {block['min_clearance_m']:.4g} m (margin {block['margin_m']:.3g} m). "
-                     "The ODE shooting and the joint-linear path ignore obstacles")
+                     f"dense check {block['min_clearance_m']:.4g} m (margin {block['margin_m']:.3g} m)"
+                     + (f", along the retimed trajectory {block['trajectory_min_clearance_m']:.4g} m"
+                        if "trajectory_min_clearance_m" in block else "")
+                     + ". The ODE shooting and the joint-linear path ignore obstacles")
     if "timing" in summary and summary["timing"]["status"] == "solved":
         timing = summary["timing"]
         ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "

@@ -194,3 +194,21 @@ def test_obstacle_avoidance_through_redundancy_is_polished():
     result = geoplan.plan(geoplan.problem_from_dict(doc))
     assert result.solved and result.problem.final_regularization == POLISHED_REGULARIZATION
     assert result.extras["obstacles"]["min_clearance_m"] >= 0.0
+
+
+def test_the_retimed_trajectory_is_checked_against_the_obstacles_too(monkeypatch):
+    """With a timing section the trajectory follows a spline within timing.path_tolerance of the
+    path, so its clearance is checked on its own: on youbot_obstacle it is the path's to 1e-6 m
+    (the spline strays 4e-6 rad). A trajectory that entered an obstacle (here by a stand-in
+    clearance of -2 mm) fails the plan, and the message names the tolerance to tighten."""
+    from geoplan import planner
+
+    doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
+    doc["timing"] = {}
+    result = geoplan.plan(geoplan.problem_from_dict(doc))
+    block = result.summary()["obstacles"]
+    assert result.solved and abs(block["trajectory_min_clearance_m"] - block["min_clearance_m"]) <= 1e-6
+    monkeypatch.setattr(planner, "trajectory_clearance", lambda problem, trajectory: -0.002)
+    failed = geoplan.plan(geoplan.problem_from_dict(doc))
+    assert failed.status == "failed" and "timing.path_tolerance" in failed.message
+    assert failed.summary()["obstacles"]["trajectory_min_clearance_m"] == -0.002
