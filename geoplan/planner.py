@@ -115,6 +115,10 @@ def plan(problem: Problem) -> Result:
         if result.solved and not trajectory.solved:
             status, message = "failed", f"retiming failed: {trajectory.message}"
             result = replace(result, status=status, message=message)
+        if trajectory.solved:  # the spline may overshoot a limit the path rides, by up to 4e-5 rad
+            q = trajectory_samples(p, trajectory)
+            extras["timing"]["max_limit_violation_rad"] = float(
+                max(0.0, np.max(robot.lower - q), np.max(q - robot.upper)))
         if obstacle_block is not None and trajectory.solved:
             # The trajectory follows a spline within timing.path_tolerance of the path: check it too.
             gap = obstacle_block["trajectory_min_clearance_m"] = trajectory_clearance(p, trajectory)
@@ -281,16 +285,21 @@ def dense_clearance(problem: Problem, path) -> float:
     return float(clearance(problem.robot, problem.obstacles, path(s)).min())
 
 
-def trajectory_clearance(problem: Problem, trajectory) -> float:
-    """Smallest clearance [m] of any link sphere along the spline a solved ``trajectory`` follows,
-    at 20 samples per mesh interval and at every knot of the spline."""
-    from .collision import clearance
-
+def trajectory_samples(problem: Problem, trajectory) -> np.ndarray:
+    """Configurations [rad] along the spline a solved ``trajectory`` follows: 20 per mesh
+    interval, and every knot of the spline and midpoint between two."""
     spline = getattr(trajectory.evaluate, "path", None)
     if spline is None:  # a path that does not move
-        return float(clearance(problem.robot, problem.obstacles, trajectory.positions).min())
-    s = np.union1d(dense_samples(problem.intervals), spline.knots)
-    return float(clearance(problem.robot, problem.obstacles, spline(s)).min())
+        return trajectory.positions
+    knots = spline.knots
+    return spline(np.union1d(dense_samples(problem.intervals), np.append(knots, knots[:-1] + np.diff(knots) / 2)))
+
+
+def trajectory_clearance(problem: Problem, trajectory) -> float:
+    """Smallest clearance [m] of any link sphere along a solved ``trajectory``'s spline."""
+    from .collision import clearance
+
+    return float(clearance(problem.robot, problem.obstacles, trajectory_samples(problem, trajectory)).min())
 
 
 def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:

@@ -122,6 +122,9 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     dynamics, needed when ``limits.torque`` is given (for instance ``dynamics(robot).torques``).
     Never raises for an infeasible problem: the Trajectory's status is "failed" with the reason.
     """
+    if limits.torque is not None and torques is None:
+        raise ValueError("retime: torque limits need the inverse dynamics, torques(q, qd, qdd) -> tau "
+                         "(for instance geoplan.dynamics.dynamics(robot).torques)")
     clock = time.perf_counter()
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
     waypoints = path(s)

@@ -108,6 +108,20 @@ def test_a_looser_path_tolerance_cuts_the_sharp_turns_and_is_faster():
     assert traj.summary()["path_tolerance_rad"] == 1e-2 and tight.trajectory.summary()["path_tolerance_rad"] == 1e-4
 
 
+def test_the_trajectorys_overshoot_of_a_joint_limit_is_reported():
+    """youbot_joint_limit's path rides a joint limit and stays inside it (0 rad); the spline its
+    trajectory follows overshoots it slightly. The timing block reports by how much, as an
+    independent check on 64 points per knot interval finds it (to 5 %), within the path
+    tolerance (6e-6 rad here; at most 4e-5 on 41 random youBot paths)."""
+    result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / "youbot_joint_limit.yaml"))
+    reported, spline = result.summary()["timing"]["max_limit_violation_rad"], result.trajectory.evaluate.path
+    s = (spline.knots[:-1, None] + np.diff(spline.knots)[:, None] * (np.arange(64) + 0.5) / 64).ravel()
+    q = spline(s)
+    dense = max(0.0, np.max(YOUBOT.lower - q), np.max(q - YOUBOT.upper))
+    assert result.summary()["max_limit_violation_rad"] == 0.0
+    assert 0 < dense <= result.trajectory.path_tolerance_rad and abs(reported - dense) <= 0.05 * dense
+
+
 def test_a_geodesic_past_the_joint_1_axis_retimes():
     """A 200-interval geodesic passing 3 um from the joint-1 axis turns joint 1 by 2.5 rad in
     2 % of s; TOPP-RA's speed fell to 0 on neighbouring gridpoints there (a 6e7 s duration,
@@ -397,3 +411,11 @@ def test_a_path_speed_of_zero_between_the_ends_is_a_failure_without_a_warning(mo
         warnings.simplefilter("error")
         traj = retime(paper_result.path, Limits(limits.velocity, limits.acceleration))
     assert not traj.solved and "duration inf s" in traj.message and "path speed 0 per s" in traj.message
+
+
+def test_torque_limits_without_the_dynamics_are_a_clear_error():
+    """geoplan.retime with torque limits but no inverse dynamics says what it needs."""
+    limits = Limits(VEL, ACC, YOUBOT.torque_limits)
+    path = joint_linear(np.zeros(5), np.full(5, 0.1))
+    with pytest.raises(ValueError, match="inverse dynamics"):
+        retime(path, limits)
