@@ -86,5 +86,9 @@ def dense_samples(intervals: int) -> np.ndarray:
 def limit_violation(robot, path, per_interval: int = SAMPLES_PER_INTERVAL) -> float:
     """Largest excursion beyond a joint limit on a dense resample [rad]; 0 inside."""
     count = getattr(path, "intervals", 100) * per_interval + 1
-    q = path(np.linspace(0.0, 1.0, count))
+    return limit_excess(robot, path(np.linspace(0.0, 1.0, count)))
+
+
+def limit_excess(robot, q: np.ndarray) -> float:
+    """Largest excursion of configurations q (m, n) beyond a joint limit [rad]; 0 inside."""
     return float(max(0.0, np.max(robot.lower - q), np.max(q - robot.upper)))

@@ -11,7 +11,7 @@ from .compare import compare_methods
 from .dynamics import dynamics
 from .guesses import point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
-from .measures import dense_samples, limit_violation, path_measures
+from .measures import dense_samples, limit_excess, limit_violation, path_measures
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .result import Result, Start
@@ -115,14 +115,12 @@ def plan(problem: Problem) -> Result:
         if result.solved and not trajectory.solved:
             status, message = "failed", f"retiming failed: {trajectory.message}"
             result = replace(result, status=status, message=message)
-        if trajectory.solved:  # the spline may overshoot a limit the path rides, by up to 4e-5 rad
-            q = trajectory_samples(p, trajectory)
-            extras["timing"]["max_limit_violation_rad"] = float(
-                max(0.0, np.max(robot.lower - q), np.max(q - robot.upper)))
-        if obstacle_block is not None and trajectory.solved:
-            # The trajectory follows a spline within timing.path_tolerance of the path: check it too.
-            gap = obstacle_block["trajectory_min_clearance_m"] = trajectory_clearance(p, trajectory)
-            if result.solved and gap < 0:
+        if trajectory.solved:  # it follows a spline within timing.path_tolerance: check it too
+            excess, gap = trajectory_checks(p, trajectory)
+            extras["timing"]["max_limit_violation_rad"] = excess
+            if gap is not None:
+                obstacle_block["trajectory_min_clearance_m"] = gap
+            if result.solved and gap is not None and gap < 0:
                 result = replace(result, status="failed", message=(
                     f"the retimed trajectory, within {trajectory.path_tolerance_rad:g} rad of the path "
                     f"(timing.path_tolerance), brings a link sphere {-gap:.3g} m into an obstacle"))
@@ -285,21 +283,22 @@ def dense_clearance(problem: Problem, path) -> float:
     return float(clearance(problem.robot, problem.obstacles, path(s)).min())
 
 
-def trajectory_samples(problem: Problem, trajectory) -> np.ndarray:
-    """Configurations [rad] along the spline a solved ``trajectory`` follows: 20 per mesh
-    interval, and every knot of the spline and midpoint between two."""
-    spline = getattr(trajectory.evaluate, "path", None)
-    if spline is None:  # a path that does not move
-        return trajectory.positions
-    knots = spline.knots
-    return spline(np.union1d(dense_samples(problem.intervals), np.append(knots, knots[:-1] + np.diff(knots) / 2)))
-
-
-def trajectory_clearance(problem: Problem, trajectory) -> float:
-    """Smallest clearance [m] of any link sphere along a solved ``trajectory``'s spline."""
+def trajectory_checks(problem: Problem, trajectory) -> tuple[float, float | None]:
+    """(largest excursion beyond a joint limit [rad], smallest clearance of any link sphere [m]
+    or None without obstacles) along the spline a solved ``trajectory`` follows, at 20 samples
+    per mesh interval and at every knot of the spline and midpoint between two. Where the path
+    rides a joint limit the spline may overshoot it (at most 4e-5 rad on 41 random paths)."""
     from .collision import clearance
 
-    return float(clearance(problem.robot, problem.obstacles, trajectory_samples(problem, trajectory)).min())
+    spline = getattr(trajectory.evaluate, "path", None)
+    if spline is None:  # a path that does not move
+        q = trajectory.positions
+    else:
+        knots = spline.knots
+        q = spline(np.union1d(dense_samples(problem.intervals),
+                              np.append(knots, knots[:-1] + np.diff(knots) / 2)))
+    gap = None if problem.obstacles is None else float(clearance(problem.robot, problem.obstacles, q).min())
+    return limit_excess(problem.robot, q), gap
 
 
 def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:

@@ -208,7 +208,7 @@ def test_the_retimed_trajectory_is_checked_against_the_obstacles_too(monkeypatch
     result = geoplan.plan(geoplan.problem_from_dict(doc))
     block = result.summary()["obstacles"]
     assert result.solved and abs(block["trajectory_min_clearance_m"] - block["min_clearance_m"]) <= 1e-6
-    monkeypatch.setattr(planner, "trajectory_clearance", lambda problem, trajectory: -0.002)
+    monkeypatch.setattr(planner, "trajectory_checks", lambda problem, trajectory: (0.0, -0.002))
     failed = geoplan.plan(geoplan.problem_from_dict(doc))
     assert failed.status == "failed" and "timing.path_tolerance" in failed.message
     assert failed.summary()["obstacles"]["trajectory_min_clearance_m"] == -0.002
