@@ -131,7 +131,7 @@ def stage_times(robot, count: int) -> dict:
                 spent["total"] += time.perf_counter() - clock
     finally:
         collocation.CollocationNLP.solve, compare.solve_shooting, planner.retime_problem_path = saved
-    spent["everything else"] = 2 * spent["total"] - sum(spent.values())
+    spent["everything else"] = spent["total"] - sum(v for k, v in spent.items() if k != "total")
     return {stage: seconds / count for stage, seconds in spent.items()}
 
 

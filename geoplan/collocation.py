@@ -93,10 +93,10 @@ class CollocationNLP:
     """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`).
 
     The energy is a weighted sum over the quadrature's Gauss points of phi(q, v) =
-    v^T (G(q) + eps I) v, each point's (q_a, v) linear in the control points. Its gradient and Hessian are assembled from
-    one compiled per-interval function (value, gradient, Hessian in the interval's d + 1 control
-    points) mapped over the intervals: the Hessian's nonzeros are the sum of these overlapping
-    dense blocks, a fixed sparse map. This costs a fraction of CasADi's Hessian of the whole
+    v^T (G(q) + eps I) v, each point's (q_a, v) linear in the control points. Its gradient and
+    Hessian are assembled from one compiled per-interval function (value, gradient, Hessian in
+    the interval's d + 1 control points) mapped over the intervals: the Hessian's nonzeros are
+    the sum of these overlapping dense blocks, a fixed sparse map. This costs a fraction of CasADi's Hessian of the whole
     expression, to build and to evaluate.
     """
 
