@@ -47,6 +47,11 @@ def resampled_ratios(traj, limits, samples=20001) -> tuple[float, float]:
             float(np.max(np.abs(traj.evaluate(t, 2)) / limits.acceleration)))
 
 
+def between_knots(knots, per_interval=64):
+    """``per_interval`` evenly spaced s inside every interval between two spline knots."""
+    return (knots[:-1, None] + np.diff(knots)[:, None] * (np.arange(per_interval) + 0.5) / per_interval).ravel()
+
+
 @pytest.mark.parametrize("name", ["youbot_joint_limit", "youbot_several_minima"])
 def test_limits_hold_where_the_path_turns_sharply(name):
     """Paths riding a joint limit turn sharply in joint space (|q''| up to 1.4e5 rad per unit s^2
@@ -76,7 +81,7 @@ def test_the_trajectory_follows_the_path(name, monkeypatch):
     traj = result.trajectory
     knots = traj.evaluate.path.knots
     s = np.concatenate([np.linspace(0, 1, 200001),
-                        (knots[:-1, None] + np.diff(knots)[:, None] * (np.arange(64) + 0.5) / 64).ravel()])
+                        between_knots(knots)])
     dense = np.abs(traj.evaluate.path(s) - result.path(s)).max()
     assert dense <= 1.1e-4 and abs(traj.path_deviation_rad - dense) <= 0.01 * dense
     assert traj.summary()["path_deviation_rad"] == traj.path_deviation_rad
@@ -101,7 +106,7 @@ def test_a_looser_path_tolerance_cuts_the_sharp_turns_and_is_faster():
     loose = geoplan.plan(geoplan.problem_from_dict(dict(doc, compare=[])))
     traj, limits = loose.trajectory, loose.problem.timing.limits
     knots = traj.evaluate.path.knots
-    s = (knots[:-1, None] + np.diff(knots)[:, None] * (np.arange(64) + 0.5) / 64).ravel()
+    s = between_knots(knots)
     assert traj.solved and 1e-3 < np.abs(traj.evaluate.path(s) - loose.path(s)).max() <= 1.1e-2
     assert traj.duration_s < 0.95 * tight.trajectory.duration_s
     assert max(resampled_ratios(traj, limits)) <= 1.005
@@ -115,7 +120,7 @@ def test_the_trajectorys_overshoot_of_a_joint_limit_is_reported():
     tolerance (6e-6 rad here; at most 4e-5 on 41 random youBot paths)."""
     result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / "youbot_joint_limit.yaml"))
     reported, spline = result.summary()["timing"]["max_limit_violation_rad"], result.trajectory.evaluate.path
-    s = (spline.knots[:-1, None] + np.diff(spline.knots)[:, None] * (np.arange(64) + 0.5) / 64).ravel()
+    s = between_knots(spline.knots)
     q = spline(s)
     dense = max(0.0, np.max(YOUBOT.lower - q), np.max(q - YOUBOT.upper))
     assert result.summary()["max_limit_violation_rad"] == 0.0
