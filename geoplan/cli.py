@@ -1,6 +1,7 @@
 """The ``geoplan`` command: ``run`` problems, ``check`` them without solving.
 
-Exit codes: 0 every problem solved; 2 invalid input (one line on stderr, nothing written);
+Exit codes: 0 every problem solved; 2 invalid input (one line on stderr per invalid file,
+nothing written);
 3 a solver failed (its summary.json says how); 130 interrupted.
 """
 
@@ -87,48 +88,55 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _problem_files(paths: list[str]) -> list[Path]:
-    """The problem files named, folders expanded to their .yaml/.yml files (sorted)."""
+def _problem_files(paths: list[str]) -> tuple[list[Path], list]:
+    """(the problem files named, folders expanded to their .yaml/.yml files (sorted); a
+    ProblemError for each folder that holds none)."""
     from .errors import ProblemError
 
-    files = []
+    files, errors = [], []
     for text in paths:
         path = Path(text)
         if path.is_dir():
             found = sorted(p for p in path.iterdir() if p.suffix in PROBLEM_SUFFIXES and p.is_file())
             if not found:
-                raise ProblemError("folder holds no problem files (*.yaml, *.yml)", file=text)
+                errors.append(ProblemError("folder holds no problem files (*.yaml, *.yml)", file=text))
             files.extend(found)
         else:
             files.append(path)
-    return files
+    return files, errors
 
 
-def _load_all(paths: list[str]):
-    """Every problem, validated before anything is solved; names must be distinct."""
+def _load_all(paths: list[str]) -> tuple[list, list]:
+    """(every valid problem, a ProblemError for every invalid file or folder): all are validated
+    before anything is solved, so a sweep's broken files are named at once. Names must be
+    distinct."""
     from .errors import ProblemError
     from .problem import load_problem
 
-    problems = [load_problem(f) for f in _problem_files(paths)]
-    seen = {}
-    for problem in problems:
+    files, errors = _problem_files(paths)
+    problems, seen = [], {}
+    for file in files:
+        try:
+            problem = load_problem(file)
+        except ProblemError as error:
+            errors.append(error)
+            continue
         if problem.name in seen:
-            raise ProblemError(f"name '{problem.name}' is also used by {seen[problem.name]}; "
-                               "each problem needs its own results folder",
-                               file=problem.source, key="name")
+            errors.append(ProblemError(f"name '{problem.name}' is also used by {seen[problem.name]}; "
+                                       "each problem needs its own results folder",
+                                       file=problem.source, key="name"))
+            continue
         seen[problem.name] = problem.source
-    return problems
+        problems.append(problem)
+    return problems, errors
 
 
 def _load_or_say(paths: list[str]):
-    """Every problem, or None after one line on stderr naming what is invalid."""
-    from .errors import ProblemError
-
-    try:
-        return _load_all(paths)
-    except ProblemError as error:
+    """Every problem, or None after one line on stderr for each file that is invalid."""
+    problems, errors = _load_all(paths)
+    for error in errors:
         print(f"geoplan: error: {error}", file=sys.stderr)
-        return None
+    return None if errors else problems
 
 
 def _check(args) -> int:

@@ -97,6 +97,24 @@ def test_api_raises_the_same_message(tmp_path):
         geoplan.load_problem(path)
 
 
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_every_invalid_file_of_a_folder_is_named(command, tmp_path, capsys, monkeypatch):
+    """A folder with two invalid files and a valid one: exit 2, one line for each invalid file
+    naming it and its key (not only the first), the valid one not named, nothing solved."""
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    (folder / "a_good.yaml").write_text(PAPER)
+    (folder / "b_metric.yaml").write_text(BAD["unknown_metric"][0].replace("youbot_paper", "b"))
+    (folder / "c_intervals.yaml").write_text(BAD["intervals_zero"][0].replace("youbot_paper", "c"))
+    assert main([command, str(folder), *(["--out", str(tmp_path / "out")] if command == "run" else [])]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 2, captured.err
+    assert "b_metric.yaml: metric" in lines[0] and "c_intervals.yaml: collocation.intervals" in lines[1]
+    assert captured.out == "" and not (tmp_path / "out").exists() and not (tmp_path / "results").exists()
+
+
 def test_check_validates_without_solving(tmp_path, capsys):
     assert main(["check", str(PAPER_FILE)]) == 0
     assert "ok" in capsys.readouterr().out
