@@ -1,8 +1,7 @@
 """The ``geoplan`` command: ``run`` problems, ``check`` them without solving.
 
 Exit codes: 0 every problem solved; 2 invalid input (one line on stderr per invalid file,
-nothing written);
-3 a solver failed (its summary.json says how); 130 interrupted.
+nothing written); 3 a solver failed (its summary.json says how); 130 interrupted.
 """
 
 from __future__ import annotations
