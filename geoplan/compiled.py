@@ -32,6 +32,12 @@ import casadi as ca
 import numpy as np
 
 FLAGS = ("-O2", "-shared", "-fPIC")
+# Generated sources this long (the NLP's interval functions, the integrator's sensitivity step)
+# are straight-line arithmetic, where -O2's passes cost compile time and gain nothing: at -O1 the
+# youBot's full-pose metric compiled in 38 s instead of 68 (the paper example's functions in 4 s
+# instead of 7), and planning random paper-like problems took the same CPU time (160-185 ms each
+# either way, three A/B runs of 80).
+LARGE_SOURCE, LARGE_FLAGS = 100_000, ("-O1", "-shared", "-fPIC")
 _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at
@@ -247,9 +253,14 @@ def _dense_outputs(function: ca.Function) -> ca.Function:
     return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
 
 
+def _flags(source: str) -> tuple[str, ...]:
+    """The compiler's flags for ``source``: LARGE_FLAGS from LARGE_SOURCE characters on."""
+    return LARGE_FLAGS if len(source) >= LARGE_SOURCE else FLAGS
+
+
 def _key(source: str) -> str:
     """The cache key of a library: its source, CasADi's version, the flags and the machine."""
-    parts = (source, ca.__version__, *FLAGS, platform.machine(), platform.system())
+    parts = (source, ca.__version__, *_flags(source), platform.machine(), platform.system())
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
 
 
@@ -259,6 +270,6 @@ def _compile(compiler: str, source: str, library: Path) -> None:
     with tempfile.TemporaryDirectory(dir=library.parent) as work:
         c_file, so_file = Path(work) / "source.c", Path(work) / library.name
         c_file.write_text(source)
-        subprocess.run([compiler, *FLAGS, "-o", str(so_file), str(c_file)], check=True,
+        subprocess.run([compiler, *_flags(source), "-o", str(so_file), str(c_file)], check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
         os.replace(so_file, library)
