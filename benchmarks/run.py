@@ -58,6 +58,21 @@ def first_build_ms() -> float:
     return float(out.stdout.strip())
 
 
+def first_run_seconds(problem_file: Path) -> float:
+    """Wall time [s] of `geoplan run` on a machine's first use: an empty compile cache, so every
+    compiled function is generated and compiled by `cc` (see geoplan.compiled)."""
+    import shutil
+    import tempfile
+
+    folder = Path(tempfile.mkdtemp(prefix="geoplan-cold-"))
+    clock = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "geoplan.cli", "run", str(problem_file), "--out", str(folder / "out")],
+                   capture_output=True, cwd=ROOT, check=True, env=dict(os.environ, GEOPLAN_CACHE=str(folder / "cache")))
+    seconds = time.perf_counter() - clock
+    shutil.rmtree(folder)
+    return seconds
+
+
 def random_ends(robot, count: int, seed: int):
     """(start, goal) pairs like the paper's: joints 1-3 uniform in 90 % of their ranges, joint 4
     at pi/2, joint 5 at 0."""
@@ -214,6 +229,10 @@ def main() -> None:
     for stage, seconds in stage_times(robot, stages).items():
         row(f"paper's settings, {stage}: mean per problem of {stages} random problems in one process",
             1e3 * seconds, "ms")
+
+    for name in ("youbot_paper", "youbot_pose"):
+        row(f"first geoplan run of problems/{name}.yaml on a machine (empty compile cache; one run)",
+            first_run_seconds(ROOT / "problems" / f"{name}.yaml"), "s")
 
     help_times = []
     for _ in range(5):
