@@ -34,9 +34,9 @@ import numpy as np
 FLAGS = ("-O2", "-shared", "-fPIC")
 # Generated sources this long (the NLP's interval functions, the integrator's sensitivity step)
 # are straight-line arithmetic, where -O2's passes cost compile time and gain nothing: at -O1 the
-# youBot's full-pose metric compiled in 38 s instead of 68 (the paper example's functions in 4 s
-# instead of 7), and planning random paper-like problems took the same CPU time (160-185 ms each
-# either way, three A/B runs of 80).
+# first run of youbot_pose took 38 s instead of 68, of youbot_kinetic_energy 49 s instead of 64
+# (the paper example compiled in 6.3 s instead of 7.4), and planning random paper-like problems
+# took the same CPU time (160-185 ms each either way, three A/B runs of 80).
 LARGE_SOURCE, LARGE_FLAGS = 100_000, ("-O1", "-shared", "-fPIC")
 _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
 
