@@ -88,8 +88,8 @@ def _positive_int(text: str) -> int:
 
 
 def _problem_files(paths: list[str]) -> tuple[list[Path], list]:
-    """(the problem files named, folders expanded to their .yaml/.yml files (sorted); a
-    ProblemError for each folder that holds none)."""
+    """(the problem files named, folders expanded to their .yaml/.yml files (sorted), each file
+    once however often it is named; a ProblemError for each folder that holds none)."""
     from .errors import ProblemError
 
     files, errors = [], []
@@ -102,7 +102,10 @@ def _problem_files(paths: list[str]) -> tuple[list[Path], list]:
             files.extend(found)
         else:
             files.append(path)
-    return files, errors
+    named = {}
+    for file in files:
+        named.setdefault(file.resolve(), file)
+    return list(named.values()), errors
 
 
 def _load_all(paths: list[str]) -> tuple[list, list]:

@@ -115,6 +115,26 @@ def test_every_invalid_file_of_a_folder_is_named(command, tmp_path, capsys, monk
     assert captured.out == "" and not (tmp_path / "out").exists() and not (tmp_path / "results").exists()
 
 
+def test_a_file_named_twice_is_one_problem(capsys):
+    """A file given twice (or through its folder and by name) is checked once: not a clash of
+    names with itself."""
+    assert main(["check", str(PAPER_FILE), str(PAPER_FILE.parent / ".." / "problems" / PAPER_FILE.name),
+                 str(PAPER_FILE.parent)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert sum("(youbot_paper)" in line for line in lines) == 1
+    assert len(lines) == len(list(PAPER_FILE.parent.glob("*.yaml")))
+
+
+def test_two_files_with_one_name_are_refused(tmp_path, capsys):
+    """Two files of one name would write one results folder: exit 2, the second one named."""
+    for copy in ("first.yaml", "second.yaml"):
+        (tmp_path / copy).write_text(PAPER)
+    assert main(["run", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "second.yaml: name" in err and "also used by" in err
+    assert not (tmp_path / "out").exists()
+
+
 def test_check_validates_without_solving(tmp_path, capsys):
     assert main(["check", str(PAPER_FILE)]) == 0
     assert "ok" in capsys.readouterr().out
