@@ -32,12 +32,12 @@ import casadi as ca
 import numpy as np
 
 FLAGS = ("-O2", "-shared", "-fPIC")
-# Generated sources this long (the NLP's interval functions, the integrator's sensitivity step)
-# are straight-line arithmetic, where -O2's passes cost compile time and gain nothing: at -O1 the
-# first run of youbot_pose took 38 s instead of 68, of youbot_kinetic_energy 49 s instead of 64
-# (the paper example compiled in 6.3 s instead of 7.4), and planning random paper-like problems
-# took the same CPU time (160-185 ms each either way, three A/B runs of 80).
-LARGE_SOURCE, LARGE_FLAGS = 100_000, ("-O1", "-shared", "-fPIC")
+# Generated sources this long (the interval functions and the integrator's sensitivity step of
+# the full-pose and kinetic-energy metrics, 1.2-1.5 MB) are compiled at -O1, where -O2 took
+# twice as long for the same code: the first run of youbot_pose took 30 s instead of 50 (the same
+# hour), and planning it with its shooting ran the same instructions (2893 against 2895 million,
+# valgrind). The paper example's sources (0.2-0.4 MB) ran 2.9 % more at -O1: they keep -O2.
+LARGE_SOURCE, LARGE_FLAGS = 1_000_000, ("-O1", "-shared", "-fPIC")
 _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at

@@ -67,18 +67,18 @@ def test_native_calls_from_threads_do_not_mix():
         assert all(pool.map(worker, range(4)))
 
 
-def test_a_large_function_compiled_at_its_flags_gives_the_same_numbers():
-    """A generated source of LARGE_SOURCE characters or more is compiled with LARGE_FLAGS (-O1)
-    and still agrees with CasADi's own evaluation to 0 ulp."""
+def test_a_large_function_compiled_at_its_flags_gives_the_same_numbers(monkeypatch):
+    """A generated source of LARGE_SOURCE characters or more (here lowered to 10 000) is compiled
+    with LARGE_FLAGS (-O1) and still agrees with CasADi's own evaluation to 0 ulp."""
+    monkeypatch.setattr(jit, "LARGE_SOURCE", 10_000)
     x = ca.SX.sym("x", 6)
     y = x
-    for i in range(400):  # a long chain of distinct operations, as in the NLP's Hessians
+    for i in range(40):  # a chain of distinct operations, as in the NLP's Hessians
         y = ca.sin(y * (1 + i / 1000)) + ca.vertcat(y[1:], y[0]) * ca.cos(y[i % 6])
     reference = ca.Function("probe_large", [x], [y])
     source = ca.CodeGenerator("probe.c", {"with_header": False})
     source.add(reference)
-    assert len(source.dump()) >= jit.LARGE_SOURCE
-    assert jit._flags(source.dump()) == jit.LARGE_FLAGS
+    assert jit._flags(source.dump()) == jit.LARGE_FLAGS != jit.FLAGS
     (function,) = jit.compiled(reference)
     assert id(function) in jit._LIBRARY_OF
     for point in np.random.default_rng(1).normal(size=(20, 6)):
