@@ -26,9 +26,13 @@ TIE_SLACK = 1e-9  # relative: lengths this close are one minimum found twice
 # about 40 eps^2 relative (4.6e-11 on youbot_grasp_point). Continuing on to 1e-8 took 100-400
 # iterations a step on random 5-joint youBot problems at 50 intervals, 3.7 times the planning.
 POLISHED_REGULARIZATION = 1e-6
-COARSE_INTERVALS = 5  # cold starts are solved on this mesh first, then refined (see _run_starts)
-# [rad] coarse solutions this close (every control point) are one minimum: on 100 random youBot
-# problems, pairs of starts reaching one minimum differed by <= 1.2e-7, distinct ones by >= 0.38.
+# Cold starts are solved on this mesh first, then refined (see _run_starts). On 300 random youBot
+# problems 3 intervals reached the best minimum known (the least of 3, 4, 5 and 8 intervals') in
+# 201, 5 in 204, with mean excesses 3.0e-4 and 3.2e-4, for 18 % less IPOPT time.
+COARSE_INTERVALS = 3
+DIRECT_BELOW = 20  # meshes of fewer intervals are solved directly: a coarse stage would not pay
+# [rad] coarse solutions this close (every control point) are one minimum: on 200 random youBot
+# problems, pairs of starts reaching one minimum differed by <= 1e-6, distinct ones by >= 0.38.
 SAME_COARSE = 1e-4
 
 
@@ -176,10 +180,10 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
 
 def _coarse_nlp(p: Problem):
     """The coarse mesh's NLP for the cold starts, or None where the problem's mesh is solved
-    directly: small meshes (under 4 COARSE_INTERVALS intervals) and obstacles (on
+    directly: small meshes (under DIRECT_BELOW intervals) and obstacles (on
     youbot_obstacle the joint-linear start refined from a coarse solution took 137 iterations
     instead of 102 and found a longer path)."""
-    if p.obstacles is not None or p.intervals < 4 * COARSE_INTERVALS:
+    if p.obstacles is not None or p.intervals < DIRECT_BELOW:
         return None
     return build_nlp(p.robot, p.metric, p.active, COARSE_INTERVALS, p.degree, p.free_ends)
 

@@ -170,10 +170,10 @@ def test_the_nlps_energy_is_the_paths_where_the_tool_passes_the_joint_1_axis():
 
 
 def test_small_meshes_are_solved_directly():
-    """Under 4 coarse meshes' intervals there is no coarse stage."""
+    """Under DIRECT_BELOW intervals there is no coarse stage."""
     from geoplan import planner
 
     result = geoplan.plan(problem(LIMIT_START, LIMIT_GOAL, compare=[],
-                                  collocation={"intervals": 4 * planner.COARSE_INTERVALS - 1}))
+                                  collocation={"intervals": planner.DIRECT_BELOW - 1}))
     assert result.solved and len(result.starts) > 1
     assert all(s.coarse_iterations == 0 and s.same_as is None for s in result.starts)
