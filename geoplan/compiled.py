@@ -1,4 +1,4 @@
-"""CasADi functions compiled to machine code, cached on disk by the hash of their C source.
+"""CasADi functions compiled to machine code, cached on disk by the hash of what they compute.
 
 CasADi's virtual machine spends about 10 ns per instruction; the same function generated as C
 and compiled runs 10-15 times faster. The compiler (``cc``) runs once per distinct function on a
@@ -76,14 +76,25 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     functions = tuple(_dense_outputs(f) for f in functions)
     if _compiler() is None:
         return functions
-    generator = ca.CodeGenerator("geoplan_jit.c", {"with_header": False})
-    for function in functions:
-        generator.add(function)
-        if function.name() in differentiable:
-            generator.add(function.reverse(1))  # found by ca.external under the name adj1_<name>
-    source = generator.dump() + "".join(
-        _BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions)
-    library = _built(functions[0].name(), source + extra_source)
+
+    def source() -> str:
+        generator = ca.CodeGenerator("geoplan_jit.c", {"with_header": False})
+        for function in functions:
+            generator.add(function)
+            if function.name() in differentiable:
+                generator.add(function.reverse(1))  # found by ca.external as adj1_<name>
+        loops = [_BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions]
+        return generator.dump() + "".join(loops) + extra_source
+
+    # The key: what determines the C source. The functions' serialisation takes a third of the
+    # time of generating their source (12 against 32 ms for the paper example's NLP).
+    settings = [",".join(differentiable), extra_source, _BATCH_LOOP, repr((FLAGS, LARGE_FLAGS, LARGE_SOURCE))]
+    try:
+        what = "\0".join([f.serialize() for f in functions] + settings)
+    except RuntimeError:  # a function CasADi cannot serialise: key it by its source
+        text = source()
+        what, source = text, lambda: text
+    library = _built(functions[0].name(), source, what)
     try:
         externals = tuple(ca.external(f.name(), str(library)) for f in functions) if library else None
     except RuntimeError:
@@ -98,7 +109,7 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
 def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     """A hand-written C ``source`` compiled and loaded (cached like the rest), or None without
     a compiler, with an unwritable cache or with GEOPLAN_JIT=0."""
-    library = _built(name, source)
+    library = _built(name, lambda: source, source)
     try:
         return ctypes.CDLL(str(library)) if library else None
     except OSError:
@@ -112,15 +123,16 @@ def _compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc")
 
 
-def _built(name: str, source: str) -> Path | None:
-    """The cached shared library of ``source``, compiled on first use; None when it cannot be."""
+def _built(name: str, source, what: str) -> Path | None:
+    """The cached shared library of the C ``source()``, keyed by ``what`` (text that determines
+    it), compiled on first use; None when it cannot be."""
     compiler = _compiler()
     if compiler is None:
         return None
-    library = cache_dir() / f"{name}_{_key(source)}.so"
+    library = cache_dir() / f"{name}_{_key(what)}.so"
     try:
         if not library.exists():
-            _compile(compiler, source, library)
+            _compile(compiler, source(), library)
     except (OSError, subprocess.SubprocessError):
         return None
     return library
@@ -258,9 +270,9 @@ def _flags(source: str) -> tuple[str, ...]:
     return LARGE_FLAGS if len(source) >= LARGE_SOURCE else FLAGS
 
 
-def _key(source: str) -> str:
-    """The cache key of a library: its source, CasADi's version, the flags and the machine."""
-    parts = (source, ca.__version__, *_flags(source), platform.machine(), platform.system())
+def _key(what: str) -> str:
+    """The cache key of a library: what determines its source, CasADi's version and the machine."""
+    parts = (what, ca.__version__, platform.machine(), platform.system())
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
 
 

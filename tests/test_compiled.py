@@ -83,3 +83,25 @@ def test_a_large_function_compiled_at_its_flags_gives_the_same_numbers(monkeypat
     assert id(function) in jit._LIBRARY_OF
     for point in np.random.default_rng(1).normal(size=(20, 6)):
         assert np.array_equal(jit.point_function(function)(point)[0], np.asarray(reference(point)))
+
+
+def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch, tmp_path):
+    """A function compiled before is loaded without generating C again (the key is its
+    serialisation), and a function that computes anything else gets a library of its own."""
+    monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
+    jit.compiled(_function("probe_key"))
+    assert len(list(tmp_path.glob("probe_key_*.so"))) == 1
+
+    def no_codegen(*args, **kwargs):
+        raise AssertionError("C was generated for a function already in the cache")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(ca, "CodeGenerator", no_codegen)
+        (again,) = jit.compiled(_function("probe_key"))  # rebuilt from scratch: the same function
+    assert id(again) in jit._LIBRARY_OF
+    x, m = ca.SX.sym("x", 3), ca.SX.sym("m", 2, 3)
+    other = ca.Function("probe_key", [x, m], [ca.vertcat(ca.sin(x[0]) * x[1], 0, x[2] ** 3), m * 2])
+    (changed,) = jit.compiled(other)
+    assert len(list(tmp_path.glob("probe_key_*.so"))) == 2
+    point, ones = np.array([0.3, -1.2, 2.0]), np.ones((2, 3))
+    assert np.array_equal(jit.point_function(changed)(point, ones)[0], np.asarray(other(point, ones)[0]))
