@@ -217,6 +217,8 @@ def main() -> None:
     batch, sweeps = (100, 1) if args.quick else (1000, 3)
     for label, changes in (("the paper's settings: shooting, torque retiming", {}),
                            ("the paper's settings with multistart false", {"multistart": False}),
+                           ("a problem file's defaults: multistart, shooting and joint-linear comparisons, "
+                            "no timing", {"timing": None}),
                            ("planning only: compare [], no timing, multistart false",
                             {"compare": [], "timing": None, "multistart": False})):
         row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label}; median of {sweeps})",
