@@ -92,8 +92,7 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     try:
         what = "\0".join([f.serialize() for f in functions] + settings)
     except RuntimeError:  # a function CasADi cannot serialise: key it by its source
-        text = source()
-        what, source = text, lambda: text
+        what = source()
     library = _built(functions[0].name(), source, what)
     try:
         externals = tuple(ca.external(f.name(), str(library)) for f in functions) if library else None
