@@ -105,3 +105,22 @@ def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch
     assert len(list(tmp_path.glob("probe_key_*.so"))) == 2
     point, ones = np.array([0.3, -1.2, 2.0]), np.ones((2, 3))
     assert np.array_equal(jit.point_function(changed)(point, ones)[0], np.asarray(other(point, ones)[0]))
+
+
+def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch, tmp_path):
+    """Where CasADi cannot serialise a function, its generated C is the key: it is still
+    compiled, cached once, and gives CasADi's numbers."""
+    monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
+
+    def refuse(self):
+        raise RuntimeError("not serialisable")
+
+    monkeypatch.setattr(ca.Function, "serialize", refuse)
+    reference = _function("probe_unserialisable")
+    for _ in range(2):
+        (function,) = jit.compiled(reference)
+    assert id(function) in jit._LIBRARY_OF
+    assert len(list(tmp_path.glob("probe_unserialisable_*.so"))) == 1
+    x, m = np.array([0.3, -1.2, 2.0]), np.arange(6.0).reshape(2, 3)
+    got, expected = jit.point_function(function)(x, m), reference(x, m)
+    assert all(np.array_equal(g, np.asarray(e)) for g, e in zip(got, expected))
