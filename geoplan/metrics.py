@@ -4,7 +4,9 @@ A metric is anything with a ``name`` and ``inner_product_matrix(robot, q, active
 symbolic (k, k) matrix G at the full configuration ``q`` (CasADi SX), k = len(active). It may
 also offer ``energy_lower_bound(robot, start, goal, active)``: a number no path's energy can go
 below, which lets the planner stop trying initial guesses once one reaches it, and
-``squared_speed(robot, q, v, active)``: v^T G(q) v by a cheaper expression (q a pure symbol). The length
+``squared_speed(robot, q, v, active)``: v^T G(q) v by a cheaper expression (q a pure symbol), and
+``embedding(robot, q, active)``: a map phi(q) with G = J_a^T J_a, J_a = dphi/dq_active, from which
+the geodesic equation is built without G's derivatives (see geoplan.geodesic). The length
 of a path in the metric is int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
 """
 
@@ -31,6 +33,10 @@ class ArcLength:
         jp = ca.jacobian(p, q)[:, list(active)]
         return ca.mtimes(jp.T, jp)
 
+    def embedding(self, robot: Robot, q, active) -> ca.SX:
+        """The end-effector position p(q) [m]."""
+        return tool_pose(robot, q)[:3, 3]
+
     def squared_speed(self, robot: Robot, q, v, active) -> ca.SX:
         """|Jp v|^2 with Jp v a forward derivative: 28 % fewer operations in its Hessian."""
         direction = ca.SX.zeros(robot.dof)
@@ -53,6 +59,9 @@ class JointSpace:
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         return ca.SX.eye(len(active))
+
+    def embedding(self, robot: Robot, q, active) -> ca.SX:
+        return q[list(active)]
 
     def energy_lower_bound(self, robot: Robot, start, goal, active) -> float:
         """|q_a(goal) - q_a(start)|^2, the energy of the straight line itself [rad^2]."""
@@ -108,6 +117,14 @@ class Regularized:
 
     def inner_product_matrix(self, robot: Robot, q, active) -> ca.SX:
         return self.metric.inner_product_matrix(robot, q, active) + self.eps * ca.SX.eye(len(active))
+
+    @property
+    def embedding(self):
+        """(phi, sqrt(eps) q_a), phi the metric's embedding; None where it has none."""
+        inner = getattr(self.metric, "embedding", None)
+        if inner is None:
+            return None
+        return lambda robot, q, active: ca.vertcat(inner(robot, q, active), np.sqrt(self.eps) * q[list(active)])
 
 
 METRICS = {"arc_length": ArcLength(), "joint_space": JointSpace(), "pose": Pose(),

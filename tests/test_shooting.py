@@ -1,5 +1,8 @@
 """The paper's method: Christoffel symbols by AD, ODE shooting, and its agreement with collocation."""
 
+from dataclasses import dataclass
+
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -10,7 +13,7 @@ from geoplan.cli import main
 from geoplan.compare import geodesic_residual
 from geoplan.geodesic import geodesic_equation
 from geoplan.kinematics import kinematics
-from geoplan.metrics import ArcLength
+from geoplan.metrics import ArcLength, JointSpace, Regularized
 from geoplan.robot import YOUBOT
 
 RNG = np.random.default_rng(3)
@@ -41,6 +44,51 @@ def test_integrated_form_is_eq1(q):
     acc = np.asarray(eq.rhs(np.concatenate([q[:3], v]), 0.0, q, q)).ravel()[3:]
     expected = -np.einsum("ikj,k,j->i", eq.christoffel_array(q), v, v)
     assert np.abs(acc - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())
+
+
+
+@dataclass(frozen=True)
+class MatrixOnly:
+    """A metric seen through G alone: the geodesic equation takes its generic form."""
+
+    metric: object
+
+    def inner_product_matrix(self, robot, q, active):
+        return self.metric.inner_product_matrix(robot, q, active)
+
+
+EMBEDDED = [(ArcLength(), (0, 1, 2)), (Regularized(ArcLength(), 1e-3), (0, 1, 2, 3)),
+            (Regularized(JointSpace(), 1e-3), (1, 3))]
+
+
+@pytest.mark.parametrize("metric, active", EMBEDDED)
+def test_embedding_pulls_back_to_the_metric(metric, active):
+    """J_a^T J_a of a metric's embedding phi (J_a = dphi/dq_a) is its G, at 20 random
+    configurations (1e-13 relative)."""
+    q = ca.SX.sym("q", 5)
+    jac = ca.jacobian(metric.embedding(YOUBOT, q, active), q)[:, list(active)]
+    pulled = ca.Function("pulled", [q], [ca.mtimes(jac.T, jac)])
+    plain = ca.Function("plain", [q], [metric.inner_product_matrix(YOUBOT, q, active)])
+    for config in CONFIGS:
+        g = np.asarray(plain(config))
+        assert np.abs(np.asarray(pulled(config)) - g).max() <= 1e-13 * np.abs(g).max()
+
+
+@pytest.mark.parametrize("metric, active", EMBEDDED)
+def test_embedded_geodesic_equation_is_the_metric_one(metric, active):
+    """The geodesic equation built from the embedding equals the one built from G and its
+    derivatives, with the inactive joints moving (the metric then depends on s), at 20 random
+    states (1e-11 relative): the same equation, two formulas."""
+    k = len(active)
+    fast = geodesic_equation(YOUBOT, metric, active).rhs
+    generic = geodesic_equation(YOUBOT, MatrixOnly(metric), active).rhs
+    ends = RNG.uniform(YOUBOT.lower, YOUBOT.upper, size=(10, 2, 5))  # joints 4 and 5 moving too
+    for start, goal in ends:
+        for s in (0.0, 0.7):
+            y = np.concatenate([start[list(active)], RNG.normal(size=k)])
+            expected = np.asarray(generic(y, s, start, goal)).ravel()
+            got = np.asarray(fast(y, s, start, goal)).ravel()
+            assert np.abs(got - expected).max() <= 1e-11 * max(1.0, np.abs(expected).max())
 
 
 def test_initial_value_shooting_traces_a_straight_line():
