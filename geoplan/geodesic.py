@@ -65,19 +65,23 @@ def _matrix_derivative(g: ca.SX, x: ca.SX) -> ca.SX:
 
 # The adaptive loop of integrate(), in C, around the compiled step: the same steps, without the
 # 20 us of Python each. Codes: 0 reached s = 1, 1 out of steps, 2 not finite, 3 step underflow.
+# ``first`` and ``first_S`` hold the first stage, the last one of the step accepted before.
 _LOOP_ARGS = {
-    False: "arg[0] = y; arg[1] = &sv; arg[2] = &hh; arg[3] = start; arg[4] = goal; "
+    False: "arg[0] = y; arg[1] = first; arg[2] = &sv; arg[3] = &hh; arg[4] = start; arg[5] = goal; "
            "res[0] = y_new; res[1] = err; res[2] = stage;",
-    True: "arg[0] = y; arg[1] = S; arg[2] = &sv; arg[3] = &hh; arg[4] = start; arg[5] = goal; "
-          "res[0] = y_new; res[1] = S_new; res[2] = err; res[3] = stage;",
+    True: "arg[0] = y; arg[1] = S; arg[2] = first; arg[3] = first_S; arg[4] = &sv; arg[5] = &hh; "
+          "arg[6] = start; arg[7] = goal; res[0] = y_new; res[1] = S_new; res[2] = err; "
+          "res[3] = stage; res[4] = last_S;",
 }
 _ADAPTIVE_LOOP = """
 #include <math.h>
 CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casadi_real** res,
-    casadi_int* iw, casadi_real* w, double* y, double* S, const double* start, const double* goal,
-    double h, double rtol, double atol, long long max_steps, double* knots, double* states,
-    double* stages, long long* taken, double* s_end) {{
-  double y_new[{dim}], S_new[{ns} + 1], err[{dim}], stage[{dim} * 7], s = 0.0, sv, hh;
+    casadi_int* iw, casadi_real* w, double* y, double* S, double* first, double* first_S,
+    const double* start, const double* goal, double h, double rtol, double atol,
+    long long max_steps, double* knots, double* states, double* stages, long long* taken,
+    double* s_end) {{
+  double y_new[{dim}], S_new[{ns} + 1], last_S[{ns} + 1], err[{dim}], stage[{dim} * 7];
+  double s = 0.0, sv, hh;
   long long n = 0;
   int i, code = 0;
   while (s < 1.0) {{
@@ -102,8 +106,9 @@ CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casad
     if (norm <= 1.0) {{
       s += h; ++n;
       for (i = 0; i < {dim}; ++i) {{ y[i] = y_new[i]; states[n * {dim} + i] = y[i]; }}
-      for (i = 0; i < {ns}; ++i) S[i] = S_new[i];
+      for (i = 0; i < {ns}; ++i) {{ S[i] = S_new[i]; first_S[i] = last_S[i]; }}
       for (i = 0; i < {dim} * 7; ++i) stages[(n - 1) * {dim} * 7 + i] = stage[i];
+      for (i = 0; i < {dim}; ++i) first[i] = stage[6 * {dim} + i];
       knots[n] = s;
       h *= norm > 0 ? fmin(5.0, fmax(0.2, 0.9 * pow(norm, -0.2))) : 5.0;
     }} else {{
@@ -136,17 +141,29 @@ class GeodesicEquation:
         return ca.Function("christoffel", [q], [ca.horzcat(*symbols)])
 
     @cached_property
+    def tangent(self) -> ca.Function:
+        """(y, S (2k, k), s, start, goal) -> (y', (dy'/dy) S): the right-hand side and that of
+        the variational equation, together (29 % fewer operations than apart)."""
+        dim, n = self._rhs_expr.size1_in(0), self._rhs_expr.size1_in(2)
+        y, sens, s = ca.SX.sym("y", dim), ca.SX.sym("S", dim, dim // 2), ca.SX.sym("s")
+        start, goal = ca.SX.sym("start", n), ca.SX.sym("goal", n)
+        f = self._rhs_expr(y, s, start, goal)
+        return ca.Function("rhs_tangent", [y, sens, s, start, goal], [f, ca.mtimes(ca.jacobian(f, y), sens)])
+
+    @cached_property
     def step(self) -> ca.Function:
-        """(y, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince step."""
+        """(y, first, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince
+        step; ``first`` is y' at (y, s), the last stage of the step before (first same as last)."""
         return self._compiled_step(sensitivity=False)
 
     @cached_property
     def sensitivity_step(self) -> ca.Function:
-        """(y, S, s, h, start, goal) -> (y_new, S_new, error, stages): the step and dy/dv0's."""
+        """(y, S, first, first_S, s, h, start, goal) -> (y_new, S_new, error, stages, last_S):
+        the step and dy/dv0's, ``first_S`` (dy'/dy) S at (y, s), ``last_S`` that at the end."""
         return self._compiled_step(sensitivity=True)
 
     def _compiled_step(self, sensitivity: bool) -> ca.Function:
-        step = _dormand_prince_step(self._rhs_expr, sensitivity)
+        step = _dormand_prince_step(self._rhs_expr, self.tangent if sensitivity else None)
         k = len(self.active)
         return compiled(step, extra_source=_ADAPTIVE_LOOP.format(
             name=step.name(), dim=2 * k, ns=2 * k * k if sensitivity else 0,
@@ -234,33 +251,35 @@ def _acceleration(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
     return ca.Function("acceleration", [q, w, q_dot], [ca.solve(g, force)])
 
 
-def _dormand_prince_step(rhs: ca.Function, sensitivity: bool) -> ca.Function:
-    """One Dormand-Prince step, and with ``sensitivity`` that of dy/dv0 (the variational
-    equation dS/ds = (df/dy) S). An MX function calling ``rhs`` and its tangent 7 times each,
-    so its generated code holds them once rather than inlined 7 times (seconds less of cc)."""
+def _dormand_prince_step(rhs: ca.Function, tangent: ca.Function | None) -> ca.Function:
+    """One Dormand-Prince step, and with a ``tangent`` (GeodesicEquation.tangent) that of dy/dv0
+    (the variational equation dS/ds = (df/dy) S). The first stage is an input: it is the last
+    stage of the step before, at the same point (first same as last: 6 evaluations a step, not
+    7). An MX function calling ``rhs`` or ``tangent`` 6 times, so its generated code holds them
+    once rather than inlined 6 times (seconds less of cc)."""
     dim = rhs.size1_in(0)
     k = dim // 2
     n = rhs.size1_in(2)
     y, sens = ca.MX.sym("y", dim), ca.MX.sym("S", dim, k)
+    first, first_sens = ca.MX.sym("first", dim), ca.MX.sym("first_S", dim, k)
     s, h, start, goal = ca.MX.sym("s"), ca.MX.sym("h"), ca.MX.sym("start", n), ca.MX.sym("goal", n)
-    y_sx, seeds, s_sx = ca.SX.sym("y", dim), ca.SX.sym("seeds", dim, k), ca.SX.sym("s")
-    start_sx, goal_sx = ca.SX.sym("start", n), ca.SX.sym("goal", n)
-    tangent = ca.Function("rhs_tangent", [y_sx, seeds, s_sx, start_sx, goal_sx],  # forward mode
-                          [ca.jtimes(rhs(y_sx, s_sx, start_sx, goal_sx), y_sx, seeds)])
-    stages, sens_stages = [], []
-    for i in range(7):
-        yi = y + h * sum(_A[i][j] * stages[j] for j in range(i)) if i else y
-        stages.append(rhs(yi, s + _C[i] * h, start, goal))
-        if sensitivity:
-            si = sens + h * sum(_A[i][j] * sens_stages[j] for j in range(i)) if i else sens
-            sens_stages.append(tangent(yi, si, s + _C[i] * h, start, goal))
+    stages, sens_stages = [first], [first_sens]
+    for i in range(1, 7):
+        yi = y + h * sum(_A[i][j] * stages[j] for j in range(i))
+        if tangent is None:
+            stages.append(rhs(yi, s + _C[i] * h, start, goal))
+        else:
+            si = sens + h * sum(_A[i][j] * sens_stages[j] for j in range(i))
+            stage, sens_stage = tangent(yi, si, s + _C[i] * h, start, goal)
+            stages.append(stage)
+            sens_stages.append(sens_stage)
     y_new = y + h * sum(_B[i] * stages[i] for i in range(7))
     error = h * sum(_E[i] * stages[i] for i in range(7))
-    if not sensitivity:
-        return ca.Function("dopri_step", [y, s, h, start, goal], [y_new, error, ca.horzcat(*stages)])
+    if tangent is None:
+        return ca.Function("dopri_step", [y, first, s, h, start, goal], [y_new, error, ca.horzcat(*stages)])
     s_new = sens + h * sum(_B[i] * sens_stages[i] for i in range(7))
-    return ca.Function("dopri_sensitivity_step", [y, sens, s, h, start, goal],
-                       [y_new, s_new, error, ca.horzcat(*stages)])
+    return ca.Function("dopri_sensitivity_step", [y, sens, first, first_sens, s, h, start, goal],
+                       [y_new, s_new, error, ca.horzcat(*stages), sens_stages[6]])
 
 
 @dataclass(frozen=True)
@@ -322,11 +341,16 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
     k = len(a)
     y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
     sens = np.vstack([np.zeros((k, k)), np.eye(k)])
-    f0 = np.asarray(eq.rhs(y, 0.0, start, goal)).ravel()
-    h = _initial_step(y, f0, rtol, atol)
+    if sensitivity:  # the first stages: y' and (dy'/dy) S at s = 0
+        first, first_s = (np.asarray(out) for out in eq.tangent(y, sens, 0.0, start, goal))
+        first = first.ravel()
+    else:
+        first, first_s = np.asarray(eq.rhs(y, 0.0, start, goal)).ravel(), None
+    h = _initial_step(y, first, rtol, atol)
     native = eq.native_steps[sensitivity]
     if native is not None:
-        return _integrate_natively(eq, native, start, goal, y, sens, h, rtol, atol, max_steps, sensitivity)
+        return _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol,
+                                   max_steps, sensitivity)
     s, knots, states, stages = 0.0, [0.0], [y], []
     success, message = True, "reached s = 1"
     while s < 1.0:
@@ -335,9 +359,10 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
             break
         h = min(h, 1.0 - s)
         if sensitivity:
-            y_new, s_new, error, kk = eq.sensitivity_step_call(y, sens, s, h, start, goal)
+            y_new, s_new, error, kk, last_s = eq.sensitivity_step_call(y, sens, first, first_s, s, h,
+                                                                       start, goal)
         else:
-            (y_new, error, kk), s_new = eq.step_call(y, s, h, start, goal), None
+            (y_new, error, kk), s_new, last_s = eq.step_call(y, first, s, h, start, goal), None, None
         y_new = y_new.ravel()
         scaled = error.ravel() / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
         norm = math.sqrt(scaled @ scaled / len(scaled))
@@ -350,7 +375,7 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
             continue
         if norm <= 1.0:
             s += h
-            y, sens = y_new, s_new
+            y, sens, first, first_s = y_new, s_new, kk[:, 6], last_s
             knots.append(s)
             states.append(y)
             stages.append(kk)
@@ -364,19 +389,22 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
                  sens if sensitivity else None, success, message)
 
 
-def _integrate_natively(eq, native, start, goal, y, sens, h, rtol, atol, max_steps, sensitivity) -> Flow:
+def _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,
+                        sensitivity) -> Flow:
     """:func:`integrate`'s loop run in C (the _ADAPTIVE_LOOP of the compiled step)."""
     dim = len(y)
     knots, states = np.empty(max_steps + 1), np.empty((max_steps + 1, dim))
     stages = np.empty((max_steps, 7, dim))  # each step's (dim, 7) stages, column-major
     knots[0], states[0] = 0.0, y
-    y, sens = y.copy(), np.asfortranarray(sens)
+    y, sens, first = y.copy(), np.asfortranarray(sens), first.copy()
+    first_s = np.asfortranarray(first_s if sensitivity else np.zeros(1))
     taken, s_end = ctypes.c_longlong(), ctypes.c_double()
     work = native.work()
     loop = getattr(native.library, "geoplan_integrate_" + (eq.sensitivity_step if sensitivity else eq.step).name())
     loop.restype = ctypes.c_int
     code = loop(work.arg, work.res, ctypes.c_void_p(work.iw.ctypes.data), ctypes.c_void_p(work.w.ctypes.data),
                 ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(sens.ctypes.data),
+                ctypes.c_void_p(first.ctypes.data), ctypes.c_void_p(first_s.ctypes.data),
                 ctypes.c_void_p(start.ctypes.data), ctypes.c_void_p(goal.ctypes.data),
                 ctypes.c_double(h), ctypes.c_double(rtol), ctypes.c_double(atol),
                 ctypes.c_longlong(max_steps), ctypes.c_void_p(knots.ctypes.data),
