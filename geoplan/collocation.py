@@ -296,18 +296,31 @@ def _point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.
     """phi = v^T (G + eps I) v at one point, its gradient and its Hessian in (q_a, v), each a
     function of (q_a, q_rest, v, eps)."""
     n, k = robot.dof, len(active)
-    q_sym, v = ca.SX.sym("q", n), ca.SX.sym("v", k)
-    if hasattr(metric, "squared_speed"):
-        squared = metric.squared_speed(robot, q_sym, v, active)
-    else:
-        squared = ca.bilin(metric.inner_product_matrix(robot, q_sym, active), v, v)
-    speed_of = ca.Function("squared_speed", [q_sym, v], [squared])
-    q_a, q_rest, eps = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("eps")
+    q_a, q_rest, v, eps = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("v", k), ca.SX.sym("eps")
     q = full_configuration(q_a, q_rest, active, n)
-    phi = speed_of(q, v) + eps * ca.dot(v, v)
     z = ca.vertcat(q_a, v)
-    hess, grad = ca.hessian(phi, z)
     inputs = [q_a, q_rest, v, eps]
+    embedding = getattr(metric, "embedding", None)
+    if embedding is None:
+        q_sym = ca.SX.sym("q", n)
+        speed_of = ca.Function("squared_speed", [q_sym, v],
+                               [ca.bilin(metric.inner_product_matrix(robot, q_sym, active), v, v)])
+        phi = speed_of(q, v) + eps * ca.dot(v, v)
+        hess, grad = ca.hessian(phi, z)
+    else:
+        # phi = |u|^2 + eps |v|^2 with u = J_a v, J the embedding's Jacobian (a forward
+        # derivative): the Hessian 2 Du^T Du + 2 sum_i u_i d2u_i, the second part by AD of the
+        # sum with the u_i held as weights. The arc length's: 1472 operations instead of 2403.
+        along = ca.SX.zeros(n)
+        along[list(active)] = v
+        u = ca.jtimes(embedding(robot, q, active), q, along)
+        du = ca.jacobian(u, z)
+        weights = ca.SX.sym("weights", u.numel())
+        curvature = ca.substitute(ca.hessian(ca.dot(weights, u), z)[0], weights, u)
+        on_v = ca.vertcat(ca.DM.zeros(k), ca.DM.ones(k))
+        phi = ca.sumsqr(u) + eps * ca.dot(v, v)
+        grad = ca.gradient(phi, z)
+        hess = 2 * ca.mtimes(du.T, du) + 2 * curvature + 2 * eps * ca.diag(on_v)
     return (ca.Function("point_value", inputs, [phi]),
             ca.Function("point_gradient", inputs, [grad]),
             ca.Function("point_hessian", inputs, [ca.densify(hess)]))

@@ -4,9 +4,9 @@ A metric is anything with a ``name`` and ``inner_product_matrix(robot, q, active
 symbolic (k, k) matrix G at the full configuration ``q`` (CasADi SX), k = len(active). It may
 also offer ``energy_lower_bound(robot, start, goal, active)``: a number no path's energy can go
 below, which lets the planner stop trying initial guesses once one reaches it, and
-``squared_speed(robot, q, v, active)``: v^T G(q) v by a cheaper expression (q a pure symbol), and
 ``embedding(robot, q, active)``: a map phi(q) with G = J_a^T J_a, J_a = dphi/dq_active, from which
-the geodesic equation is built without G's derivatives (see geoplan.geodesic). The length
+the energy's Hessian (geoplan.collocation) and the geodesic equation (geoplan.geodesic) are built
+with fewer operations, without G's derivatives. The length
 of a path in the metric is int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
 """
 
@@ -36,12 +36,6 @@ class ArcLength:
     def embedding(self, robot: Robot, q, active) -> ca.SX:
         """The end-effector position p(q) [m]."""
         return tool_pose(robot, q)[:3, 3]
-
-    def squared_speed(self, robot: Robot, q, v, active) -> ca.SX:
-        """|Jp v|^2 with Jp v a forward derivative: 28 % fewer operations in its Hessian."""
-        direction = ca.SX.zeros(robot.dof)
-        direction[list(active)] = v
-        return ca.sumsqr(ca.jtimes(tool_pose(robot, q)[:3, 3], q, direction))
 
     def energy_lower_bound(self, robot: Robot, start, goal, active) -> float:
         """|p(goal) - p(start)|^2: no end-effector path is shorter than the straight line [m^2]."""

@@ -1,6 +1,7 @@
 """Shared fixtures: the paper example planned once, and helpers to write problem files."""
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,20 @@ def paper_document(**changes) -> dict:
     data.pop("timing")
     data.update(changes)
     return data
+
+
+@dataclass(frozen=True)
+class MatrixOnly:
+    """``metric`` seen through G alone: what geoplan builds from it takes the generic form."""
+
+    metric: object
+
+    @property
+    def name(self) -> str:
+        return self.metric.name
+
+    def inner_product_matrix(self, robot, q, active):
+        return self.metric.inner_product_matrix(robot, q, active)
 
 
 @pytest.fixture(scope="session")

@@ -7,11 +7,11 @@ import pytest
 
 import geoplan
 import oracle
-from conftest import ROOT, paper_document
+from conftest import ROOT, MatrixOnly, paper_document
 from geoplan.cli import main
 from geoplan.kinematics import kinematics
 from geoplan.measures import energy, quadrature_grid
-from geoplan.metrics import ArcLength, KineticEnergy, Pose, metric_function
+from geoplan.metrics import ArcLength, JointSpace, KineticEnergy, Pose, metric_function
 from geoplan.path import joint_linear
 from geoplan.robot import YOUBOT
 
@@ -164,16 +164,17 @@ def test_arc_length_is_pose_translation_part():
         assert np.abs(g0 - ga).max() <= 1e-14
 
 
-def test_arc_length_squared_speed_is_the_metric():
-    """ArcLength.squared_speed (|Jp v|^2 by forward AD, what collocation uses) equals
-    v^T G v at 50 random states to 1e-14 relative."""
-    import casadi as ca
+@pytest.mark.parametrize("metric, active", [(ArcLength(), (0, 1, 2, 3)), (JointSpace(), (1, 2))])
+def test_energy_from_the_embedding_is_the_metric_one(metric, active):
+    """Collocation's energy at a point, its gradient and its Hessian in (q_a, v), built from the
+    metric's embedding equal those built from G, at 50 random states (1e-13 relative)."""
+    from geoplan.collocation import _point_functions
 
-    metric, active = ArcLength(), (0, 1, 2, 3)
-    q, v = ca.SX.sym("q", 5), ca.SX.sym("v", 4)
-    fast = ca.Function("fast", [q, v], [metric.squared_speed(YOUBOT, q, v, active)])
-    plain = ca.Function("plain", [q, v], [ca.bilin(metric.inner_product_matrix(YOUBOT, q, active), v, v)])
+    fast, plain = _point_functions(YOUBOT, metric, active), _point_functions(YOUBOT, MatrixOnly(metric), active)
     rng = np.random.default_rng(7)
+    k = len(active)
     for _ in range(50):
-        qs, vs = rng.uniform(-2, 2, 5), rng.normal(size=4)
-        assert float(fast(qs, vs)) == pytest.approx(float(plain(qs, vs)), rel=1e-14)
+        args = (rng.uniform(-2, 2, k), rng.uniform(-2, 2, 5 - k), rng.normal(size=k), 1e-3)
+        for got, expected in zip(fast, plain):
+            expected = np.asarray(expected(*args))
+            assert np.abs(np.asarray(got(*args)) - expected).max() <= 1e-13 * np.abs(expected).max()

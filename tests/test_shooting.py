@@ -1,14 +1,12 @@
 """The paper's method: Christoffel symbols by AD, ODE shooting, and its agreement with collocation."""
 
-from dataclasses import dataclass
-
 import casadi as ca
 import numpy as np
 import pytest
 
 import geoplan
 import oracle
-from conftest import ROOT, paper_document
+from conftest import ROOT, MatrixOnly, paper_document
 from geoplan.cli import main
 from geoplan.compare import geodesic_residual
 from geoplan.geodesic import geodesic_equation
@@ -45,16 +43,6 @@ def test_integrated_form_is_eq1(q):
     expected = -np.einsum("ikj,k,j->i", eq.christoffel_array(q), v, v)
     assert np.abs(acc - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())
 
-
-
-@dataclass(frozen=True)
-class MatrixOnly:
-    """A metric seen through G alone: the geodesic equation takes its generic form."""
-
-    metric: object
-
-    def inner_product_matrix(self, robot, q, active):
-        return self.metric.inner_product_matrix(robot, q, active)
 
 
 EMBEDDED = [(ArcLength(), (0, 1, 2)), (Regularized(ArcLength(), 1e-3), (0, 1, 2, 3)),
