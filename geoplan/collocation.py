@@ -56,6 +56,10 @@ IPOPT_OPTIONS = {
     # problem's KKT system allocate and clear pages: a quarter of youbot_obstacle's solve time went
     # to the kernel (same iterates with 100 %; IPOPT enlarges it if ever too small).
     "ipopt.mumps_mem_percent": 100,
+    # IPOPT refines every linear solve once by default; it checks the residual either way and
+    # refines while it is too large. Without the compulsory step: the same iterates on 60 fine
+    # refines and 322 coarse solves of random problems, 6-7 % less time.
+    "ipopt.min_refinement_steps": 0,
     "print_time": False,
     "record_time": True,
     "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
