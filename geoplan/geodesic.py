@@ -332,7 +332,7 @@ def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
 
     start, goal: full configurations [rad] (goal only moves the inactive joints; default start);
     velocity: (k,) initial q_a' [rad per unit s]; ``sensitivity``: also integrate dy/dv0 (about
-    4 times the work). Never raises for numerical trouble: a Flow with success False and the
+    3 times the work). Never raises for numerical trouble: a Flow with success False and the
     reason, holding what was integrated so far.
     """
     a = list(eq.active)

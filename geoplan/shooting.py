@@ -3,7 +3,7 @@
 :func:`shoot` integrates the geodesic equation from q(0) and q_a'(0), as the paper does with ODE45.
 :func:`solve_shooting` finds q_a'(0) so that the geodesic reaches the goal, by Newton's method on
 q_a(1; v0) - goal_a with the exact sensitivity dq_a(1)/dv0 of the computed flow, halving the step
-while the miss does not shrink. The sensitivity costs about four plain integrations, so it is
+while the miss does not shrink. The sensitivity costs about three plain integrations, so it is
 kept for the next step (a chord step) while the miss falls at least tenfold per step.
 """
 
