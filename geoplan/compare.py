@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geodesic import geodesic_equation
+from .geodesic import equation_for
 from .kinematics import kinematics
 from .measures import SAMPLES_PER_INTERVAL, dense_samples, end_effector_length, limit_violation
 from .metrics import Regularized
@@ -29,7 +29,7 @@ def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -
 def geodesic_residual(problem, path) -> float:
     """The scaled geodesic-equation residual of ``path`` (see the module docstring)."""
     p = problem
-    eq = geodesic_equation(p.robot, Regularized(p.metric, p.solved_regularization), p.active)
+    eq = equation_for(p.robot, Regularized(p.metric, p.solved_regularization), p.active, p.start, p.goal)
     s = interior_samples(getattr(path, "intervals", p.intervals))
     residual = eq.residual(path, s, p.start, p.goal)
     speed = np.abs(path(s, 1)[:, list(p.active)]).max()

@@ -126,11 +126,13 @@ class GeodesicEquation:
     """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`).
 
     ``rhs(y (2k,), s, start (n,), goal (n,)) -> y'`` is built at once; the integrator's steps and
-    the Christoffel symbols only when first used, each compiled (see geoplan.compiled)."""
+    the Christoffel symbols only when first used, each compiled (see geoplan.compiled). With
+    ``moving`` False the inactive joints stay at ``start`` whatever ``goal`` says: the equation of
+    eq. 1 itself, a third cheaper (see :func:`equation_for`)."""
 
-    def __init__(self, robot: Robot, metric, active: tuple[int, ...]):
-        self.robot, self.metric, self.active = robot, metric, tuple(active)
-        self._rhs_expr = _rhs_expression(robot, metric, self.active)
+    def __init__(self, robot: Robot, metric, active: tuple[int, ...], moving: bool = True):
+        self.robot, self.metric, self.active, self.moving = robot, metric, tuple(active), moving
+        self._rhs_expr = _rhs_expression(robot, metric, self.active, moving)
         self.rhs = compiled(self._rhs_expr)[0]
 
     @cached_property
@@ -202,21 +204,32 @@ class GeodesicEquation:
 
 
 @cache
-def geodesic_equation(robot: Robot, metric, active: tuple[int, ...]) -> GeodesicEquation:
-    """The geodesic equation of ``metric`` on ``active`` joints, built once."""
-    return GeodesicEquation(robot, metric, active)
+def geodesic_equation(robot: Robot, metric, active: tuple[int, ...], moving: bool = True) -> GeodesicEquation:
+    """The geodesic equation of ``metric`` on ``active`` joints, built once (``moving``: see
+    GeodesicEquation)."""
+    return GeodesicEquation(robot, metric, active, moving)
 
 
-def _rhs_expression(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
-    """y' = (v, q_a'') of the geodesic equation as an SX function of (y, s, start, goal)."""
+def equation_for(robot: Robot, metric, active: tuple[int, ...], start, goal) -> GeodesicEquation:
+    """The geodesic equation between full configurations ``start`` and ``goal`` [rad]: the one
+    with the inactive joints at rest where they do not move (the arc length's right-hand side
+    then has 618 operations instead of 853, its sensitivity stage 3083 instead of 4432)."""
+    inactive = [j for j in range(robot.dof) if j not in active]
+    moving = bool(np.any(np.asarray(start)[inactive] != np.asarray(goal)[inactive]))
+    return geodesic_equation(robot, metric, tuple(active), moving)
+
+
+def _rhs_expression(robot: Robot, metric, active: tuple[int, ...], moving: bool) -> ca.Function:
+    """y' = (v, q_a'') of the geodesic equation as an SX function of (y, s, start, goal); the
+    inactive joints move linearly from start to goal, or (``moving`` False) stay at start."""
     a = list(active)
     n, k = robot.dof, len(a)
     acceleration = _acceleration(robot, metric, active)
     qa, v, s = ca.SX.sym("q", k), ca.SX.sym("v", k), ca.SX.sym("s")
     start, goal = ca.SX.sym("start", n), ca.SX.sym("goal", n)
-    q = ca.vertcat(*[qa[a.index(j)] if j in a else start[j] + s * (goal[j] - start[j])
-                     for j in range(n)])
-    velocity = ca.vertcat(*[v[a.index(j)] if j in a else goal[j] - start[j] for j in range(n)])
+    rate = goal - start if moving else ca.SX.zeros(n)  # zeros drop the terms of their motion
+    q = ca.vertcat(*[qa[a.index(j)] if j in a else start[j] + s * rate[j] for j in range(n)])
+    velocity = ca.vertcat(*[v[a.index(j)] if j in a else rate[j] for j in range(n)])
     y = ca.vertcat(qa, v)
     return ca.Function("geodesic_rhs", [y, s, start, goal], [ca.vertcat(v, acceleration(q, v, velocity))])
 

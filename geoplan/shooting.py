@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geodesic import Flow, geodesic_equation, integrate
+from .geodesic import Flow, equation_for, integrate
 
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
 # [rad] a smaller miss that no step reduces is accepted too: it is the flow's rounding noise
@@ -50,8 +50,9 @@ def shoot(robot, metric, active, start, velocity, goal=None, rtol: float = 1e-10
     (default: stay at start). The returned Flow is a callable path ``flow(s, order)`` on [0, 1]
     with ``success`` and ``message``.
     """
-    eq = geodesic_equation(robot, metric, tuple(active))
-    return integrate(eq, np.asarray(start, float), velocity, goal, rtol=rtol, atol=atol)
+    start = np.asarray(start, float)
+    eq = equation_for(robot, metric, tuple(active), start, start if goal is None else goal)
+    return integrate(eq, start, velocity, goal, rtol=rtol, atol=atol)
 
 
 def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float = 1e-10,
@@ -65,8 +66,8 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
     """
     clock = time.perf_counter()
     a = list(active)
-    eq = geodesic_equation(robot, metric, tuple(active))
     start, goal = np.asarray(start, float), np.asarray(goal, float)
+    eq = equation_for(robot, metric, tuple(active), start, goal)
     v0 = np.asarray(goal[a] - start[a] if guess is None else guess, dtype=float)
     k = len(a)
 

@@ -9,7 +9,7 @@ import oracle
 from conftest import ROOT, MatrixOnly, paper_document
 from geoplan.cli import main
 from geoplan.compare import geodesic_residual
-from geoplan.geodesic import geodesic_equation
+from geoplan.geodesic import equation_for, geodesic_equation
 from geoplan.kinematics import kinematics
 from geoplan.metrics import ArcLength, JointSpace, Regularized
 from geoplan.robot import YOUBOT
@@ -77,6 +77,27 @@ def test_embedded_geodesic_equation_is_the_metric_one(metric, active):
             expected = np.asarray(generic(y, s, start, goal)).ravel()
             got = np.asarray(fast(y, s, start, goal)).ravel()
             assert np.abs(got - expected).max() <= 1e-11 * max(1.0, np.abs(expected).max())
+
+
+
+@pytest.mark.parametrize("metric, active", [EMBEDDED[0], (MatrixOnly(ArcLength()), (0, 1, 2))])
+def test_equation_at_rest_is_the_moving_one_at_rest(metric, active):
+    """Where the inactive joints do not move, equation_for takes the equation built for them at
+    rest; it equals the general one there at 20 random states (1e-12 relative), and the general
+    one is taken as soon as one inactive joint moves."""
+    inactive = [j for j in range(5) if j not in active]
+    general = geodesic_equation(YOUBOT, metric, active).rhs
+    for config in CONFIGS:
+        goal = config.copy()
+        goal[list(active)] = RNG.uniform(YOUBOT.lower, YOUBOT.upper)[list(active)]
+        eq = equation_for(YOUBOT, metric, active, config, goal)
+        assert not eq.moving
+        y = np.concatenate([config[list(active)], RNG.normal(size=len(active))])
+        expected = np.asarray(general(y, 0.3, config, goal)).ravel()
+        got = np.asarray(eq.rhs(y, 0.3, config, goal)).ravel()
+        assert np.abs(got - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())
+    goal[inactive[0]] += 0.1
+    assert equation_for(YOUBOT, metric, active, CONFIGS[-1], goal).moving
 
 
 def test_initial_value_shooting_traces_a_straight_line():
