@@ -234,7 +234,6 @@ def _rhs_expression(robot: Robot, metric, active: tuple[int, ...], moving: bool)
     return ca.Function("geodesic_rhs", [y, s, start, goal], [ca.vertcat(v, acceleration(q, v, velocity))])
 
 
-
 def _acceleration(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
     """q_a'' of eq. 1 as an SX function of (q (n,), v = q_a' (k,), q' (n,)), in its
     Euler-Lagrange form: the same equation at a fraction of the cost of all k^3 symbols, where

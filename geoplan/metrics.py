@@ -6,8 +6,8 @@ also offer ``energy_lower_bound(robot, start, goal, active)``: a number no path'
 below, which lets the planner stop trying initial guesses once one reaches it, and
 ``embedding(robot, q, active)``: a map phi(q) with G = J_a^T J_a, J_a = dphi/dq_active, from which
 the energy's Hessian (geoplan.collocation) and the geodesic equation (geoplan.geodesic) are built
-with fewer operations, without G's derivatives. The length
-of a path in the metric is int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
+with fewer operations, without G's derivatives. The length of a path in the metric is
+int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
 """
 
 from __future__ import annotations
