@@ -32,7 +32,8 @@ POLISHED_REGULARIZATION = 1e-6
 COARSE_INTERVALS = 3
 DIRECT_BELOW = 20  # meshes of fewer intervals are solved directly: a coarse stage would not pay
 # [rad] coarse solutions this close (every control point) are one minimum: on 200 random youBot
-# problems, pairs of starts reaching one minimum differed by <= 1e-6, distinct ones by >= 0.38.
+# problems, pairs of starts reaching one minimum differed by <= 1e-8 (solved jointly; <= 1e-6
+# solved one by one), distinct ones by >= 0.38.
 SAME_COARSE = 1e-4
 
 
@@ -136,17 +137,23 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
 
     The straight line's IK is solved on the problem's mesh directly: where the metric's bound is
     the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
-    mesh of COARSE_INTERVALS intervals, and its solution refined on the problem's mesh; a start
-    whose coarse solution is one an earlier start reached (to SAME_COARSE) takes that start's
-    refined solution instead of solving again. Stops once a start reaches the metric's lower
-    ``bound`` on the energy (None: no bound applies): no other start can do better."""
+    mesh of COARSE_INTERVALS intervals, all of them in one joint IPOPT solve (on 60 random
+    problems 12 ms instead of 20 ms for the seven; see CollocationNLP.solve_many), and its
+    solution refined on the problem's mesh; a start whose coarse solution is one an earlier
+    start reached (to SAME_COARSE) takes that start's refined solution instead of solving again.
+    Stops once a start reaches the metric's lower ``bound`` on the energy (None: no bound
+    applies): no other start can do better."""
     kin = kinematics(p.robot)
-    starts, paths, margins, measures, seen = [], [], [], [], []
+    starts, paths, margins, measures, seen, firsts = [], [], [], [], [], {}
     for name, guess in guesses.items():
         first, twin = None, None
         coarse = _coarse_nlp(p) if name != "straight_line_ik" else None  # built once, when needed
         if coarse is not None:
-            first = coarse.solve(p.start, p.goal, coarse.resample(guess), p.regularization, targets)
+            if name not in firsts:  # the cold starts' coarse solves, all at once
+                cold = [other for other in guesses if other != "straight_line_ik"]
+                resampled = [coarse.resample(guesses[other]) for other in cold]
+                firsts = dict(zip(cold, coarse.solve_many(p.start, p.goal, resampled, p.regularization, targets)))
+            first = firsts[name]
             if first.success:
                 twin = next((i for control, i in seen
                              if np.abs(control - first.path.control).max() <= SAME_COARSE), None)

@@ -114,7 +114,7 @@ def test_one_minimum_found_twice_keeps_the_first_start():
 
 
 def test_cold_starts_share_a_coarse_minimum():
-    """Cold starts are solved on the coarse mesh first. A start whose coarse solution is an
+    """Cold starts are solved on the coarse mesh first, together. A start whose coarse solution is an
     earlier start's (re-solved here) takes that start's refined solution, says so, and costs no
     iteration on the fine mesh; starts with another coarse solution are refined. The coarse
     solutions of one minimum agree to 1e-6 rad and distinct minima differ by 1e-2 rad or more,
@@ -127,9 +127,10 @@ def test_cold_starts_share_a_coarse_minimum():
     by_name = {s.guess: s for s in result.starts}
     coarse = collocation.build_nlp(p.robot, p.metric, p.active, planner.COARSE_INTERVALS, p.degree)
     fine = collocation.build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree)
-    solutions = {name: coarse.solve(p.start, p.goal, coarse.resample(guess), p.regularization).path.control
-                 for name, guess in planner.initial_guesses(p, fine).items()}
-    names = list(solutions)
+    guesses = planner.initial_guesses(p, fine)
+    names = list(guesses)
+    joint = coarse.solve_many(p.start, p.goal, [coarse.resample(guesses[n]) for n in names], p.regularization)
+    solutions = {name: solution.path.control for name, solution in zip(names, joint)}
     assert names == [s.guess for s in result.starts] and "straight_line_ik" not in names
     for i, start in enumerate(result.starts):
         assert start.coarse_iterations > 0
@@ -145,6 +146,58 @@ def test_cold_starts_share_a_coarse_minimum():
                 twin.path_length_m, twin.objective, twin.status)
     shared = sum(s.same_as is not None for s in result.starts)
     assert 0 < shared < len(result.starts) - 1, "none shared, or only one refined: the test shows nothing"
+
+
+
+def coarse_case(**changes):
+    """(coarse NLP, problem, its cold starts resampled on the coarse mesh) of the paper document."""
+    from geoplan import collocation, planner
+
+    p = geoplan.problem_from_dict(paper_document(**changes))
+    coarse = collocation.build_nlp(p.robot, p.metric, p.active, planner.COARSE_INTERVALS, p.degree, p.free_ends)
+    fine = collocation.build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends)
+    guesses = [coarse.resample(g) for n, g in planner.initial_guesses(p, fine).items() if n != "straight_line_ik"]
+    return coarse, p, guesses
+
+
+def test_a_joint_solve_of_copies_is_the_solve_of_one():
+    """Four copies of one start solved together take the steps of that start's own solve: each
+    ends within 1e-9 rad of it, after as many iterations, and the four share IPOPT's status and
+    split its time."""
+    coarse, p, guesses = coarse_case(start=[0.4, 0.9, -1.2, np.pi / 2, 0], goal=[2.6, 0.3, -2.0, np.pi / 2, 0])
+    alone = coarse.solve(p.start, p.goal, guesses[0], p.regularization)
+    together = coarse.solve_many(p.start, p.goal, [guesses[0]] * 4, p.regularization)
+    assert alone.success and alone.iterations > 5
+    for solution in together:
+        assert np.abs(solution.path.control - alone.path.control).max() <= 1e-9
+        assert (solution.success, solution.status, solution.iterations) == (True, alone.status, alone.iterations)
+        assert solution.objective == pytest.approx(alone.objective, rel=1e-12)
+    assert len({s.solve_time_s for s in together}) == 1
+
+
+def test_a_joint_solve_that_fails_is_solved_one_by_one():
+    """Where the joint solve does not converge (here: 3 iterations allowed), every start is
+    solved on its own: its own status, iterations and objective."""
+    from geoplan import collocation
+
+    coarse, p, guesses = coarse_case(start=[0.4, 0.9, -1.2, np.pi / 2, 0], goal=[2.6, 0.3, -2.0, np.pi / 2, 0])
+    limited = collocation.CollocationNLP(p.robot, p.metric, p.active, coarse.intervals, p.degree)
+    limited.options = dict(limited.options, **{"ipopt.max_iter": 3})
+    together = limited.solve_many(p.start, p.goal, guesses, p.regularization)
+    for guess, solution in zip(guesses, together):
+        alone = limited.solve(p.start, p.goal, guess, p.regularization)
+        assert not solution.success and solution.iterations == 3
+        assert solution.objective == alone.objective
+
+
+def test_free_ends_are_solved_one_by_one(monkeypatch):
+    """An NLP with constraints (a Cartesian goal) is never solved jointly."""
+    from geoplan import collocation
+
+    coarse, p, guesses = coarse_case(goal={"position": [0.290268, 0.051182, 0.254939]})
+    monkeypatch.setattr(collocation.CollocationNLP, "_joint_solver",
+                        lambda *args: pytest.fail("a joint solve of an NLP with constraints"))
+    assert len(coarse.solve_many(p.start, p.goal, guesses, p.regularization)) == len(guesses)
 
 
 def test_the_nlps_energy_is_the_paths_where_the_tool_passes_the_joint_1_axis():
