@@ -22,7 +22,9 @@ class Start:
     solve_time_s: float     # [s]
     objective: float        # discrete energy
     path_length_m: float    # end-effector length of this start's solution [m]
-    coarse_iterations: int = 0   # IPOPT iterations on the coarse mesh first (0: solved directly)
+    # IPOPT iterations on the coarse mesh first (0: solved directly); the cold starts are solved
+    # there together, so they share the count, and each has an equal share of its time
+    coarse_iterations: int = 0
     same_as: str | None = None   # its coarse solution was this earlier start's: that solution
 
 
