@@ -121,20 +121,28 @@ def stage_times(robot, count: int) -> dict:
     spent = dict.fromkeys(("coarse IPOPT solves", "fine IPOPT solves", "shooting", "retiming",
                            "writing the files", "total"), 0.0)
 
+    inside = []  # a timed call running: calls within it (solve_many's one-by-one solves) are its own
+
     def timed(function, stage_of):
         def wrapper(*args, **kwargs):
+            if inside:
+                return function(*args, **kwargs)
             clock = time.perf_counter()
+            inside.append(True)
             try:
                 return function(*args, **kwargs)
             finally:
+                inside.pop()
                 spent[stage_of(*args)] += time.perf_counter() - clock
         return wrapper
 
-    saved = (collocation.CollocationNLP.solve, compare.solve_shooting, planner.retime_problem_path)
-    collocation.CollocationNLP.solve = timed(saved[0], lambda nlp, *_: (
+    nlp_class = collocation.CollocationNLP
+    saved = (nlp_class.solve, nlp_class.solve_many, compare.solve_shooting, planner.retime_problem_path)
+    nlp_class.solve = timed(saved[0], lambda nlp, *_: (
         "coarse IPOPT solves" if nlp.intervals == planner.COARSE_INTERVALS else "fine IPOPT solves"))
-    compare.solve_shooting = timed(saved[1], lambda *_: "shooting")
-    planner.retime_problem_path = timed(saved[2], lambda *_: "retiming")
+    nlp_class.solve_many = timed(saved[1], lambda *_: "coarse IPOPT solves")
+    compare.solve_shooting = timed(saved[2], lambda *_: "shooting")
+    planner.retime_problem_path = timed(saved[3], lambda *_: "retiming")
     write = timed(outputs.write_results, lambda *_: "writing the files")
     try:
         geoplan.plan(problems[0])  # builds and loads the compiled functions
@@ -145,7 +153,7 @@ def stage_times(robot, count: int) -> dict:
                 write(geoplan.plan(problem), Path(folder) / problem.name)
                 spent["total"] += time.perf_counter() - clock
     finally:
-        collocation.CollocationNLP.solve, compare.solve_shooting, planner.retime_problem_path = saved
+        nlp_class.solve, nlp_class.solve_many, compare.solve_shooting, planner.retime_problem_path = saved
     spent["everything else"] = spent["total"] - sum(v for k, v in spent.items() if k != "total")
     return {stage: seconds / count for stage, seconds in spent.items()}
 
