@@ -250,8 +250,8 @@ class CollocationNLP:
         lbx, ubx = self._bounds(start, goal)
         x0 = np.concatenate([np.clip(guess.control[a], lbx, ubx).ravel(order="F") for guess in guesses])
         params = self._parameters(start, goal, regularization, None, None, 0.0)
-        out, stats = self._call(self._joint_solver(count), x0=x0, p=params,
-                                lbx=np.tile(lbx.ravel(order="F"), count), ubx=np.tile(ubx.ravel(order="F"), count))
+        lower, upper = np.tile(lbx.ravel(order="F"), count), np.tile(ubx.ravel(order="F"), count)
+        out, stats = self._call(self._joint_solver(count), x0=x0, p=params, lbx=lower, ubx=upper)
         if not stats["success"]:
             return one_by_one()
         share = dict(stats, t_wall_total=stats["t_wall_total"] / count)
@@ -308,10 +308,11 @@ class CollocationNLP:
             copies = ca.vertsplit(xs, list(range(0, n * count + 1, n)))
             values, gradients = zip(*(self.options["grad_f"](c, ps) for c in copies))
             hessian = ca.diagcat(*(self.options["hess_lag"](c, ps, lam_f, lam_g) for c in copies))
-            options = dict(self.options, grad_f=ca.Function("grad_f", [xs, ps], [sum(values), ca.vertcat(*gradients)]),
+            options = dict(self.options,
+                           grad_f=ca.Function("grad_f", [xs, ps], [sum(values), ca.vertcat(*gradients)]),
                            hess_lag=ca.Function("hess_lag", [xs, ps, lam_f, lam_g], [hessian]))
-            energy = sum(self._energy(c, ps) for c in copies)
-            self._joint_solvers[count] = ca.nlpsol(f"geodesic_{count}", "ipopt", {"x": xs, "p": ps, "f": energy}, options)
+            problem = {"x": xs, "p": ps, "f": sum(self._energy(c, ps) for c in copies)}
+            self._joint_solvers[count] = ca.nlpsol(f"geodesic_{count}", "ipopt", problem, options)
         return self._joint_solvers[count]
 
     @cached_property
