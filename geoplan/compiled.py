@@ -90,10 +90,11 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     # time of generating their source (12 against 32 ms for the paper example's NLP).
     settings = [",".join(differentiable), extra_source, _BATCH_LOOP, repr((FLAGS, LARGE_FLAGS, LARGE_SOURCE))]
     try:
-        what = "\0".join([f.serialize() for f in functions] + settings)
-    except RuntimeError:  # a function CasADi cannot serialise: key it by its source
+        what, make = "\0".join([f.serialize() for f in functions] + settings), source
+    except RuntimeError:  # a function CasADi cannot serialise: key it by its source, made once
         what = source()
-    library = _built(functions[0].name(), source, what)
+        make = lambda: what
+    library = _built(functions[0].name(), make, what)
     try:
         externals = tuple(ca.external(f.name(), str(library)) for f in functions) if library else None
     except RuntimeError:

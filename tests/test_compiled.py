@@ -109,16 +109,25 @@ def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch
 
 def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch, tmp_path):
     """Where CasADi cannot serialise a function, its generated C is the key: it is still
-    compiled, cached once, and gives CasADi's numbers."""
+    compiled, cached once, and gives CasADi's numbers; its C is generated once a call (the key
+    is the source that is compiled)."""
     monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
 
     def refuse(self):
         raise RuntimeError("not serialisable")
 
+    generated, generator = [], ca.CodeGenerator
+
+    def counting(*args, **kwargs):
+        generated.append(True)
+        return generator(*args, **kwargs)
+
     monkeypatch.setattr(ca.Function, "serialize", refuse)
+    monkeypatch.setattr(ca, "CodeGenerator", counting)
     reference = _function("probe_unserialisable")
     for _ in range(2):
         (function,) = jit.compiled(reference)
+    assert len(generated) == 2
     assert id(function) in jit._LIBRARY_OF
     assert len(list(tmp_path.glob("probe_unserialisable_*.so"))) == 1
     x, m = np.array([0.3, -1.2, 2.0]), np.arange(6.0).reshape(2, 3)
