@@ -256,8 +256,9 @@ class CollocationNLP:
             return one_by_one()
         share = dict(stats, t_wall_total=stats["t_wall_total"] / count)
         blocks = np.asarray(out["x"]).reshape(count, -1)
-        return [self._solution(x, start, goal, guess, share, float(self._energy(x, params)))
-                for x, guess in zip(blocks, guesses)]
+        energies = np.asarray(self._energy.map(count)(blocks.T, params)).ravel()
+        return [self._solution(x, start, goal, guess, share, float(energy))
+                for x, guess, energy in zip(blocks, guesses, energies)]
 
     def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The active joints' bounds (k, columns): the limits, the fixed ends pinned [rad]."""
