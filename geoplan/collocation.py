@@ -95,10 +95,16 @@ class CollocationSolution:
     objective: float        # discrete energy, regularisation included
 
 
+@cache
 def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre nodes and weights on [0, 1]."""
+    """Gauss-Legendre nodes and weights on [0, 1] (read-only: computed once for each count)."""
     x, w = np.polynomial.legendre.leggauss(points)
-    return (x + 1) / 2, w / 2
+    return _read_only((x + 1) / 2), _read_only(w / 2)
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 class CollocationNLP:

@@ -8,7 +8,7 @@ hull property the whole path does too, not only its nodes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from math import comb, factorial
 
 import numpy as np
@@ -49,11 +49,8 @@ class BezierPath:
     def __call__(self, s, order: int = 0) -> np.ndarray:
         """d^order q / ds^order at s (scalar or array in [0, 1]), shape (len(s), n)."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
-        n_int, d = self.intervals, self.degree
-        k = np.minimum((s * n_int).astype(int), n_int - 1)
-        basis = bezier_basis(d, s * n_int - k, order) * n_int**order      # (m, d + 1)
-        blocks = self.control[:, k[:, None] * d + np.arange(d + 1)]         # (n, m, d + 1)
-        return np.einsum("mr,nmr->mn", basis, blocks)
+        basis, columns = _evaluation(s.tobytes(), self.intervals, self.degree, order)
+        return np.einsum("mr,nmr->mn", basis, self.control[:, columns])
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, degree: int) -> "BezierPath":
@@ -67,6 +64,19 @@ class BezierPath:
         control = np.vstack([per_interval[:, :degree].reshape(-1, samples.shape[1]),
                              per_interval[-1, degree]])
         return cls(control.T.copy(), degree)
+
+
+@lru_cache(maxsize=64)
+def _evaluation(s: bytes, intervals: int, degree: int, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """For the samples s (float64 bytes) of a path of ``intervals`` Bezier pieces of ``degree``:
+    the basis (m, d + 1) of d^order/ds^order at each and the control columns (m, d + 1) it
+    weights. Kept for the grids every path is evaluated on (quadrature, dense checks, the mesh)."""
+    s = np.frombuffer(s)
+    k = np.minimum((s * intervals).astype(int), intervals - 1)
+    basis = bezier_basis(degree, s * intervals - k, order) * intervals**order
+    columns = k[:, None] * degree + np.arange(degree + 1)
+    basis.flags.writeable = columns.flags.writeable = False
+    return basis, columns
 
 
 @cache
