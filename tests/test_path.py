@@ -1,0 +1,46 @@
+"""Bezier paths: exact on polynomials, and their kept evaluation grids never mix paths up."""
+
+import numpy as np
+import pytest
+
+from geoplan.collocation import gauss_legendre
+from geoplan.path import BezierPath
+
+
+def cubic(s):
+    """A cubic in s, its first and second derivatives: two joints."""
+    q = np.column_stack([1 - 2 * s + 3 * s**3, 0.5 * s**2 - s**3])
+    dq = np.column_stack([-2 + 9 * s**2, s - 3 * s**2])
+    ddq = np.column_stack([18 * s, 1 - 6 * s])
+    return q, dq, ddq
+
+
+@pytest.mark.parametrize("intervals, degree", [(1, 3), (4, 3), (7, 5)])
+def test_a_path_through_samples_of_a_cubic_is_the_cubic(intervals, degree):
+    path = BezierPath.from_samples(cubic(np.linspace(0, 1, intervals * degree + 1))[0], degree)
+    s = np.random.default_rng(0).uniform(0, 1, 50)
+    for order, exact in enumerate(cubic(s)):
+        assert np.abs(path(s, order) - exact).max() < 1e-11 * (1 + np.abs(exact).max())
+
+
+def test_paths_of_other_meshes_on_one_grid_keep_their_own_values():
+    s = np.linspace(0, 1, 33)
+    paths = [BezierPath.from_samples(cubic(np.linspace(0, 1, n * d + 1))[0], d)
+             for n, d in ((2, 3), (3, 3), (2, 5))]
+    for _ in range(2):  # the second pass reads the kept grids
+        for path in paths:
+            for order, exact in enumerate(cubic(s)):
+                assert np.abs(path(s, order) - exact).max() < 1e-11
+    other = BezierPath(paths[0].control + 1.0, 3)  # same mesh, other control points
+    assert np.allclose(other(s), paths[0](s) + 1.0, atol=1e-14)
+
+
+def test_kept_grids_and_quadrature_rules_cannot_be_changed_by_a_caller():
+    tau, weights = gauss_legendre(4)
+    with pytest.raises(ValueError):
+        tau[0] = 0.0
+    assert abs(weights.sum() - 1.0) < 1e-15
+    path = BezierPath(np.zeros((1, 4)), 3)
+    out = path(np.array([0.25, 0.5]))
+    out[:] = 7.0  # the result is the caller's own array
+    assert np.all(path(np.array([0.25, 0.5])) == 0.0)
