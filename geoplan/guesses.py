@@ -14,9 +14,12 @@ import numpy as np
 
 from .compiled import batch_function, compiled, point_function
 from .kinematics import Kinematics, tool_pose
+from .collocation import gauss_legendre
+from .measures import squared_speeds
 
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
 SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
+STILL_LENGTH = 1e-12      # [m or rad, the metric's unit] a path this short does not move
 CONTINUATION = 5           # every 5th sample is continued from the last, the rest solved at once
 
 
@@ -114,6 +117,27 @@ def _newton_step(robot, active: tuple[int, ...]):
     q_next = ca.vertcat(*[q[j] + dq[a.index(j)] if j in a else q[j] for j in range(robot.dof)])
     function = compiled(ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)]))[0]
     return point_function(function), batch_function(function)
+
+
+def at_constant_speed(path, robot, metric, active: tuple[int, ...], eps: float, s: np.ndarray,
+                      pieces_per_interval: int = 16) -> np.ndarray | None:
+    """The points (len(s), n) of ``path`` (a BezierPath) reparameterised to constant speed in the
+    metric G + eps I on the active joints, at the parameters s; None for a path that does not
+    move (shorter than STILL_LENGTH). A geodesic has constant speed, so a refine of a coarse
+    solution starts from it (see planner._refine_start). The length is integrated on
+    ``pieces_per_interval`` pieces of each of the path's intervals (4 Gauss points each: none
+    where the speed may jump) and interpolated linearly between them."""
+    pieces = path.intervals * pieces_per_interval
+    tau, weights = gauss_legendre(4)
+    points = ((np.arange(pieces)[:, None] + tau[None, :]) / pieces).ravel()
+    dq = path(points, 1)
+    squared = squared_speeds(robot, metric, active, path(points), dq) + eps * np.sum(dq[:, list(active)] ** 2, axis=1)
+    pace = np.sqrt(np.maximum(squared, 0.0)).reshape(pieces, -1) @ weights / pieces
+    if not pace.sum() > STILL_LENGTH:
+        return None
+    pace = np.maximum(pace, 1e-9 * pace.max())  # the length strictly increasing along the path
+    length = np.concatenate([[0.0], np.cumsum(pace)])
+    return path(np.interp(np.asarray(s, dtype=float) * length[-1], length, np.linspace(0.0, 1.0, pieces + 1)))
 
 
 def via_point_guesses(start: np.ndarray, goal: np.ndarray, active: tuple[int, ...],

@@ -46,7 +46,7 @@ def end_effector_length(kin: Kinematics, path) -> float:
     return float(w @ end_effector_speeds(kin, path, s))
 
 
-def _squared_speeds(robot, metric, active, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+def squared_speeds(robot, metric, active, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """q_a'^T G(q) q_a' at rows of configurations q and their derivatives dq."""
     k = len(active)
     g = metric_batch(robot, metric, active)(q)[0].reshape(len(q), k, k)  # symmetric: order moot
@@ -57,7 +57,7 @@ def _squared_speeds(robot, metric, active, q: np.ndarray, dq: np.ndarray) -> np.
 def energy(robot, metric, active: tuple[int, ...], path) -> float:
     """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
     s, w = quadrature_grid(path)
-    return float(w @ _squared_speeds(robot, metric, active, path(s), path(s, 1)))
+    return float(w @ squared_speeds(robot, metric, active, path(s), path(s, 1)))
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> Pat
     """:func:`end_effector_length`, :func:`energy` and the metric length of ``path`` at once."""
     s, w = quadrature_grid(path)
     q, dq = path(s), path(s, 1)
-    squared = _squared_speeds(kin.robot, metric, active, q, dq)
+    squared = squared_speeds(kin.robot, metric, active, q, dq)
     return PathMeasures(float(w @ tool_speeds(kin, q, dq)), float(w @ squared),
                         float(w @ np.sqrt(np.maximum(squared, 0.0))))
 

@@ -9,7 +9,7 @@ import numpy as np
 from .collocation import build_nlp, subset_nlp
 from .compare import compare_methods
 from .dynamics import dynamics
-from .guesses import point_ik, straight_line_ik, via_point_guesses
+from .guesses import at_constant_speed, point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
 from .measures import dense_samples, limit_excess, limit_violation, path_measures
 from .path import BezierPath, joint_linear
@@ -139,7 +139,7 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
     the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
     mesh of COARSE_INTERVALS intervals, all of them in one joint IPOPT solve (on 60 random
     problems 12 ms instead of 20 ms for the seven; see CollocationNLP.solve_many), and its
-    solution refined on the problem's mesh; a start whose coarse solution is one an earlier
+    solution refined on the problem's mesh from constant speed (_refine_start); a start whose coarse solution is one an earlier
     start reached (to SAME_COARSE) takes that start's refined solution instead of solving again.
     Stops once a start reaches the metric's lower ``bound`` on the energy (None: no bound
     applies): no other start can do better."""
@@ -159,7 +159,7 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
                              if np.abs(control - first.path.control).max() <= SAME_COARSE), None)
                 if twin is None:
                     seen.append((first.path.control, len(starts)))
-                    guess = nlp.resample(first.path)
+                    guess = _refine_start(p, nlp, first.path)
         coarse_iterations = first.iterations if first is not None else 0
         coarse_time = first.solve_time_s if first is not None else 0.0
         if twin is not None:  # the same minimum as an earlier start: its refined solution
@@ -183,6 +183,18 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
                 and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
     return starts, paths, margins, measures
+
+
+def _refine_start(p: Problem, nlp, coarse: BezierPath) -> BezierPath:
+    """A coarse solution on the problem's mesh, at constant speed in the NLP's metric: on 108
+    refines of random youBot problems 17.3 IPOPT iterations instead of 19.3 (0.2 ms to compute).
+    On 3 x 300 random problems (seeds 1, 11, 13) the planner's energies (the NLP's objective)
+    ended lower in 72-74, higher in 23-30, the same in the rest; the path lengths moved as often
+    up as down (147 and 149 problems, by up to 2e-3 relative, 1.5e-5 on average): other local
+    minima near the joint-1 axis."""
+    samples = at_constant_speed(coarse, p.robot, p.metric, p.active, p.regularization,
+                                np.linspace(0.0, 1.0, nlp.columns))
+    return nlp.resample(coarse) if samples is None else BezierPath.from_samples(samples, p.degree)
 
 
 def _coarse_nlp(p: Problem):

@@ -44,3 +44,21 @@ def test_kept_grids_and_quadrature_rules_cannot_be_changed_by_a_caller():
     out = path(np.array([0.25, 0.5]))
     out[:] = 7.0  # the result is the caller's own array
     assert np.all(path(np.array([0.25, 0.5])) == 0.0)
+
+
+def test_a_path_at_constant_speed_is_the_same_curve_at_uniform_pace():
+    from geoplan.guesses import at_constant_speed
+    from geoplan.metrics import JointSpace
+    from geoplan.robot import YOUBOT
+
+    start, goal = np.array([0.1, 0.2, -0.3, 1.0, 0.0]), np.array([0.5, -0.4, 0.3, 1.0, 0.0])
+    s = np.linspace(0, 1, 31)
+    # The joint-space line, its first quarter run in the first half of s and the rest in the
+    # second: speeds 1/2 and 3/2 of the average. The length is then piecewise linear in s, with
+    # its kink on a sample, so it is integrated and inverted exactly.
+    control = np.column_stack([start, start + 0.25 * (goal - start), goal])
+    uneven = BezierPath(control, 1)
+    uniform = at_constant_speed(uneven, YOUBOT, JointSpace(), (0, 1, 2), 0.0, s)
+    assert np.abs(uniform - (start + s[:, None] * (goal - start))).max() < 1e-14
+    still = BezierPath(np.repeat(start[:, None], 4, axis=1), 3)
+    assert at_constant_speed(still, YOUBOT, JointSpace(), (0, 1, 2), 0.0, s) is None
