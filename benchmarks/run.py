@@ -84,8 +84,10 @@ def random_ends(robot, count: int, seed: int):
         yield start, goal
 
 
-def batch_seconds(robot, count: int, changes: dict) -> float:
-    """Wall time of `geoplan run DIR --jobs 2` over ``count`` random paper-like problem files."""
+def batch_seconds(robot, count: int, changes: dict) -> tuple[float, float]:
+    """(wall time, CPU time of all its processes) [s] of `geoplan run DIR --jobs 2` over
+    ``count`` random paper-like problem files."""
+    import resource
     import shutil
     import tempfile
 
@@ -97,12 +99,16 @@ def batch_seconds(robot, count: int, changes: dict) -> float:
         doc = dict(template, name=f"random_{i:04d}", start=start.tolist(), goal=goal.tolist(), **changes)
         doc = {key: value for key, value in doc.items() if value is not None}
         (folder / "problems" / f"random_{i:04d}.yaml").write_text(yaml.safe_dump(doc))
-    clock = time.perf_counter()
+    def cpu() -> float:
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
+
+    clock, cpu_before = time.perf_counter(), cpu()
     subprocess.run([sys.executable, "-m", "geoplan.cli", "run", str(folder / "problems"), "--out",
                     str(folder / "out"), "--jobs", "2"], capture_output=True, cwd=ROOT)
-    seconds = time.perf_counter() - clock
+    seconds, cpu_seconds = time.perf_counter() - clock, cpu() - cpu_before
     shutil.rmtree(folder)
-    return seconds
+    return seconds, cpu_seconds
 
 
 def stage_times(robot, count: int) -> dict:
@@ -221,17 +227,24 @@ def main() -> None:
     row(f"shooting (joint-linear guess) on {count} random problems: solved", 100 * ok_s / count, "%")
     row(f"shooting on {count} random problems: median time", 1e3 * statistics.median(t_s), "ms")
 
-    # A sweep takes 25-90 s, so it is timed a few times (a single run varied by 30 % here).
+    # A sweep takes 15-60 s and this shared machine's speed drifts by 10-50 % within minutes, so
+    # the settings take turns (each sees the same stretches) and each is timed a few times.
     batch, sweeps = (100, 1) if args.quick else (1000, 3)
-    for label, changes in (("the paper's settings: shooting, torque retiming", {}),
-                           ("the paper's settings with multistart false", {"multistart": False}),
-                           ("a problem file's defaults: multistart, shooting and joint-linear comparisons, "
-                            "no timing", {"timing": None}),
-                           ("planning only: compare [], no timing, multistart false",
-                            {"compare": [], "timing": None, "multistart": False})):
-        row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label}; median of {sweeps})",
-            statistics.median(batch_seconds(robot, batch, changes) for _ in range(sweeps)), "s",
-            30 if batch == 1000 else None)
+    settings = (("the paper's settings: shooting, torque retiming", {}),
+                ("the paper's settings with multistart false", {"multistart": False}),
+                ("a problem file's defaults: multistart, shooting and joint-linear comparisons, "
+                 "no timing", {"timing": None}),
+                ("planning only: compare [], no timing, multistart false",
+                 {"compare": [], "timing": None, "multistart": False}))
+    timings = {label: [] for label, _ in settings}
+    for _ in range(sweeps):
+        for label, changes in settings:
+            timings[label].append(batch_seconds(robot, batch, changes))
+    for label, _ in settings:
+        walls, cpus = zip(*timings[label])
+        row(f"geoplan run DIR, {batch} random problems, --jobs 2 ({label}; median of {sweeps}; "
+            f"runs {', '.join(f'{w:.1f}' for w in walls)} s; CPU {statistics.median(cpus):.1f} s)",
+            statistics.median(walls), "s", 30 if batch == 1000 else None)
 
     # Where the time of a paper's-settings problem goes (1000 of them in 30 s on 2 cores leave
     # 60 ms of CPU each).
