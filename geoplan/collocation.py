@@ -59,9 +59,9 @@ IPOPT_OPTIONS = {
     # refines while it is too large. Without the compulsory step: the same iterates on 60 fine
     # refines and 322 coarse solves of random problems, 6-7 % less time.
     "ipopt.min_refinement_steps": 0,
-    # Nor is the residual computed to check a step (no constraint row makes the KKT system
-    # ill-posed here; IPOPT's inertia test still guards the factorization): the same iterates on
-    # 60 fine refines and 322 coarse solves, 6 % less time.
+    # Nor is the residual computed to check a step (MUMPS's solves were accurate: the same
+    # iterates on 60 fine refines and 322 coarse solves, and youbot_obstacle's and the free-end
+    # youbot_grasp_point's lengths unchanged to 1e-11), 6 % less time.
     "ipopt.fast_step_computation": "yes",
     # Each barrier problem is solved to 100 mu instead of 10 mu before mu falls (tol, the final
     # test, is unchanged): fine refines took 19.4 iterations instead of 20.9, to the same minima

@@ -12,9 +12,9 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from .collocation import gauss_legendre
 from .compiled import batch_function, compiled, point_function
 from .kinematics import Kinematics, tool_pose
-from .collocation import gauss_legendre
 from .measures import squared_speeds
 
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
@@ -131,13 +131,15 @@ def at_constant_speed(path, robot, metric, active: tuple[int, ...], eps: float, 
     tau, weights = gauss_legendre(4)
     points = ((np.arange(pieces)[:, None] + tau[None, :]) / pieces).ravel()
     dq = path(points, 1)
-    squared = squared_speeds(robot, metric, active, path(points), dq) + eps * np.sum(dq[:, list(active)] ** 2, axis=1)
-    pace = np.sqrt(np.maximum(squared, 0.0)).reshape(pieces, -1) @ weights / pieces
+    squared = (squared_speeds(robot, metric, active, path(points), dq)
+               + eps * np.sum(dq[:, list(active)] ** 2, axis=1))
+    pace = np.sqrt(np.maximum(squared, 0.0)).reshape(pieces, -1) @ weights / pieces  # per piece
     if not pace.sum() > STILL_LENGTH:
         return None
     pace = np.maximum(pace, 1e-9 * pace.max())  # the length strictly increasing along the path
-    length = np.concatenate([[0.0], np.cumsum(pace)])
-    return path(np.interp(np.asarray(s, dtype=float) * length[-1], length, np.linspace(0.0, 1.0, pieces + 1)))
+    length = np.concatenate([[0.0], np.cumsum(pace)])  # at the pieces' ends
+    ends = np.linspace(0.0, 1.0, pieces + 1)
+    return path(np.interp(np.asarray(s, dtype=float) * length[-1], length, ends))
 
 
 def via_point_guesses(start: np.ndarray, goal: np.ndarray, active: tuple[int, ...],

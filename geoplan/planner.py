@@ -139,8 +139,9 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
     the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
     mesh of COARSE_INTERVALS intervals, all of them in one joint IPOPT solve (on 60 random
     problems 12 ms instead of 20 ms for the seven; see CollocationNLP.solve_many), and its
-    solution refined on the problem's mesh from constant speed (_refine_start); a start whose coarse solution is one an earlier
-    start reached (to SAME_COARSE) takes that start's refined solution instead of solving again.
+    solution refined on the problem's mesh, set to constant speed first (_refine_start); a start
+    whose coarse solution is one an earlier start reached (to SAME_COARSE) takes that start's
+    refined solution instead of solving again.
     Stops once a start reaches the metric's lower ``bound`` on the energy (None: no bound
     applies): no other start can do better."""
     kin = kinematics(p.robot)

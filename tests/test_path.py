@@ -55,7 +55,7 @@ def test_a_path_at_constant_speed_is_the_same_curve_at_uniform_pace():
     s = np.linspace(0, 1, 31)
     # The joint-space line, its first quarter run in the first half of s and the rest in the
     # second: speeds 1/2 and 3/2 of the average. The length is then piecewise linear in s, with
-    # its kink on a sample, so it is integrated and inverted exactly.
+    # its kink where two of the integration's pieces meet, so it is integrated and inverted exactly.
     control = np.column_stack([start, start + 0.25 * (goal - start), goal])
     uneven = BezierPath(control, 1)
     uniform = at_constant_speed(uneven, YOUBOT, JointSpace(), (0, 1, 2), 0.0, s)
