@@ -12,10 +12,9 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .collocation import gauss_legendre
 from .compiled import batch_function, compiled, point_function
 from .kinematics import Kinematics, tool_pose
-from .measures import squared_speeds
+from .measures import quadrature_grid, squared_speeds
 
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
 SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
@@ -120,20 +119,19 @@ def _newton_step(robot, active: tuple[int, ...]):
 
 
 def at_constant_speed(path, robot, metric, active: tuple[int, ...], eps: float, s: np.ndarray,
-                      pieces_per_interval: int = 16) -> np.ndarray | None:
+                      pieces_per_interval: int = 8) -> np.ndarray | None:
     """The points (len(s), n) of ``path`` (a BezierPath) reparameterised to constant speed in the
     metric G + eps I on the active joints, at the parameters s; None for a path that does not
     move (shorter than STILL_LENGTH). A geodesic has constant speed, so a refine of a coarse
     solution starts from it (see planner._refine_start). The length is integrated on
-    ``pieces_per_interval`` pieces of each of the path's intervals (4 Gauss points each: none
-    where the speed may jump) and interpolated linearly between them."""
+    ``pieces_per_interval`` pieces of each of the path's intervals (measures.quadrature_grid:
+    no point where the speed may jump) and interpolated linearly between them."""
     pieces = path.intervals * pieces_per_interval
-    tau, weights = gauss_legendre(4)
-    points = ((np.arange(pieces)[:, None] + tau[None, :]) / pieces).ravel()
+    points, weights = quadrature_grid(path, pieces)
     dq = path(points, 1)
     squared = (squared_speeds(robot, metric, active, path(points), dq)
                + eps * np.sum(dq[:, list(active)] ** 2, axis=1))
-    pace = np.sqrt(np.maximum(squared, 0.0)).reshape(pieces, -1) @ weights / pieces  # per piece
+    pace = (weights * np.sqrt(np.maximum(squared, 0.0))).reshape(pieces, -1).sum(axis=1)
     if not pace.sum() > STILL_LENGTH:
         return None
     pace = np.maximum(pace, 1e-9 * pace.max())  # the length strictly increasing along the path

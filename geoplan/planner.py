@@ -190,8 +190,8 @@ def _refine_start(p: Problem, nlp, coarse: BezierPath) -> BezierPath:
     """A coarse solution on the problem's mesh, at constant speed in the NLP's metric: on 108
     refines of random youBot problems 17.3 IPOPT iterations instead of 19.3 (0.2 ms to compute).
     On 3 x 300 random problems (seeds 1, 11, 13) the planner's energies (the NLP's objective)
-    ended lower in 72-74, higher in 23-30, the same in the rest; the path lengths moved as often
-    up as down (147 and 149 problems, by up to 2e-3 relative, 1.5e-5 on average): other local
+    ended lower in 71-81, higher in 22-28, the same in the rest; the path lengths moved as often
+    up as down (151 and 152 problems, by up to 2e-3 relative, 1.4e-5 on average): other local
     minima near the joint-1 axis."""
     samples = at_constant_speed(coarse, p.robot, p.metric, p.active, p.regularization,
                                 np.linspace(0.0, 1.0, nlp.columns))
