@@ -27,7 +27,7 @@ import numpy as np
 
 from .collision import link_spheres
 from .compiled import compiled
-from .path import BezierPath, bezier_basis
+from .path import BezierPath, bezier_basis, read_only
 from .robot import Robot
 
 # The energy's quadrature has d + QUADRATURE_EXTRA Gauss points per interval. With d, the
@@ -99,12 +99,7 @@ class CollocationSolution:
 def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights on [0, 1] (read-only: computed once for each count)."""
     x, w = np.polynomial.legendre.leggauss(points)
-    return _read_only((x + 1) / 2), _read_only(w / 2)
-
-
-def _read_only(array: np.ndarray) -> np.ndarray:
-    array.flags.writeable = False
-    return array
+    return read_only((x + 1) / 2), read_only(w / 2)
 
 
 class CollocationNLP:

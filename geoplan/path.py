@@ -74,9 +74,13 @@ def _evaluation(s: bytes, intervals: int, degree: int, order: int) -> tuple[np.n
     s = np.frombuffer(s)
     k = np.minimum((s * intervals).astype(int), intervals - 1)
     basis = bezier_basis(degree, s * intervals - k, order) * intervals**order
-    columns = k[:, None] * degree + np.arange(degree + 1)
-    basis.flags.writeable = columns.flags.writeable = False
-    return basis, columns
+    return read_only(basis), read_only(k[:, None] * degree + np.arange(degree + 1))
+
+
+def read_only(array: np.ndarray) -> np.ndarray:
+    """``array``, made read-only: for arrays computed once and shared by every caller."""
+    array.flags.writeable = False
+    return array
 
 
 @cache
