@@ -25,7 +25,8 @@ sys.path.insert(0, str(ROOT))
 import geoplan  # noqa: E402
 from geoplan import collocation  # noqa: E402
 from geoplan.path import joint_linear  # noqa: E402
-from geoplan.planner import initial_guesses, retime_problem_path  # noqa: E402
+from geoplan.planner import initial_guesses  # noqa: E402
+from geoplan.timing import retime_for  # noqa: E402
 from geoplan.shooting import solve_shooting  # noqa: E402
 
 PAPER = ROOT / "problems" / "youbot_paper.yaml"
@@ -118,7 +119,7 @@ def stage_times(robot, count: int) -> dict:
     import tempfile
 
     import yaml
-    from geoplan import compare, outputs, planner
+    from geoplan import outputs, planner, shooting, timing
 
     template = yaml.safe_load(PAPER.read_text())
     problems = [geoplan.problem_from_dict(dict(template, name=f"random_{i:04d}", start=s.tolist(),
@@ -143,12 +144,12 @@ def stage_times(robot, count: int) -> dict:
         return wrapper
 
     nlp_class = collocation.CollocationNLP
-    saved = (nlp_class.solve, nlp_class.solve_many, compare.solve_shooting, planner.retime_problem_path)
+    saved = (nlp_class.solve, nlp_class.solve_many, shooting.solve_shooting, timing.retime_for)
     nlp_class.solve = timed(saved[0], lambda nlp, *_: (
         "coarse IPOPT solves" if nlp.intervals == planner.COARSE_INTERVALS else "fine IPOPT solves"))
     nlp_class.solve_many = timed(saved[1], lambda *_: "coarse IPOPT solves")
-    compare.solve_shooting = timed(saved[2], lambda *_: "shooting")
-    planner.retime_problem_path = timed(saved[3], lambda *_: "retiming")
+    shooting.solve_shooting = timed(saved[2], lambda *_: "shooting")
+    timing.retime_for = timed(saved[3], lambda *_: "retiming")
     write = timed(outputs.write_results, lambda *_: "writing the files")
     try:
         geoplan.plan(problems[0])  # builds and loads the compiled functions
@@ -159,7 +160,7 @@ def stage_times(robot, count: int) -> dict:
                 write(geoplan.plan(problem), Path(folder) / problem.name)
                 spent["total"] += time.perf_counter() - clock
     finally:
-        nlp_class.solve, nlp_class.solve_many, compare.solve_shooting, planner.retime_problem_path = saved
+        nlp_class.solve, nlp_class.solve_many, shooting.solve_shooting, timing.retime_for = saved
     spent["everything else"] = spent["total"] - sum(v for k, v in spent.items() if k != "total")
     return {stage: seconds / count for stage, seconds in spent.items()}
 
@@ -193,7 +194,7 @@ def main() -> None:
     row("geoplan.plan() complete (collocation, shooting, retiming with torques)",
         1e3 * median_time(lambda: geoplan.plan(problem), repeats), "ms", 30)
     row("TOPP-RA retiming, paper example (torques on)",
-        1e3 * median_time(lambda: retime_problem_path(problem, result.path), repeats), "ms", 10)
+        1e3 * median_time(lambda: retime_for(problem, result.path), repeats), "ms", 10)
     row("shooting BVP, paper example",
         1e3 * median_time(lambda: solve_shooting(robot, metric, active, problem.start, problem.goal,
                                                  guess=result.path(0.0, 1)[0, :3]), repeats), "ms", 20)

@@ -44,7 +44,7 @@ def signals_deferred():
 def solve(problem, folder: Path, report: bool) -> Outcome:
     """Plan ``problem``, write its results into ``folder`` and (with ``report``) its report."""
     from .outputs import write_results
-    from .planner import plan
+    from .pipeline import plan
 
     result = plan(problem)
     _raise_if_interrupted()  # a solver may have eaten the KeyboardInterrupt: never write then

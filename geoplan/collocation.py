@@ -27,7 +27,7 @@ import numpy as np
 
 from .collision import link_spheres
 from .compiled import compiled
-from .path import BezierPath, bezier_basis, read_only
+from .path import BezierPath, bezier_basis, gauss_legendre
 from .robot import Robot
 
 # The energy's quadrature has d + QUADRATURE_EXTRA Gauss points per interval. With d, the
@@ -95,13 +95,6 @@ class CollocationSolution:
     objective: float        # discrete energy, regularisation included
 
 
-@cache
-def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre nodes and weights on [0, 1] (read-only: computed once for each count)."""
-    x, w = np.polynomial.legendre.leggauss(points)
-    return read_only((x + 1) / 2), read_only(w / 2)
-
-
 class CollocationNLP:
     """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`).
 
@@ -157,7 +150,7 @@ class CollocationNLP:
         n_conditions = link_spheres(robot)[1] * (n_obstacles + with_floor)
         self.check_points = len(s_check)
         # The clearance rows imposed (condition i at check c is row i + n_conditions c): all of
-        # them, or the ``rows`` of an active set (see planner._solve_active).
+        # them, or the ``rows`` of an active set (see avoidance.solve_active).
         every_row = np.arange(n_conditions * len(s_check))
         self.rows = every_row if rows is None else np.asarray(rows, dtype=int)
         self.obstacle_constraints = len(self.rows)

@@ -1,4 +1,8 @@
-"""The comparison of methods in a run: collocation against the paper's shooting and the joint-linear path.
+"""Comparing methods: collocation against the paper's ODE shooting and the joint-linear path.
+
+:func:`compare_methods` gives collocation's row and one row per method the problem names in
+``compare``. A method is one function ``(problem, plan) -> Method`` registered in :data:`METHODS`;
+its solver is imported when it runs, so reading a problem (which checks the names) imports none.
 
 The geodesic residual of a path is the largest miss of the geodesic equation along it,
 max_s |q_a'' + Gamma(q_a', q_a') (+ explicit term)|_inf / max_s |q_a'|_inf^2, sampled at 20 points
@@ -10,14 +14,51 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geodesic import equation_for
-from .kinematics import kinematics
 from .measures import SAMPLES_PER_INTERVAL, dense_samples, end_effector_length, limit_violation
-from .metrics import Regularized
-from .path import joint_linear
-from .shooting import solve_shooting
+from .result import CollocationMethod, Comparison, JointLinearMethod, ShootingMethod
 
-METHODS = ("shooting", "joint_linear")
+
+def shooting(problem, plan) -> ShootingMethod:
+    """The paper's method: Newton shooting for the geodesic of G + eps I between the plan's ends
+    (eps the plan's final regularisation: the metric collocation minimised)."""
+    from .kinematics import kinematics
+    from .metrics import Regularized
+    from .shooting import solve_shooting
+
+    p, a = problem, list(problem.active)
+    shot = solve_shooting(p.robot, Regularized(p.metric, plan.final_regularization), p.active,
+                          plan.start, plan.goal, guess=plan.path(0.0, 1)[0, a])
+    row = ShootingMethod(shot.status, shot.message, shot.initial_velocity, shot.endpoint_error_rad,
+                         shot.iterations, shot.solve_time_s)
+    if not shot.solved:
+        return row
+    s = dense_samples(plan.intervals)
+    return ShootingMethod(
+        **{**vars(row), "max_deviation_rad": float(np.abs(shot.path(s) - plan.path(s)).max()),
+           "path_length_m": end_effector_length(kinematics(p.robot), shot.path),
+           # shooting knows nothing of joint limits: say whether its geodesic keeps to them
+           "max_limit_violation_rad": limit_violation(p.robot, shot.path), "path": shot.path})
+
+
+def joint_linear(problem, plan) -> JointLinearMethod:
+    """The joint-space straight line between the plan's ends."""
+    from .kinematics import kinematics
+    from .path import joint_linear as line
+
+    path = line(plan.start, plan.goal)
+    return JointLinearMethod(end_effector_length(kinematics(problem.robot), path), path=path)
+
+
+METHODS = {"shooting": shooting, "joint_linear": joint_linear}  # a problem's ``compare`` names these
+
+
+def compare_methods(problem, plan) -> Comparison:
+    """collocation's row for the PathPlan ``plan``, and a row for each method in ``problem.compare``."""
+    rows = {"collocation": CollocationMethod(plan.status, plan.path_length_m, plan.solve_time_s,
+                                             geodesic_residual(problem, plan))}
+    for name in problem.compare:
+        rows[name] = METHODS[name](problem, plan)
+    return Comparison(rows)
 
 
 def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -> np.ndarray:
@@ -26,50 +67,15 @@ def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -
     return ((np.arange(intervals)[:, None] + tau[None, :]) / intervals).ravel()
 
 
-def geodesic_residual(problem, path) -> float:
-    """The scaled geodesic-equation residual of ``path`` (see the module docstring)."""
-    p = problem
-    eq = equation_for(p.robot, Regularized(p.metric, p.solved_regularization), p.active, p.start, p.goal)
-    s = interior_samples(getattr(path, "intervals", p.intervals))
-    residual = eq.residual(path, s, p.start, p.goal)
+def geodesic_residual(problem, plan) -> float:
+    """The scaled geodesic-equation residual of a PathPlan's path (see the module docstring), in
+    the metric it minimised, G + eps I with eps its final regularisation."""
+    from .geodesic import equation_for
+    from .metrics import Regularized
+
+    p, path = problem, plan.path
+    eq = equation_for(p.robot, Regularized(p.metric, plan.final_regularization), p.active, plan.start, plan.goal)
+    s = interior_samples(plan.intervals)
+    residual = eq.residual(path, s, plan.start, plan.goal)
     speed = np.abs(path(s, 1)[:, list(p.active)]).max()
     return float(np.abs(residual).max() / speed**2) if speed > 0 else 0.0
-
-
-def compare_methods(problem, result) -> tuple[dict, dict]:
-    """(the summary's ``methods`` block, the other methods' paths by name) for a collocation result."""
-    p = problem
-    kin = kinematics(p.robot)
-    methods = {"collocation": {
-        "status": result.status,
-        "path_length_m": result.path_length_m,
-        "solve_time_s": sum(start.solve_time_s for start in result.starts),
-        "geodesic_residual": geodesic_residual(p, result.path),
-    }}
-    paths = {}
-    if "shooting" in p.compare:
-        a = list(p.active)
-        # The geodesic of G + eps I, the metric collocation minimises (eps = regularization).
-        shot = solve_shooting(p.robot, Regularized(p.metric, p.solved_regularization), p.active,
-                              p.start, p.goal, guess=result.path(0.0, 1)[0, a])
-        s = dense_samples(p.intervals)
-        block = {
-            "status": shot.status,
-            "message": shot.message,
-            "initial_velocity": shot.initial_velocity.tolist(),
-            "endpoint_error_rad": shot.endpoint_error_rad,
-            "iterations": shot.iterations,
-            "solve_time_s": shot.solve_time_s,
-        }
-        if shot.solved:
-            block["max_deviation_rad"] = float(np.abs(shot.path(s) - result.path(s)).max())
-            block["path_length_m"] = end_effector_length(kin, shot.path)
-            # Shooting knows nothing of joint limits: say whether its geodesic keeps to them.
-            block["max_limit_violation_rad"] = limit_violation(p.robot, shot.path)
-            paths["shooting"] = shot.path
-        methods["shooting"] = block
-    if "joint_linear" in p.compare:
-        line = joint_linear(p.start, p.goal)
-        methods["joint_linear"] = {"path_length_m": end_effector_length(kin, line)}
-        paths["joint_linear"] = line
-    return methods, paths

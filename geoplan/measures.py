@@ -11,10 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .collocation import gauss_legendre
 from .kinematics import Kinematics
 from .metrics import metric_batch
-from .path import BezierPath
+from .path import BezierPath, gauss_legendre
 
 QUADRATURE_POINTS = 8
 MIN_PIECES = 200

@@ -145,8 +145,10 @@ def metric_batch(robot: Robot, metric, active: tuple[int, ...]):
 @cache
 def structural_rank(robot: Robot, metric, active: tuple[int, ...]) -> int:
     """The largest rank of G at 8 seeded random configurations inside the limits: the rank G has
-    almost everywhere (3 for the youBot's arc length with any number of active joints)."""
+    almost everywhere (3 for the youBot's arc length with any number of active joints). G is
+    evaluated interpreted: reading a problem compiles nothing."""
     rng = np.random.default_rng(0)
-    g = metric_function(robot, metric, active)
+    q = ca.SX.sym("q", robot.dof)
+    g = ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
     configs = rng.uniform(robot.lower, robot.upper, size=(8, robot.dof))
     return max(int(np.linalg.matrix_rank(np.asarray(g(q)), tol=1e-9)) for q in configs)

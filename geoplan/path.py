@@ -2,7 +2,8 @@
 
 :class:`BezierPath` is the piecewise polynomial that collocation optimises: N uniform intervals,
 each a Bezier curve of degree d whose control points lie inside the joint limits, so by the convex
-hull property the whole path does too, not only its nodes.
+hull property the whole path does too, not only its nodes. The quadrature rules that integrate
+along such paths (:func:`gauss_legendre`) live here too.
 """
 
 from __future__ import annotations
@@ -64,6 +65,13 @@ class BezierPath:
         control = np.vstack([per_interval[:, :degree].reshape(-1, samples.shape[1]),
                              per_interval[-1, degree]])
         return cls(control.T.copy(), degree)
+
+
+@cache
+def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, 1] (read-only: computed once for each count)."""
+    x, w = np.polynomial.legendre.leggauss(points)
+    return read_only((x + 1) / 2), read_only(w / 2)
 
 
 @lru_cache(maxsize=64)

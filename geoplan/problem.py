@@ -20,18 +20,39 @@ from .collision import Obstacles
 from .compare import METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
 from .robot import BUILTIN_ROBOTS, Robot
-from .timing import SPLINE_TOLERANCE, Limits, TimingSettings
 
 MAX_INTERVALS = 5000
 MAX_OBSTACLES = 20
 MAX_SAMPLES = 100_000
 DEGREES = (3, 8)             # allowed polynomial degrees of the collocation
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+PATH_TOLERANCE = 1e-4        # [rad] default timing.path_tolerance
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits for retiming: velocity [rad/s], acceleration [rad/s^2], torque [N m] or None."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    torque: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class TimingSettings:
+    """The ``timing`` section of a problem: limits, whether torques count, the output period."""
+
+    limits: Limits
+    torque: bool = False          # also limit joint torques by the robot's dynamics
+    sample_period: float = 0.01   # [s] between rows of trajectory.csv
+    path_tolerance: float = PATH_TOLERANCE  # [rad] how far the trajectory may stray from the path
 
 
 @dataclass(frozen=True)
 class Problem:
-    """A validated planning problem. Angles [rad], joints 0-based inside (1-based in files)."""
+    """A validated planning problem: what the file said, with its defaults filled in. Angles
+    [rad], joints 0-based inside (1-based in files). The planner changes nothing in it: what it
+    decides (the configurations of Cartesian ends, the final regularisation) is in its result."""
 
     name: str
     robot: Robot
@@ -47,13 +68,7 @@ class Problem:
     compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation
     timing: TimingSettings | None = None  # retime with TOPP-RA when given
     multistart: bool = True           # also try the via-point guesses (see geoplan.guesses)
-    final_regularization: float | None = None  # set by the planner: eps after polishing
     obstacles: Obstacles | None = None  # spheres and floor every link sphere must clear
-
-    @property
-    def solved_regularization(self) -> float:
-        """The eps of the returned path (regularization, or smaller after polishing)."""
-        return self.regularization if self.final_regularization is None else self.final_regularization
     source: str | None = field(default=None, compare=False)  # the problem file, if any
     start_position: np.ndarray | None = None  # (3,) Cartesian start [m]: start is then a guess
     goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
@@ -246,6 +261,6 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
         torque=torque,
         sample_period=r.number(data.get("sample_period", 0.01), "timing.sample_period",
                                low=0.0, low_open=True, high=10.0, unit=" s"),
-        path_tolerance=r.number(data.get("path_tolerance", SPLINE_TOLERANCE), "timing.path_tolerance",
+        path_tolerance=r.number(data.get("path_tolerance", PATH_TOLERANCE), "timing.path_tolerance",
                                 low=0.0, low_open=True, high=0.1, unit=" rad"),
     )

@@ -1,13 +1,22 @@
-"""The outcome of :func:`geoplan.plan`: the planned path, its measures and the solver's account."""
+"""What the stages return: frozen, typed records, and the run's :class:`Result` with its summary.json.
+
+:func:`~geoplan.planner.plan_path` returns a :class:`PathPlan`, :func:`~geoplan.compare.compare_methods`
+a :class:`Comparison` of :class:`Method` rows, :func:`~geoplan.timing.time_path` a :class:`Timing`;
+:func:`~geoplan.pipeline.plan` composes them into a :class:`Result` and decides its status. Each record's
+``summary()`` is its block of summary.json, in plain JSON types.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .kinematics import kinematics
-from .problem import Problem
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 
 @dataclass(frozen=True)
@@ -29,26 +38,184 @@ class Start:
 
 
 @dataclass(frozen=True)
-class Result:
-    """A planned path (always present: on failure, the solver's last iterate) and its measures."""
+class Clearance:
+    """How a path keeps clear of the problem's obstacles and floor: the ``obstacles`` block."""
 
-    problem: Problem
+    obstacles: object                 # collision.Obstacles
+    collision_radius_m: float         # [m] of the link spheres
+    min_clearance_m: float            # [m] smallest on the dense check of the path
+    margin_m: float                   # [m] the margin the NLP imposed at its check points
+
+    def summary(self) -> dict:
+        o = self.obstacles
+        out = {"count": len(o.radii), "floor_m": o.floor,
+               "spheres": [{"center_m": c.tolist(), "radius_m": float(r)} for c, r in zip(o.centers, o.radii)],
+               "min_clearance_m": self.min_clearance_m, "margin_m": self.margin_m,
+               "collision_radius_m": self.collision_radius_m}
+        return out
+
+
+@dataclass(frozen=True)
+class PathPlan:
+    """The geodesic by collocation, and everything the planner decided on the way."""
+
     status: str                       # "solved" or "failed"
     message: str
-    path: object                      # callable path(s, order) of the full configuration [rad]
+    path: object                      # BezierPath of the full configuration [rad]; on failure the last iterate
+    start: np.ndarray                 # (n,) the path's first configuration [rad] (chosen for a Cartesian start)
+    goal: np.ndarray                  # (n,) its last [rad]
     chosen: Start                     # the start whose solution is ``path``
     starts: tuple[Start, ...]
     straight_line_m: float            # |p(goal) - p(start)| [m]
     path_length_m: float              # end-effector length of ``path`` [m]
-    sqrt_energy: float                # sqrt(int q'^T G q' ds), = length at constant speed
+    sqrt_energy: float                # sqrt(int q_a'^T G q_a' ds), = the metric length at constant speed
     max_limit_violation_rad: float    # on a dense resample [rad]
-    extras: dict = field(default_factory=dict)  # blocks added by later stages (methods, timing)
-    alternatives: dict = field(default_factory=dict)  # other methods' paths: shooting, joint_linear
-    trajectory: object = None         # timing.Trajectory when the problem asks for retiming
+    regularization: float             # eps the solves started from
+    final_regularization: float       # eps of the returned path (smaller after polishing)
+    intervals: int                    # the mesh: intervals and polynomial degree
+    degree: int
+    clearance: Clearance | None = None  # with obstacles
 
     @property
     def solved(self) -> bool:
         return self.status == "solved"
+
+    @property
+    def solve_time_s(self) -> float:
+        """IPOPT's wall time over all starts [s]."""
+        return sum(start.solve_time_s for start in self.starts)
+
+
+@dataclass(frozen=True)
+class Method:
+    """A row of the comparison; ``summary()`` gives every field but ``path``, leaving out None."""
+
+    def summary(self) -> dict:
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name != "path" and value is not None:
+                out[f.name] = value.tolist() if isinstance(value, np.ndarray) else value
+        return out
+
+
+@dataclass(frozen=True)
+class CollocationMethod(Method):
+    status: str
+    path_length_m: float              # [m]
+    solve_time_s: float               # [s] IPOPT, all starts
+    geodesic_residual: float          # see compare.geodesic_residual
+    duration_s: float | None = None   # [s] retimed, with a timing section
+
+
+@dataclass(frozen=True)
+class ShootingMethod(Method):
+    """The paper's method: Newton shooting on the geodesic equation (see geoplan.shooting)."""
+
+    status: str
+    message: str
+    initial_velocity: np.ndarray      # (k,) q_a'(0) [rad per unit s]
+    endpoint_error_rad: float         # [rad]
+    iterations: int
+    solve_time_s: float               # [s]
+    max_deviation_rad: float | None = None        # from collocation's path, when solved [rad]
+    path_length_m: float | None = None            # [m] when solved
+    max_limit_violation_rad: float | None = None  # [rad] shooting ignores the limits
+    duration_s: float | None = None
+    path: object = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class JointLinearMethod(Method):
+    """The joint-space straight line, the traditional baseline."""
+
+    path_length_m: float              # [m]
+    duration_s: float | None = None
+    path: object = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """collocation's row and every compared method's, in the order of the problem's ``compare``."""
+
+    methods: dict                     # name -> Method
+
+    @property
+    def paths(self) -> dict:
+        """The other methods' paths by name (a failed shooting has none)."""
+        return {name: m.path for name, m in self.methods.items() if getattr(m, "path", None) is not None}
+
+    def with_durations(self, durations: dict) -> "Comparison":
+        """This comparison with ``duration_s`` set from ``durations`` (name -> [s])."""
+        return Comparison({name: replace(m, duration_s=durations[name]) if name in durations else m
+                           for name, m in self.methods.items()})
+
+    def summary(self) -> dict:
+        return {name: m.summary() for name, m in self.methods.items()}
+
+
+@dataclass(frozen=True)
+class Timing:
+    """A retimed path (timing.Trajectory) and its checks along the spline that it follows."""
+
+    trajectory: object
+    max_limit_violation_rad: float | None = None  # [rad] solved trajectories only
+    min_clearance_m: float | None = None          # [m] with obstacles, solved only
+
+    def summary(self) -> dict:
+        out = self.trajectory.summary()
+        if self.max_limit_violation_rad is not None:
+            out["max_limit_violation_rad"] = self.max_limit_violation_rad
+        return out
+
+
+@dataclass(frozen=True)
+class Result:
+    """A run of a problem: its path plan, the comparison, the timing, and the status of the whole.
+
+    ``problem`` is the problem exactly as given; what the planner chose is in ``planned``."""
+
+    problem: Problem
+    status: str                       # "solved" or "failed"
+    message: str
+    planned: PathPlan
+    comparison: Comparison
+    timing: Timing | None = None      # with a timing section
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    # The path plan's figures, as attributes of the result.
+    path = property(lambda self: self.planned.path)
+    chosen = property(lambda self: self.planned.chosen)
+    starts = property(lambda self: self.planned.starts)
+    straight_line_m = property(lambda self: self.planned.straight_line_m)
+    path_length_m = property(lambda self: self.planned.path_length_m)
+    sqrt_energy = property(lambda self: self.planned.sqrt_energy)
+    max_limit_violation_rad = property(lambda self: self.planned.max_limit_violation_rad)
+
+    @property
+    def alternatives(self) -> dict:
+        """The other methods' paths by name: shooting (when solved), joint_linear."""
+        return self.comparison.paths
+
+    @property
+    def trajectory(self):
+        """The timing.Trajectory, or None without a timing section."""
+        return None if self.timing is None else self.timing.trajectory
+
+    @property
+    def extras(self) -> dict:
+        """The summary's blocks after the path's own keys: methods, obstacles, timing."""
+        out = {"methods": self.comparison.summary()}
+        if self.planned.clearance is not None:
+            out["obstacles"] = self.planned.clearance.summary()
+            if self.timing is not None and self.timing.min_clearance_m is not None:
+                out["obstacles"]["trajectory_min_clearance_m"] = self.timing.min_clearance_m
+        if self.timing is not None:
+            out["timing"] = self.timing.summary()
+        return out
 
     def samples(self, count: int | None = None, path=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, q, xyz) of ``path`` (default the planned one) at ``count`` uniform s (default: the
@@ -59,10 +226,9 @@ class Result:
 
     def summary(self) -> dict:
         """The dict written to summary.json (plain JSON types)."""
-        p = self.problem
+        p, plan = self.problem, self.planned
         kin = kinematics(p.robot)
-        total_time = sum(start.solve_time_s for start in self.starts)
-        ratio = self.path_length_m / self.straight_line_m if self.straight_line_m > 0 else 1.0
+        ratio = plan.path_length_m / plan.straight_line_m if plan.straight_line_m > 0 else 1.0
         out = {
             "name": p.name,
             "status": self.status,
@@ -71,25 +237,25 @@ class Result:
             "robot_file": p.robot.notes.get("file"),  # as resolved from the problem file
             "metric": p.metric.name,
             "active": [j + 1 for j in p.active],
-            "start": p.start.tolist(),
-            "goal": p.goal.tolist(),
-            "start_position_m": np.asarray(kin.position(p.start)).ravel().tolist(),
-            "goal_position_m": np.asarray(kin.position(p.goal)).ravel().tolist(),
-            "straight_line_m": self.straight_line_m,
-            "path_length_m": self.path_length_m,
+            "start": plan.start.tolist(),
+            "goal": plan.goal.tolist(),
+            "start_position_m": np.asarray(kin.position(plan.start)).ravel().tolist(),
+            "goal_position_m": np.asarray(kin.position(plan.goal)).ravel().tolist(),
+            "straight_line_m": plan.straight_line_m,
+            "path_length_m": plan.path_length_m,
             "length_ratio": ratio,
-            "sqrt_energy": self.sqrt_energy,
-            "max_limit_violation_rad": self.max_limit_violation_rad,
-            "solve_time_s": total_time,
-            "iterations": self.chosen.iterations,
-            "solver_status": self.chosen.status,
-            "initial_guess": self.chosen.guess,
-            "starts_tried": len(self.starts),
-            "starts_converged": sum(start.success for start in self.starts),
-            "starts": [vars(start) for start in self.starts],
-            "collocation": {"intervals": p.intervals, "degree": p.degree,
-                            "regularization": p.regularization,
-                            "final_regularization": p.solved_regularization},
+            "sqrt_energy": plan.sqrt_energy,
+            "max_limit_violation_rad": plan.max_limit_violation_rad,
+            "solve_time_s": plan.solve_time_s,
+            "iterations": plan.chosen.iterations,
+            "solver_status": plan.chosen.status,
+            "initial_guess": plan.chosen.guess,
+            "starts_tried": len(plan.starts),
+            "starts_converged": sum(start.success for start in plan.starts),
+            "starts": [vars(start) for start in plan.starts],
+            "collocation": {"intervals": plan.intervals, "degree": plan.degree,
+                            "regularization": plan.regularization,
+                            "final_regularization": plan.final_regularization},
         }
         for key, target in (("start_target_m", p.start_position), ("goal_target_m", p.goal_position)):
             if target is not None:

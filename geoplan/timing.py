@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
+from .problem import PATH_TOLERANCE as SPLINE_TOLERANCE, Limits, TimingSettings  # noqa: F401 (public here too)
+from .trajectory import ConstantAcceleration, Trajectory
+
 SPLINE_KNOTS = 401      # evenly spaced samples of the path that the C2 spline interpolates first
-# [rad] default tolerance: knots are added where the spline strays further (see path_spline);
-# a spline that still strays further (MAX_KNOTS reached) says so in the message
-SPLINE_TOLERANCE = 1e-4
 SPLINE_ROUNDS, MAX_KNOTS = 16, 8001
 CHECK_FRACTIONS = np.array([0.125, 0.375, 0.625, 0.875])  # of a knot interval, where it is checked
 GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
@@ -53,66 +52,6 @@ STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
 
 
-@dataclass(frozen=True)
-class Limits:
-    """Joint limits for retiming: velocity [rad/s], acceleration [rad/s^2], torque [N m] or None."""
-
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    torque: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class TimingSettings:
-    """The ``timing`` section of a problem: limits, whether torques count, the output period."""
-
-    limits: Limits
-    torque: bool = False          # also limit joint torques by the robot's dynamics
-    sample_period: float = 0.01   # [s] between rows of trajectory.csv
-    path_tolerance: float = SPLINE_TOLERANCE  # [rad] how far the trajectory may stray from the path
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A retimed path: ``status`` "solved" or "failed"; on success, samples and dense evaluation."""
-
-    status: str
-    message: str
-    duration_s: float = float("nan")
-    times: np.ndarray | None = None      # (m,) at the sample period, last one at the duration [s]
-    positions: np.ndarray | None = None  # (m, n) [rad]
-    velocities: np.ndarray | None = None  # (m, n) [rad/s]
-    accelerations: np.ndarray | None = None  # (m, n) [rad/s^2]
-    max_velocity_ratio: float = float("nan")
-    max_acceleration_ratio: float = float("nan")
-    max_torque_ratio: float | None = None
-    path_deviation_rad: float = float("nan")  # largest |spline - path| the trajectory follows
-    path_tolerance_rad: float = SPLINE_TOLERANCE  # the deviation allowed
-    retime_time_s: float = 0.0
-    evaluate: object = None              # evaluate(t, order) -> (len(t), n), the dense trajectory
-
-    @property
-    def solved(self) -> bool:
-        return self.status == "solved"
-
-    limits: Limits | None = None
-
-    def summary(self) -> dict:
-        out = {"status": self.status, "message": self.message, "duration_s": self.duration_s,
-               "max_velocity_ratio": self.max_velocity_ratio,
-               "max_acceleration_ratio": self.max_acceleration_ratio,
-               "path_deviation_rad": self.path_deviation_rad,
-               "path_tolerance_rad": self.path_tolerance_rad, "retime_time_s": self.retime_time_s}
-        if self.max_torque_ratio is not None:
-            out["max_torque_ratio"] = self.max_torque_ratio
-        if self.limits is not None:
-            out["velocity_limits"] = self.limits.velocity.tolist()
-            out["acceleration_limits"] = self.limits.acceleration.tolist()
-            if self.limits.torque is not None:
-                out["torque_limits"] = self.limits.torque.tolist()
-        return out
-
-
 def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
            tolerance: float = SPLINE_TOLERANCE) -> Trajectory:
     """Time-optimal trajectory along ``path`` (callable q(s), s in [0, 1]) under ``limits``,
@@ -128,20 +67,12 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     clock = time.perf_counter()
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
     waypoints = path(s)
-    n = waypoints.shape[1]
     if np.abs(waypoints - waypoints[0]).max() <= STILL:  # start = goal: nothing to move
-        zeros = np.zeros((1, n))
-        return Trajectory("solved", "zero-length path", 0.0, np.zeros(1), waypoints[:1], zeros,
-                          zeros, 0.0, 0.0, 0.0 if limits.torque is not None else None,
-                          path_deviation_rad=0.0, path_tolerance_rad=tolerance,
-                          retime_time_s=time.perf_counter() - clock,
-                          evaluate=lambda t, order=0: np.repeat(
-                              waypoints[:1] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
-                          limits=limits)
-    spline, deviation = path_spline(path, waypoints, tolerance)
+        return _still(waypoints[0], limits, tolerance, clock)
+    spline, knots, deviation = path_spline(path, waypoints, tolerance)
     # The knots added where the path turns sharply are gridpoints too: q'' changes fast there.
-    short = np.flatnonzero(np.diff(spline.knots) < 0.99 / (SPLINE_KNOTS - 1))
-    grid = np.union1d(np.linspace(0, 1, GRIDPOINTS), spline.knots[np.union1d(short, short + 1)])
+    short = np.flatnonzero(np.diff(knots) < 0.99 / (SPLINE_KNOTS - 1))
+    grid = np.union1d(np.linspace(0, 1, GRIDPOINTS), knots[np.union1d(short, short + 1)])
     grid = _curvature_refined(spline, grid)
     for refinement in range(REFINEMENTS + 1):
         path_speed, reason = path_speeds(spline, grid, limits, torques)
@@ -155,13 +86,9 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         evaluate = ConstantAcceleration(spline, grid, path_speed)
         duration = evaluate.duration
         if not duration / sample_period < MAX_ROWS:  # also catches an infinite duration
-            slowest = int(np.argmin(path_speed[1:-1])) + 1
-            return Trajectory("failed", (
-                f"TOPP-RA: the time-optimal duration {duration:.3g} s would take more than {MAX_ROWS:,} "
-                f"samples of {sample_period:g} s; the path is slowest at s = {grid[slowest]:.3f} "
-                f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
-                f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)"),
-                path_tolerance_rad=tolerance, retime_time_s=time.perf_counter() - clock, limits=limits)
+            return Trajectory("failed", _too_long(spline, grid, path_speed, duration, sample_period),
+                              path_tolerance_rad=tolerance, retime_time_s=time.perf_counter() - clock,
+                              limits=limits)
         over, ratios, in_segment = _exceeded(evaluate, limits, torques, QUICK_CHECK)
         if not len(over):
             near = in_segment >= 1 - FINE_MARGIN  # (kind, segment)
@@ -196,13 +123,36 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         retime_time_s=time.perf_counter() - clock,
         evaluate=evaluate,
         limits=limits,
+        spline=spline,
+        knots=knots,
     )
 
 
+def _still(q: np.ndarray, limits: Limits, tolerance: float, clock: float) -> Trajectory:
+    """The trajectory of a path that does not move: one sample at q, duration 0."""
+    zeros = np.zeros((1, len(q)))
+    return Trajectory("solved", "zero-length path", 0.0, np.zeros(1), q[None, :], zeros, zeros,
+                      0.0, 0.0, 0.0 if limits.torque is not None else None,
+                      path_deviation_rad=0.0, path_tolerance_rad=tolerance,
+                      retime_time_s=time.perf_counter() - clock,
+                      evaluate=lambda t, order=0: np.repeat(
+                          q[None, :] if order == 0 else zeros, len(np.atleast_1d(t)), 0),
+                      limits=limits)
+
+
+def _too_long(spline, grid, path_speed, duration: float, sample_period: float) -> str:
+    """The message of a duration too long to sample, naming where the path is slowest."""
+    slowest = int(np.argmin(path_speed[1:-1])) + 1
+    return (f"TOPP-RA: the time-optimal duration {duration:.3g} s would take more than {MAX_ROWS:,} "
+            f"samples of {sample_period:g} s; the path is slowest at s = {grid[slowest]:.3f} "
+            f"(path speed {path_speed[slowest]:.2g} per s, |q''| up to "
+            f"{np.abs(spline(grid[slowest:slowest + 1], 2)).max():.3g} rad per unit s^2 there)")
+
+
 def path_spline(path, waypoints: np.ndarray | None = None,
-                tolerance: float = SPLINE_TOLERANCE) -> tuple[object, float]:
-    """(toppra's C2 cubic spline through samples of ``path``, its largest deviation from the path
-    [rad]), the knots in its ``knots``: SPLINE_KNOTS evenly spaced (their samples the
+                tolerance: float = SPLINE_TOLERANCE) -> tuple[object, np.ndarray, float]:
+    """(toppra's C2 cubic spline through samples of ``path``, its knots, its largest deviation
+    from the path [rad]): SPLINE_KNOTS knots evenly spaced (their samples the
     ``waypoints``, if given), then knot intervals quartered, with their neighbours, where the
     spline strays more than ``tolerance`` [rad] at 4 points between two knots (SPLINE_ROUNDS
     times at most, MAX_KNOTS in all). The trajectory follows this spline.
@@ -227,8 +177,7 @@ def path_spline(path, waypoints: np.ndarray | None = None,
             break
         s = _quartered(s, far)
         q = path(s)
-    spline.knots = s
-    return spline, float(strays.max())
+    return spline, s, float(strays.max())
 
 
 def _curvature_refined(spline, grid: np.ndarray) -> np.ndarray:
@@ -345,46 +294,42 @@ def _torque_constraint(torques, limit: np.ndarray):
     return VectorisedTorqueConstraint(None, np.column_stack([-limit, limit]), np.zeros(len(limit)))
 
 
-class ConstantAcceleration:
-    """q(t) along a path whose speed sdot(s) is given at gridpoints, with sddot constant between
-    them: toppra's "ParametrizeConstAccel" output, which keeps to the limits where its default
-    overshoots them, here vectorised. Called as evaluate(t, order) -> (len(t), n), t clipped to
-    [0, duration]."""
+def time_path(problem, path):
+    """The timing stage: ``path`` retimed under the problem's ``timing`` section, as a
+    result.Timing with the checks of the spline the trajectory follows (joint limits, and
+    clearance with obstacles) when it is solved."""
+    from .result import Timing
 
-    def __init__(self, path, s: np.ndarray, speed: np.ndarray):
-        self.path, self.s, self.speed = path, s, speed
-        ds = np.diff(s)
-        self.accel = (speed[1:] ** 2 - speed[:-1] ** 2) / (2 * ds)     # sddot on each segment
-        # A segment at rest at both ends takes forever: retime reports that duration as a failure.
-        with np.errstate(divide="ignore"):
-            self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
-        self.duration = float(self.t[-1])
+    trajectory = retime_for(problem, path)
+    if not trajectory.solved:
+        return Timing(trajectory)
+    return Timing(trajectory, *trajectory_checks(problem, trajectory))
 
-    def check_states(self, per_segment: int, positions: bool,
-                     segments: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-        """(segment, q or None, qd, qdd) at ``per_segment`` evenly spaced s in each of ``segments``
-        (default every grid segment, and the end): sdot^2 = sdot_i^2 + 2 sddot (s - s_i) there
-        [rad, rad/s, rad/s^2]."""
-        last = len(self.accel) - 1
-        chosen = np.arange(last + 1) if segments is None else segments
-        segment = np.repeat(chosen, per_segment)
-        fractions = np.tile(np.arange(per_segment) / per_segment, len(chosen))
-        s = self.s[segment] + np.diff(self.s)[segment] * fractions
-        if segments is None:
-            segment, s = np.append(segment, last), np.append(s, self.s[-1])
-        u = self.accel[segment]
-        sd = np.sqrt(np.maximum(self.speed[segment] ** 2 + 2 * u * (s - self.s[segment]), 0.0))[:, None]
-        d1, d2 = self.path(s, 1), self.path(s, 2)
-        return segment, self.path(s) if positions else None, d1 * sd, d2 * sd**2 + d1 * u[:, None]
 
-    def __call__(self, t, order: int = 0) -> np.ndarray:
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
-        dt, u = t - self.t[i], self.accel[i]
-        s = self.s[i] + dt * self.speed[i] + 0.5 * dt**2 * u
-        if order == 0:
-            return self.path(s)
-        sd = (self.speed[i] + dt * u)[:, None]
-        if order == 1:
-            return self.path(s, 1) * sd
-        return self.path(s, 2) * sd**2 + self.path(s, 1) * u[:, None]
+def retime_for(problem, path) -> Trajectory:
+    """:func:`retime` of ``path`` under the problem's ``timing`` section (torques by the robot's dynamics)."""
+    settings = problem.timing
+    if settings.torque:
+        from .dynamics import dynamics
+        torques = dynamics(problem.robot).torques
+    else:
+        torques = None
+    return retime(path, settings.limits, settings.sample_period, torques, settings.path_tolerance)
+
+
+def trajectory_checks(problem, trajectory: Trajectory) -> tuple[float, float | None]:
+    """(largest excursion beyond a joint limit [rad], smallest clearance of any link sphere [m]
+    or None without obstacles) along the spline a solved ``trajectory`` follows, at 20 samples
+    per mesh interval and at every knot of the spline and midpoint between two. Where the path
+    rides a joint limit the spline may overshoot it."""
+    from .collision import clearance
+    from .measures import dense_samples, limit_excess
+
+    if trajectory.spline is None:  # a path that does not move
+        q = trajectory.positions
+    else:
+        knots = trajectory.knots
+        q = trajectory.spline(np.union1d(dense_samples(problem.intervals),
+                                         np.append(knots, knots[:-1] + np.diff(knots) / 2)))
+    gap = None if problem.obstacles is None else float(clearance(problem.robot, problem.obstacles, q).min())
+    return limit_excess(problem.robot, q), gap

@@ -94,7 +94,7 @@ def test_five_active_joints_are_polished_to_1e_6_in_few_iterations(monkeypatch):
     monkeypatch.setattr(CollocationNLP, "solve", counted)
     problem = geoplan.load_problem(ROOT / "problems" / "youbot_grasp_point.yaml")
     result = geoplan.plan(replace(problem, compare=(), timing=None))
-    assert result.problem.final_regularization == POLISHED_REGULARIZATION == 1e-6
+    assert result.planned.final_regularization == POLISHED_REGULARIZATION == 1e-6
     assert abs(result.path_length_m / result.straight_line_m - 1) <= 1e-10
     assert len(iterations) == 1 and iterations[0] <= 30, iterations
 

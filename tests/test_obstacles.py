@@ -157,22 +157,22 @@ def test_the_active_set_plan_is_the_whole_nlps(monkeypatch):
     barrier strategies on the whole NLP gave paths 1.2e-5 rad apart, of equal length to 1e-10)."""
     from dataclasses import replace
 
-    from geoplan import planner
+    from geoplan import avoidance
     from geoplan.collision import Obstacles
 
     problem = replace(geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml"),
                       obstacles=Obstacles(np.array([[0.2064, 0.0749, 0.1505]]), np.array([0.016]), -0.1))
-    rounds, solve_active = [], planner._solve_active
+    rounds, solve_active = [], avoidance.solve_active
 
     def counted(*args):
         solves = solve_active(*args)
         rounds.append(len(solves))
         return solves
 
-    monkeypatch.setattr(planner, "_solve_active", counted)
+    monkeypatch.setattr(avoidance, "solve_active", counted)
     active = geoplan.plan(problem)
     assert active.solved and max(rounds) >= 2
-    monkeypatch.setattr(planner, "ACTIVE_DISTANCE", np.inf)
+    monkeypatch.setattr(avoidance, "ACTIVE_DISTANCE", np.inf)
     whole = geoplan.plan(problem)
     assert whole.solved and max(rounds[-2:]) == 1
     assert abs(active.path_length_m / whole.path_length_m - 1) <= 1e-9
@@ -192,7 +192,7 @@ def test_obstacle_avoidance_through_redundancy_is_polished():
     doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
     doc.update(active=[1, 2, 3, 4, 5], compare=[], collocation={"intervals": 50})
     result = geoplan.plan(geoplan.problem_from_dict(doc))
-    assert result.solved and result.problem.final_regularization == POLISHED_REGULARIZATION
+    assert result.solved and result.planned.final_regularization == POLISHED_REGULARIZATION
     assert result.extras["obstacles"]["min_clearance_m"] >= 0.0
 
 
@@ -201,14 +201,14 @@ def test_the_retimed_trajectory_is_checked_against_the_obstacles_too(monkeypatch
     path, so its clearance is checked on its own: on youbot_obstacle it is the path's to 1e-6 m
     (the spline strays 4e-6 rad). A trajectory that entered an obstacle (here by a stand-in
     clearance of -2 mm) fails the plan, and the message names the tolerance to tighten."""
-    from geoplan import planner
+    from geoplan import timing
 
     doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
     doc["timing"] = {}
     result = geoplan.plan(geoplan.problem_from_dict(doc))
     block = result.summary()["obstacles"]
     assert result.solved and abs(block["trajectory_min_clearance_m"] - block["min_clearance_m"]) <= 1e-6
-    monkeypatch.setattr(planner, "trajectory_checks", lambda problem, trajectory: (0.0, -0.002))
+    monkeypatch.setattr(timing, "trajectory_checks", lambda problem, trajectory: (0.0, -0.002))
     failed = geoplan.plan(geoplan.problem_from_dict(doc))
     assert failed.status == "failed" and "timing.path_tolerance" in failed.message
     assert failed.summary()["obstacles"]["trajectory_min_clearance_m"] == -0.002

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from geoplan.collocation import gauss_legendre
-from geoplan.path import BezierPath
+from geoplan.path import BezierPath, gauss_legendre
 
 
 def cubic(s):

@@ -139,9 +139,8 @@ def test_geodesic_residual_is_small_and_shrinks():
     """Residual of eq. 1 on the collocation path <= 1e-5 at 50 intervals, decreasing with N."""
     residuals = []
     for n in (25, 50, 100):
-        result = geoplan.plan(geoplan.problem_from_dict(
-            paper_document(collocation={"intervals": n}, compare=[])))
-        residuals.append(geodesic_residual(result.problem, result.path))
+        problem = geoplan.problem_from_dict(paper_document(collocation={"intervals": n}))
+        residuals.append(geodesic_residual(problem, geoplan.plan_path(problem)))
     assert residuals[1] <= 1e-5
     assert residuals[0] > residuals[1] > residuals[2]
 

@@ -79,10 +79,10 @@ def test_the_trajectory_follows_the_path(name, monkeypatch):
 
     result = geoplan.plan(replace(geoplan.load_problem(ROOT / "problems" / f"{name}.yaml"), compare=()))
     traj = result.trajectory
-    knots = traj.evaluate.path.knots
+    knots = traj.knots
     s = np.concatenate([np.linspace(0, 1, 200001),
                         between_knots(knots)])
-    dense = np.abs(traj.evaluate.path(s) - result.path(s)).max()
+    dense = np.abs(traj.spline(s) - result.path(s)).max()
     assert dense <= 1.1e-4 and abs(traj.path_deviation_rad - dense) <= 0.01 * dense
     assert traj.summary()["path_deviation_rad"] == traj.path_deviation_rad
     assert "strays" not in traj.message
@@ -90,7 +90,7 @@ def test_the_trajectory_follows_the_path(name, monkeypatch):
         assert traj.path_deviation_rad <= 1e-9 and len(knots) == timing.SPLINE_KNOTS
     else:
         monkeypatch.setattr(timing, "MAX_KNOTS", timing.SPLINE_KNOTS)
-        capped = geoplan.planner.retime_problem_path(result.problem, result.path)
+        capped = geoplan.timing.retime_for(result.problem, result.path)
         assert capped.path_deviation_rad > 1e-3 and "strays from the path by up to" in capped.message
 
 
@@ -105,9 +105,9 @@ def test_a_looser_path_tolerance_cuts_the_sharp_turns_and_is_faster():
     doc["timing"] = {"path_tolerance": 1e-2}
     loose = geoplan.plan(geoplan.problem_from_dict(dict(doc, compare=[])))
     traj, limits = loose.trajectory, loose.problem.timing.limits
-    knots = traj.evaluate.path.knots
+    knots = traj.knots
     s = between_knots(knots)
-    assert traj.solved and 1e-3 < np.abs(traj.evaluate.path(s) - loose.path(s)).max() <= 1.1e-2
+    assert traj.solved and 1e-3 < np.abs(traj.spline(s) - loose.path(s)).max() <= 1.1e-2
     assert traj.duration_s < 0.95 * tight.trajectory.duration_s
     assert max(resampled_ratios(traj, limits)) <= 1.005
     assert traj.summary()["path_tolerance_rad"] == 1e-2 and tight.trajectory.summary()["path_tolerance_rad"] == 1e-4
@@ -119,8 +119,8 @@ def test_the_trajectorys_overshoot_of_a_joint_limit_is_reported():
     independent check on 64 points per knot interval finds it (to 5 %), within the path
     tolerance (6e-6 rad here; at most 4e-5 on 41 random youBot paths)."""
     result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / "youbot_joint_limit.yaml"))
-    reported, spline = result.summary()["timing"]["max_limit_violation_rad"], result.trajectory.evaluate.path
-    s = between_knots(spline.knots)
+    reported, spline = result.summary()["timing"]["max_limit_violation_rad"], result.trajectory.spline
+    s = between_knots(result.trajectory.knots)
     q = spline(s)
     dense = max(0.0, np.max(YOUBOT.lower - q), np.max(q - YOUBOT.upper))
     assert result.summary()["max_limit_violation_rad"] == 0.0
@@ -164,7 +164,7 @@ def test_limits_hold_on_random_problems(monkeypatch):
         assert result.solved
         assert max(resampled_ratios(result.trajectory, result.problem.timing.limits)) <= 1.005
     monkeypatch.setattr(timing, "REFINEMENTS", 0)
-    unrefined = [max(resampled_ratios(geoplan.planner.retime_problem_path(r.problem, r.path),
+    unrefined = [max(resampled_ratios(geoplan.timing.retime_for(r.problem, r.path),
                                       r.problem.timing.limits)) for r in results]
     assert sum(ratio > 1.005 for ratio in unrefined) >= 5
 
