@@ -168,9 +168,9 @@ def test_arc_length_is_pose_translation_part():
 def test_energy_from_the_embedding_is_the_metric_one(metric, active):
     """Collocation's energy at a point, its gradient and its Hessian in (q_a, v), built from the
     metric's embedding equal those built from G, at 50 random states (1e-13 relative)."""
-    from geoplan.collocation import _point_functions
+    from geoplan.collocation.energy import point_functions
 
-    fast, plain = _point_functions(YOUBOT, metric, active), _point_functions(YOUBOT, MatrixOnly(metric), active)
+    fast, plain = point_functions(YOUBOT, metric, active), point_functions(YOUBOT, MatrixOnly(metric), active)
     rng = np.random.default_rng(7)
     k = len(active)
     for _ in range(50):

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,7 +175,7 @@ def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
                 nlp.solve(problem.start, problem.goal, guess, problem.regularization)
             except KeyboardInterrupt as error:
                 where = traceback.extract_tb(error.__traceback__)[-1]
-                if where.filename.endswith("collocation.py") and where.line.startswith("raise KeyboardInterrupt"):
+                if Path(where.filename).parts[-2:] == ("collocation", "nlp.py") and where.line.startswith("raise KeyboardInterrupt"):
                     break
             finally:
                 signal.setitimer(signal.ITIMER_REAL, 0)

@@ -1,0 +1,385 @@
+"""The collocation NLP of one robot, metric, set of active joints and mesh, and its IPOPT solves.
+
+The transcription: minimise the path energy E = int_0^1 q_a'^T (G(q) + eps I) q_a' ds over C0
+piecewise polynomials of degree d on N uniform intervals, with q_a(0) = start and q_a(1) = goal.
+The energy is integrated by Gauss-Legendre quadrature with d + QUADRATURE_EXTRA points per
+interval (see .energy). The polynomials are written in the Bernstein (Bezier) basis and their
+control points carry the joint limits as plain bounds: by the convex hull property the path then
+stays inside the limits everywhere, not only at the nodes (slightly conservative where a limit is
+active).
+
+eps is a tiny joint-space regularisation that keeps the problem well posed where G is singular
+(the end-effector on the joint-1 axis); it is a parameter of the NLP, like start and goal, so one
+built NLP serves every problem with the same robot, metric, active joints and mesh.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import sys
+from dataclasses import dataclass
+from functools import cache, cached_property, lru_cache
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from ..collision import link_spheres
+from ..path import BezierPath, gauss_legendre
+from ..robot import Robot
+from .constraints import clearance_functions, end_functions
+from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
+from .sparsity import (block_scatter, check_points, clearance_maps, hessian_scatter, sparse_constant,
+                       sparse_map)
+
+IPOPT_OPTIONS = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.tol": 1e-12,
+    "ipopt.acceptable_tol": 1e-9,
+    "ipopt.max_iter": 500,
+    "ipopt.bound_relax_factor": 0.0,  # never step outside a joint limit, not even by 1e-8
+    "ipopt.mu_strategy": "monotone",
+    "ipopt.mu_init": 1e-6,            # starts are good guesses: begin near the solution
+    # The options below change no iterate that we have seen and make each iteration cheaper.
+    "ipopt.mumps_scaling": 0,         # MUMPS's scalings of the KKT matrix
+    "ipopt.mumps_permuting_scaling": 0,
+    "ipopt.fixed_variable_treatment": "make_parameter_nodual",  # the fixed ends' multipliers are unused
+    # MUMPS's default 1000 % workspace headroom made every factorization of an obstacle problem's
+    # KKT system allocate and clear pages (IPOPT enlarges it if ever too small).
+    "ipopt.mumps_mem_percent": 100,
+    "ipopt.min_refinement_steps": 0,  # IPOPT still refines a linear solve whose residual is large
+    "ipopt.fast_step_computation": "yes",
+    # Each barrier problem is solved to 100 mu instead of 10 mu before mu falls (tol, the final
+    # test, is unchanged): fewer iterations to the same minima.
+    "ipopt.barrier_tol_factor": 100,
+    "print_time": False,
+    "record_time": True,
+    "calc_lam_x": False,              # multipliers are not used: saves a gradient of the graph
+    "calc_lam_p": False,
+}
+# With obstacles the start is not near the solution in its thousands of clearance rows: IPOPT's
+# adaptive barrier takes far fewer iterations there than the monotone one from 1e-6. Not from a
+# solution at a larger regularisation (solve's ``warm``), where the adaptive barrier stalled.
+OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
+EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
+
+
+@dataclass(frozen=True)
+class CollocationSolution:
+    """What IPOPT returned: the full-configuration path and the solver's own account."""
+
+    path: BezierPath        # full configuration, inactive joints included
+    success: bool
+    status: str             # IPOPT's return status
+    iterations: int
+    solve_time_s: float     # IPOPT's wall time [s]
+    objective: float        # discrete energy, regularisation included
+
+
+class CollocationNLP:
+    """The parametric NLP for one robot, metric, set of active joints and mesh (see :func:`build_nlp`).
+
+    The energy is a weighted sum over the quadrature's Gauss points of phi(q, v) =
+    v^T (G(q) + eps I) v, each point's (q_a, v) linear in the control points. Its gradient and
+    Hessian are assembled from one compiled per-interval function (value, gradient, Hessian in
+    the interval's d + 1 control points) mapped over the intervals: the Hessian's nonzeros are
+    the sum of these overlapping dense blocks, a fixed sparse map. This costs a fraction of
+    CasADi's Hessian of the whole expression, to build and to evaluate.
+
+    Its parameter vector p is (start, goal, eps, targets (3, 2), obstacles (4, m), floor, margin).
+    The constraint rows are the Cartesian ends' (3 each) and the clearance rows: condition i
+    (a link sphere and an obstacle or the floor) at check point c is row i + n_conditions c, all
+    of them or only ``rows`` (an active set, see avoidance.solve_active).
+    """
+
+    def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
+                 free_ends: tuple[bool, bool] = (False, False), obstacles: tuple[int, bool] = (0, False),
+                 rows: tuple[int, ...] | None = None):
+        self.robot, self.metric, self.active = robot, metric, tuple(active)
+        self.free_ends = tuple(free_ends)
+        self.obstacle_structure = tuple(obstacles)
+        self.intervals, self.degree = intervals, degree
+        self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
+        self.columns = intervals * degree + 1
+        n_obstacles, with_floor = self.obstacle_structure
+        self.n_conditions = link_spheres(robot)[1] * (n_obstacles + with_floor)
+        self.check_points = len(check_points(intervals, degree)[1])
+        every_row = np.arange(self.n_conditions * self.check_points)
+        self.rows = every_row if rows is None else np.asarray(rows, dtype=int)
+        self.obstacle_constraints = len(self.rows) if self.n_conditions else 0
+        sym = self._symbols()
+        energy, grad, energy_hessian = self._energy_terms(sym)
+        constraints, jacobians, hessians = self._end_rows(sym)
+        for parts, more in zip((constraints, jacobians, hessians), self._clearance_rows(sym, rows is not None)):
+            parts.extend(more)
+        options = dict(IPOPT_OPTIONS, **(OBSTACLE_OPTIONS if self.n_conditions else {}))
+        x, p = sym.x, sym.p
+        options["grad_f"] = ca.Function("grad_f", [x, p], [energy, grad])
+        options["hess_lag"] = ca.Function("hess_lag", [x, p, sym.lam_f, sym.lam_g],
+                                          [sym.lam_f * energy_hessian + sum(hessians)])
+        self.problem_definition = {"x": x, "p": p, "f": energy}
+        if constraints:
+            self.problem_definition["g"] = ca.vertcat(*constraints)
+            options["jac_g"] = ca.Function("jac_g", [x, p], [self.problem_definition["g"],
+                                                             ca.vertcat(*jacobians)])
+        self.options = options
+        self._joint_solvers = {}
+        lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
+        self._lbx = np.repeat(lower[:, None], self.columns, axis=1)
+        self._ubx = np.repeat(upper[:, None], self.columns, axis=1)
+
+    def _symbols(self) -> SimpleNamespace:
+        """The NLP's symbols: variables x = vec(control), parameters p and multipliers."""
+        n, k = self.robot.dof, len(self.active)
+        sym = SimpleNamespace(control=ca.MX.sym("control", k, self.columns), start=ca.MX.sym("start", n),
+                              goal=ca.MX.sym("goal", n), eps=ca.MX.sym("eps"), targets=ca.MX.sym("targets", 3, 2),
+                              obstacles=ca.MX.sym("obstacles", 4, max(self.obstacle_structure[0], 1)),
+                              floor=ca.MX.sym("floor"), margin=ca.MX.sym("margin"), lam_f=ca.MX.sym("lam_f"))
+        sym.x = ca.vec(sym.control)
+        sym.p = ca.vertcat(sym.start, sym.goal, sym.eps, ca.vec(sym.targets), ca.vec(sym.obstacles),
+                           sym.floor, sym.margin)
+        sym.lam_g = ca.MX.sym("lam_g", 3 * sum(self.free_ends) + self.obstacle_constraints)
+        sym.pattern = hessian_scatter(k, self.degree, self.intervals)[1]  # the Hessian's upper triangle
+        return sym
+
+    def _energy_terms(self, sym) -> tuple:
+        """(energy, its gradient in x, its Hessian's upper triangle) from the compiled interval functions."""
+        k, d, intervals = len(self.active), self.degree, self.intervals
+        tau = gauss_legendre(d + QUADRATURE_EXTRA)[0]
+        h = 1.0 / intervals
+        s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
+        value_of, gradient_of, hessian_of = interval_functions(self.robot, self.metric, self.active, d)
+        blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
+        args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points),
+                ca.repmat(sym.eps, 1, intervals), ca.DM.ones(1, intervals) * h)
+        energy = ca.sum2(value_of.map(intervals)(*args))
+        # Each interval's gradient (k, d + 1) added into the control columns it uses.
+        gather = sparse_map(blocks, np.arange(len(blocks)), np.ones(len(blocks)), (self.columns, len(blocks)))
+        grad = ca.vec(ca.mtimes(gradient_of.map(intervals)(*args), gather.T))
+        scatter = hessian_scatter(k, d, intervals)[0]
+        hess = ca.MX(sym.pattern, ca.mtimes(scatter, ca.vec(hessian_of.map(intervals)(*args))))
+        return energy, grad, hess
+
+    def _end_rows(self, sym) -> tuple[list, list, list]:
+        """(constraints, Jacobians, Hessian terms) of the free ends: each puts the tool at its target."""
+        k = len(self.active)
+        end_position, end_hessian = end_functions(self.robot, self.active)
+        constraints, jacobians, hessians = [], [], []
+        for end, (column, fixed) in enumerate(((0, sym.start), (self.columns - 1, sym.goal))):
+            if not self.free_ends[end]:
+                continue
+            rest_end = fixed[list(self.inactive)] if self.inactive else ca.MX(0, 1)
+            constraints.append(end_position(sym.control[:, column], rest_end) - sym.targets[:, end])
+            jacobians.append(ca.jacobian(constraints[-1], sym.x))
+            lam = sym.lam_g[3 * (len(constraints) - 1): 3 * len(constraints)]
+            block = end_hessian(sym.control[:, column], rest_end, lam)
+            hessians.append(ca.MX(sym.pattern, ca.mtimes(block_scatter(sym.pattern, k * column, k), ca.vec(block))))
+        return constraints, jacobians, hessians
+
+    def _clearance_rows(self, sym, subset: bool) -> tuple[list, list, list]:
+        """(constraints, Jacobians, Hessian terms) of the clearance rows imposed (``subset``: only
+        ``self.rows``), at every mesh node and Gauss point; sets ``_clearances``, all of them."""
+        if not self.n_conditions:
+            return [], [], []
+        k, d, intervals, n_conditions = len(self.active), self.degree, self.intervals, self.n_conditions
+        clear_value, clear_jacobian, clear_hessian, entries = clearance_functions(
+            self.robot, self.active, *self.obstacle_structure)
+        check_value, s_check = check_points(intervals, d)
+        m = len(s_check)
+        q_check = ca.mtimes(sym.control, sparse_constant(check_value))
+        rest_check = moving_linearly(sym.start, sym.goal, self.inactive, s_check)
+        shared = (ca.repmat(ca.vec(sym.obstacles), 1, m), ca.repmat(sym.floor, 1, m), ca.repmat(sym.margin, 1, m))
+        every = ca.vec(clear_value.map(m)(q_check, rest_check, *shared))
+        self._clearances = ca.Function("clearances", [sym.x, sym.p], [every])
+        if not len(self.rows):
+            return [], [], []
+        kept = self.rows.tolist()
+        spread, jacobian_pattern, value_scatter = clearance_maps(k, d, intervals, n_conditions, entries)
+        per_check = clear_jacobian.map(m)(q_check, rest_check, *shared)
+        jacobian = ca.MX(jacobian_pattern, ca.mtimes(spread, ca.vec(per_check)))
+        lam = sym.lam_g[3 * sum(self.free_ends):]
+        if subset:  # the multipliers of the rows left out are 0
+            lam = ca.mtimes(sparse_map(self.rows, np.arange(len(kept)), np.ones(len(kept)),
+                                       (n_conditions * m, len(kept))), lam)
+        blocks = clear_hessian.map(m)(q_check, rest_check, *shared, ca.reshape(lam, n_conditions, m))
+        hessian = ca.MX(sym.pattern, ca.mtimes(value_scatter, ca.vec(blocks)))
+        return ([every[kept] if subset else every], [jacobian[kept, :] if subset else jacobian], [hessian])
+
+    def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
+              regularization: float, targets: np.ndarray | None = None,
+              obstacles=None, margin: float = 0.0, exact_guess: bool = False,
+              warm: bool = False) -> CollocationSolution:
+        """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
+
+        A free end (see ``free_ends``) ignores the active joints of its configuration and puts
+        the tool at its column of ``targets`` (3, 2) [m] instead; its inactive joints stay given.
+        ``obstacles`` (a collision.Obstacles of this NLP's structure) must clear every link sphere
+        by ``margin`` [m] at every mesh node and Gauss point. ``exact_guess``: the guess solves
+        the problem up to rounding (the straight line's IK, for arc length), so IPOPT's barrier
+        starts at EXACT_GUESS_MU instead of 1e-6 (the paper example: 2 iterations instead of 3).
+        ``warm``: the guess is the solution of a nearby problem (a larger regularisation), so the
+        monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS).
+        """
+        solver = (self._exact_guess_solver if exact_guess else self._warm_solver if warm
+                  else self.solver)
+        a = list(self.active)
+        lbx, ubx = self._bounds(start, goal)
+        x0 = np.clip(guess.control[a], lbx, ubx)
+        ends = 3 * sum(self.free_ends)
+        params = self._parameters(start, goal, regularization, targets, obstacles, margin)
+        lbg = np.zeros(ends + self.obstacle_constraints)
+        ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
+        out, stats = self._call(solver, x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
+                                ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+        return self._solution(np.asarray(out["x"]).ravel(), start, goal, guess, stats, float(out["f"]))
+
+    def solve_many(self, start: np.ndarray, goal: np.ndarray, guesses: list, regularization: float,
+                   targets: np.ndarray | None = None) -> list[CollocationSolution]:
+        """Solve from each of ``guesses`` at once: one IPOPT solve of the NLP of as many
+        independent copies (their Hessian block-diagonal), sharing IPOPT's work per iteration.
+        The copies share its step lengths, barrier and status, so each may end in another local
+        minimum than its own solve would (17 of 420 coarse starts of 60 random problems, lower
+        or higher; as planner starts, on 300 other random problems the best minimum known was
+        reached as often, in 201, and the mean excess over it fell from 3.0e-4 to 2.6e-4).
+        Every solution reports the shared status and iterations and an equal share of
+        the time. Without constraints only (no free end, no obstacle); otherwise, or if the
+        joint solve fails, the guesses are solved one by one (``targets``: see solve)."""
+        def one_by_one():
+            return [self.solve(start, goal, guess, regularization, targets) for guess in guesses]
+
+        if len(guesses) < 2 or "g" in self.problem_definition:
+            return one_by_one()
+        a, count = list(self.active), len(guesses)
+        lbx, ubx = self._bounds(start, goal)
+        x0 = np.concatenate([np.clip(guess.control[a], lbx, ubx).ravel(order="F") for guess in guesses])
+        params = self._parameters(start, goal, regularization, None, None, 0.0)
+        lower, upper = np.tile(lbx.ravel(order="F"), count), np.tile(ubx.ravel(order="F"), count)
+        out, stats = self._call(self._joint_solver(count), x0=x0, p=params, lbx=lower, ubx=upper)
+        if not stats["success"]:
+            return one_by_one()
+        share = dict(stats, t_wall_total=stats["t_wall_total"] / count)
+        blocks = np.asarray(out["x"]).reshape(count, -1)
+        energies = np.asarray(self._energy.map(count)(blocks.T, params)).ravel()
+        return [self._solution(x, start, goal, guess, share, float(energy))
+                for x, guess, energy in zip(blocks, guesses, energies)]
+
+    def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The active joints' bounds (k, columns): the limits, the fixed ends pinned [rad]."""
+        a = list(self.active)
+        lbx, ubx = self._lbx.copy(), self._ubx.copy()
+        if not self.free_ends[0]:
+            lbx[:, 0] = ubx[:, 0] = start[a]
+        if not self.free_ends[1]:
+            lbx[:, -1] = ubx[:, -1] = goal[a]
+        return lbx, ubx
+
+    @staticmethod
+    def _call(solver, **arguments) -> tuple[dict, dict]:
+        """(outputs, stats) of one IPOPT solve; a Ctrl-C inside it is raised again."""
+        with contextlib.redirect_stderr(io.StringIO()) as said:  # CasADi writes through sys.stderr
+            out = solver(**arguments)
+        if "KeyboardInterruptException" in said.getvalue():
+            raise KeyboardInterrupt  # Ctrl-C inside IPOPT: CasADi stopped the solve and ate it
+        sys.stderr.write(said.getvalue())
+        return out, solver.stats()
+
+    def _solution(self, x: np.ndarray, start, goal, guess: BezierPath, stats: dict,
+                  objective: float) -> CollocationSolution:
+        """The CollocationSolution of IPOPT's x (the active joints' control points)."""
+        a = list(self.active)
+        control = np.empty((self.robot.dof, self.columns))
+        control[a] = x.reshape((len(a), self.columns), order="F")
+        for j in self.inactive:
+            control[j] = np.linspace(start[j], goal[j], self.columns)
+        if not np.all(np.isfinite(control)):  # a diverged iterate: keep a finite path
+            control = guess.control.copy()
+        return CollocationSolution(
+            path=BezierPath(control, self.degree),
+            success=bool(stats["success"]),
+            status=str(stats["return_status"]),
+            iterations=int(stats["iter_count"]),
+            solve_time_s=float(stats["t_wall_total"]),
+            objective=objective,
+        )
+
+    def _joint_solver(self, count: int):
+        """IPOPT on ``count`` independent copies of this NLP (see solve_many), built once."""
+        if count not in self._joint_solvers:
+            x, p = self.problem_definition["x"], self.problem_definition["p"]
+            n = x.numel()
+            xs = ca.MX.sym("x", n * count)
+            ps, lam_f, lam_g = ca.MX.sym("p", p.numel()), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
+            copies = ca.vertsplit(xs, list(range(0, n * count + 1, n)))
+            values, gradients = zip(*(self.options["grad_f"](c, ps) for c in copies))
+            hessian = ca.diagcat(*(self.options["hess_lag"](c, ps, lam_f, lam_g) for c in copies))
+            options = dict(self.options,
+                           grad_f=ca.Function("grad_f", [xs, ps], [sum(values), ca.vertcat(*gradients)]),
+                           hess_lag=ca.Function("hess_lag", [xs, ps, lam_f, lam_g], [hessian]))
+            problem = {"x": xs, "p": ps, "f": sum(self._energy(c, ps) for c in copies)}
+            self._joint_solvers[count] = ca.nlpsol(f"geodesic_{count}", "ipopt", problem, options)
+        return self._joint_solvers[count]
+
+    @cached_property
+    def _energy(self) -> ca.Function:
+        """(x, p) -> the NLP's objective."""
+        return ca.Function("energy", [self.problem_definition["x"], self.problem_definition["p"]],
+                           [self.problem_definition["f"]])
+
+    @cached_property
+    def solver(self):
+        return ca.nlpsol("geodesic", "ipopt", self.problem_definition, self.options)
+
+    @cached_property
+    def _warm_solver(self):
+        if not self.obstacle_structure[0] and not self.obstacle_structure[1]:
+            return self.solver  # the same options
+        options = dict(self.options, **{key: IPOPT_OPTIONS[key] for key in OBSTACLE_OPTIONS})
+        return ca.nlpsol("geodesic_warm", "ipopt", self.problem_definition, options)
+
+    @cached_property
+    def _exact_guess_solver(self):
+        options = dict(self.options, **{"ipopt.mu_init": EXACT_GUESS_MU})
+        return ca.nlpsol("geodesic_exact_guess", "ipopt", self.problem_definition, options)
+
+    def _parameters(self, start, goal, regularization: float, targets, obstacles,
+                    margin: float) -> np.ndarray:
+        """The NLP's parameter vector p."""
+        targets = np.zeros((3, 2)) if targets is None else np.asarray(targets, dtype=float)
+        obstacle_par = np.zeros((4, max(self.obstacle_structure[0], 1)))
+        floor = 0.0
+        if obstacles is not None:
+            obstacle_par[:, :len(obstacles.radii)] = np.vstack([obstacles.centers.T, obstacles.radii])
+            floor = obstacles.floor if obstacles.floor is not None else 0.0
+        return np.concatenate([start, goal, [regularization], targets.ravel(order="F"),
+                               obstacle_par.ravel(order="F"), [floor, margin]])
+
+    def clearances(self, start: np.ndarray, goal: np.ndarray, path: BezierPath, obstacles,
+                   margin: float = 0.0) -> np.ndarray:
+        """Every clearance condition at the check points of ``path`` (this mesh) less ``margin``
+        [m], in the order of the constraint rows (an NLP with obstacles only)."""
+        x = path.control[list(self.active)].ravel(order="F")
+        params = self._parameters(start, goal, 0.0, None, obstacles, margin)
+        return np.asarray(self._clearances(x, params)).ravel()
+
+    def resample(self, path) -> BezierPath:
+        """``path`` (any callable path) as a Bezier path on this mesh, interpolating it."""
+        s = np.linspace(0.0, 1.0, self.columns)
+        return BezierPath.from_samples(path(s), self.degree)
+
+
+@cache
+def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
+              free_ends: tuple[bool, bool] = (False, False),
+              obstacles: tuple[int, bool] = (0, False)) -> CollocationNLP:
+    """The NLP for this robot, metric, active joints, mesh, Cartesian ends and number of
+    obstacles (and floor), built once and then reused for every start, goal and obstacle place."""
+    return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles)
+
+
+@lru_cache(maxsize=16)
+def subset_nlp(nlp: CollocationNLP, rows: tuple[int, ...]) -> CollocationNLP:
+    """``nlp`` with only the clearance ``rows`` imposed (an active set); the last few are kept."""
+    return CollocationNLP(nlp.robot, nlp.metric, nlp.active, nlp.intervals, nlp.degree, nlp.free_ends,
+                          nlp.obstacle_structure, rows)
