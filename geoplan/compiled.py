@@ -32,11 +32,9 @@ import casadi as ca
 import numpy as np
 
 FLAGS = ("-O2", "-shared", "-fPIC")
-# Generated sources this long (the interval functions and the integrator's sensitivity step of
-# the full-pose and kinetic-energy metrics, 1.2-1.5 MB) are compiled at -O1, where -O2 took
-# twice as long for the same code: the first run of youbot_pose took 30 s instead of 50 (the same
-# hour), and planning it with its shooting ran the same instructions (2893 against 2895 million,
-# valgrind). The paper example's sources (0.2-0.4 MB) ran 2.9 % more at -O1: they keep -O2.
+# Generated sources this long (the full-pose and kinetic-energy metrics' interval functions and
+# sensitivity steps) are compiled at -O1: -O2 took twice as long to compile them and ran the
+# same instructions. Smaller sources, such as the paper example's, run faster at -O2.
 LARGE_SOURCE, LARGE_FLAGS = 1_000_000, ("-O1", "-shared", "-fPIC")
 _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
 
@@ -86,8 +84,8 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
         loops = [_BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions]
         return generator.dump() + "".join(loops) + extra_source
 
-    # The key: what determines the C source. The functions' serialisation takes a third of the
-    # time of generating their source (12 against 32 ms for the paper example's NLP).
+    # The key: what determines the C source. Serialising the functions is cheaper than
+    # generating their source.
     settings = [",".join(differentiable), extra_source, _BATCH_LOOP, repr((FLAGS, LARGE_FLAGS, LARGE_SOURCE))]
     try:
         what, make = "\0".join([f.serialize() for f in functions] + settings), source

@@ -1,47 +1,22 @@
-"""The geodesic equation (eqs. 1-2) by automatic differentiation, and its flow.
+"""The geodesic equation (eqs. 1-2) by automatic differentiation.
 
 Christoffel symbols come from G by CasADi AD, never from hand-derived formulas:
 Gamma^i_kj = 1/2 g^im (d_k g_jm + d_j g_km - d_m g_kj). The geodesic equation is the first-order
 system y = (q_a, v), y' = (v, -Gamma(q)[v, v] - G^-1 (dG/ds)_explicit v) in s, where the last term
 appears only when inactive joints move (they are interpolated linearly in s, which makes G depend
-on s explicitly); with inactive joints at rest it is exactly eq. 1.
-
-The flow is integrated by the Dormand-Prince 5(4) pair (the method of MATLAB's ODE45) with
-adaptive steps and its 4th-order dense output. On request the variational equation
-dS/ds = (df/dy) S is integrated alongside with the same steps, so S(1) is the exact derivative
-of the computed flow with respect to the initial velocity: the Jacobian Newton's method needs
-for the boundary-value problem (see :mod:`geoplan.shooting`).
+on s explicitly); with inactive joints at rest it is exactly eq. 1. Its flow is integrated by
+:mod:`geoplan.integrator`.
 """
 
 from __future__ import annotations
 
-import ctypes
-import math
-from dataclasses import dataclass
 from functools import cache, cached_property
 
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled, native_call, point_function
+from .compiled import batch_function, compiled
 from .robot import Robot
-
-# Dormand & Prince (1980) RK5(4)7M; dense output coefficients of Shampine (1986), as in scipy.
-_C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1])
-_A = [[], [1 / 5], [3 / 40, 9 / 40], [44 / 45, -56 / 15, 32 / 9],
-      [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729],
-      [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
-      [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]]
-_B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0])
-_E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
-_P = np.array([
-    [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
-    [0, 0, 0, 0],
-    [0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
-    [0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
-    [0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
-    [0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
-    [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
 
 
 def christoffel_symbols(robot: Robot, metric, active: tuple[int, ...], q) -> list[ca.SX]:
@@ -63,77 +38,18 @@ def _matrix_derivative(g: ca.SX, x: ca.SX) -> ca.SX:
     return ca.reshape(ca.jacobian(ca.vec(g), x), k, k)
 
 
-# The adaptive loop of integrate(), in C, around the compiled step: the same steps, without the
-# 20 us of Python each. Codes: 0 reached s = 1, 1 out of steps, 2 not finite, 3 step underflow.
-# ``first`` and ``first_S`` hold the first stage, the last one of the step accepted before.
-_LOOP_ARGS = {
-    False: "arg[0] = y; arg[1] = first; arg[2] = &sv; arg[3] = &hh; arg[4] = start; arg[5] = goal; "
-           "res[0] = y_new; res[1] = err; res[2] = stage;",
-    True: "arg[0] = y; arg[1] = S; arg[2] = first; arg[3] = first_S; arg[4] = &sv; arg[5] = &hh; "
-          "arg[6] = start; arg[7] = goal; res[0] = y_new; res[1] = S_new; res[2] = err; "
-          "res[3] = stage; res[4] = last_S;",
-}
-_ADAPTIVE_LOOP = """
-#include <math.h>
-CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casadi_real** res,
-    casadi_int* iw, casadi_real* w, double* y, double* S, double* first, double* first_S,
-    const double* start, const double* goal, double h, double rtol, double atol,
-    long long max_steps, double* knots, double* states, double* stages, long long* taken,
-    double* s_end) {{
-  double y_new[{dim}], S_new[{ns} + 1], last_S[{ns} + 1], err[{dim}], stage[{dim} * 7];
-  double s = 0.0, sv, hh;
-  long long n = 0;
-  int i, code = 0;
-  while (s < 1.0) {{
-    double norm = 0.0;
-    int finite = 1;
-    if (n >= max_steps) {{ code = 1; break; }}
-    if (h > 1.0 - s) h = 1.0 - s;
-    sv = s; hh = h;
-    {args}
-    if ({name}(arg, res, iw, w, 0)) {{ code = 2; break; }}
-    for (i = 0; i < {dim}; ++i) {{
-      const double e = err[i] / (atol + rtol * fmax(fabs(y[i]), fabs(y_new[i])));
-      norm += e * e;
-      if (!isfinite(y_new[i])) finite = 0;
-    }}
-    norm = sqrt(norm / {dim});
-    if (!isfinite(norm) || !finite) {{
-      h *= 0.1;
-      if (h < 1e-14) {{ code = 2; break; }}
-      continue;
-    }}
-    if (norm <= 1.0) {{
-      s += h; ++n;
-      for (i = 0; i < {dim}; ++i) {{ y[i] = y_new[i]; states[n * {dim} + i] = y[i]; }}
-      for (i = 0; i < {ns}; ++i) {{ S[i] = S_new[i]; first_S[i] = last_S[i]; }}
-      for (i = 0; i < {dim} * 7; ++i) stages[(n - 1) * {dim} * 7 + i] = stage[i];
-      for (i = 0; i < {dim}; ++i) first[i] = stage[6 * {dim} + i];
-      knots[n] = s;
-      h *= norm > 0 ? fmin(5.0, fmax(0.2, 0.9 * pow(norm, -0.2))) : 5.0;
-    }} else {{
-      h *= fmax(0.2, 0.9 * pow(norm, -0.2));
-      if (h < 1e-14) {{ code = 3; break; }}
-    }}
-  }}
-  *taken = n; *s_end = s;
-  return code;
-}}
-"""
-
-
 class GeodesicEquation:
     """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`).
 
-    ``rhs(y (2k,), s, start (n,), goal (n,)) -> y'`` is built at once; the integrator's steps and
-    the Christoffel symbols only when first used, each compiled (see geoplan.compiled). With
+    ``rhs(y (2k,), s, start (n,), goal (n,)) -> y'`` is built at once, compiled (see
+    geoplan.compiled); the Christoffel symbols and the variational equation when first used. With
     ``moving`` False the inactive joints stay at ``start`` whatever ``goal`` says: the equation of
     eq. 1 itself, a third cheaper (see :func:`equation_for`)."""
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], moving: bool = True):
         self.robot, self.metric, self.active, self.moving = robot, metric, tuple(active), moving
-        self._rhs_expr = _rhs_expression(robot, metric, self.active, moving)
-        self.rhs = compiled(self._rhs_expr)[0]
+        self.rhs_expression = _rhs_expression(robot, metric, self.active, moving)  # SX, for integrators
+        self.rhs = compiled(self.rhs_expression)[0]
 
     @cached_property
     def christoffel(self) -> ca.Function:
@@ -145,46 +61,12 @@ class GeodesicEquation:
     @cached_property
     def tangent(self) -> ca.Function:
         """(y, S (2k, k), s, start, goal) -> (y', (dy'/dy) S): the right-hand side and that of
-        the variational equation, together (29 % fewer operations than apart)."""
-        dim, n = self._rhs_expr.size1_in(0), self._rhs_expr.size1_in(2)
+        the variational equation, together (fewer operations than apart)."""
+        dim, n = self.rhs_expression.size1_in(0), self.rhs_expression.size1_in(2)
         y, sens, s = ca.SX.sym("y", dim), ca.SX.sym("S", dim, dim // 2), ca.SX.sym("s")
         start, goal = ca.SX.sym("start", n), ca.SX.sym("goal", n)
-        f = self._rhs_expr(y, s, start, goal)
+        f = self.rhs_expression(y, s, start, goal)
         return ca.Function("rhs_tangent", [y, sens, s, start, goal], [f, ca.mtimes(ca.jacobian(f, y), sens)])
-
-    @cached_property
-    def step(self) -> ca.Function:
-        """(y, first, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince
-        step; ``first`` is y' at (y, s), the last stage of the step before (first same as last)."""
-        return self._compiled_step(sensitivity=False)
-
-    @cached_property
-    def sensitivity_step(self) -> ca.Function:
-        """(y, S, first, first_S, s, h, start, goal) -> (y_new, S_new, error, stages, last_S):
-        the step and dy/dv0's, ``first_S`` (dy'/dy) S at (y, s), ``last_S`` that at the end."""
-        return self._compiled_step(sensitivity=True)
-
-    def _compiled_step(self, sensitivity: bool) -> ca.Function:
-        step = _dormand_prince_step(self._rhs_expr, self.tangent if sensitivity else None)
-        k = len(self.active)
-        return compiled(step, extra_source=_ADAPTIVE_LOOP.format(
-            name=step.name(), dim=2 * k, ns=2 * k * k if sensitivity else 0,
-            args=_LOOP_ARGS[sensitivity]))[0]
-
-    @cached_property
-    def native_steps(self) -> dict:
-        """{sensitivity: the compiled step's native call, or None}: the adaptive loop in C."""
-        return {flag: native_call(self.sensitivity_step if flag else self.step) for flag in (False, True)}
-
-    @cached_property
-    def step_call(self):
-        """:attr:`step` as a fast numpy call (geoplan.compiled.point_function)."""
-        return point_function(self.step)
-
-    @cached_property
-    def sensitivity_step_call(self):
-        """:attr:`sensitivity_step` as a fast numpy call."""
-        return point_function(self.sensitivity_step)
 
     def christoffel_array(self, q: np.ndarray) -> np.ndarray:
         """Gamma[i, k, j] = Gamma^i_kj at q, shape (k, k, k)."""
@@ -212,8 +94,8 @@ def geodesic_equation(robot: Robot, metric, active: tuple[int, ...], moving: boo
 
 def equation_for(robot: Robot, metric, active: tuple[int, ...], start, goal) -> GeodesicEquation:
     """The geodesic equation between full configurations ``start`` and ``goal`` [rad]: the one
-    with the inactive joints at rest where they do not move (the arc length's right-hand side
-    then has 618 operations instead of 853, its sensitivity stage 3083 instead of 4432)."""
+    with the inactive joints at rest where they do not move (a smaller right-hand side: the
+    terms of their motion drop out)."""
     inactive = [j for j in range(robot.dof) if j not in active]
     moving = bool(np.any(np.asarray(start)[inactive] != np.asarray(goal)[inactive]))
     return geodesic_equation(robot, metric, tuple(active), moving)
@@ -250,8 +132,7 @@ def _acceleration(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
     else:
         # G = J_a^T J_a, J = dphi/dq of the metric's embedding phi(q). With u = J_a q_a' and
         # r' the inactive joints' velocity, G q_a'' = -J_a^T (dJ_a/ds) q_a' - (d(J r')/dq_a)^T u:
-        # no derivative of G. The arc length's right-hand side has 30 % fewer operations, and
-        # a Dormand-Prince step took 1.15 us instead of 1.84, with its sensitivity 4.6 instead of 13.3.
+        # no derivative of G, and so fewer operations than the generic form.
         phi = embedding(robot, q, active)
         along = ca.SX.zeros(n)
         along[a] = w
@@ -263,192 +144,3 @@ def _acceleration(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
     return ca.Function("acceleration", [q, w, q_dot], [ca.solve(g, force)])
 
 
-def _dormand_prince_step(rhs: ca.Function, tangent: ca.Function | None) -> ca.Function:
-    """One Dormand-Prince step, and with a ``tangent`` (GeodesicEquation.tangent) that of dy/dv0
-    (the variational equation dS/ds = (df/dy) S). The first stage is an input: it is the last
-    stage of the step before, at the same point (first same as last: 6 evaluations a step, not
-    7). An MX function calling ``rhs`` or ``tangent`` 6 times, so its generated code holds them
-    once rather than inlined 6 times (seconds less of cc)."""
-    dim = rhs.size1_in(0)
-    k = dim // 2
-    n = rhs.size1_in(2)
-    y, sens = ca.MX.sym("y", dim), ca.MX.sym("S", dim, k)
-    first, first_sens = ca.MX.sym("first", dim), ca.MX.sym("first_S", dim, k)
-    s, h, start, goal = ca.MX.sym("s"), ca.MX.sym("h"), ca.MX.sym("start", n), ca.MX.sym("goal", n)
-    stages, sens_stages = [first], [first_sens]
-    for i in range(1, 7):
-        yi = y + h * sum(_A[i][j] * stages[j] for j in range(i))
-        if tangent is None:
-            stages.append(rhs(yi, s + _C[i] * h, start, goal))
-        else:
-            si = sens + h * sum(_A[i][j] * sens_stages[j] for j in range(i))
-            stage, sens_stage = tangent(yi, si, s + _C[i] * h, start, goal)
-            stages.append(stage)
-            sens_stages.append(sens_stage)
-    y_new = y + h * sum(_B[i] * stages[i] for i in range(7))
-    error = h * sum(_E[i] * stages[i] for i in range(7))
-    if tangent is None:
-        return ca.Function("dopri_step", [y, first, s, h, start, goal], [y_new, error, ca.horzcat(*stages)])
-    s_new = sens + h * sum(_B[i] * sens_stages[i] for i in range(7))
-    return ca.Function("dopri_sensitivity_step", [y, sens, first, first_sens, s, h, start, goal],
-                       [y_new, s_new, error, ca.horzcat(*stages), sens_stages[6]])
-
-
-@dataclass(frozen=True)
-class Flow:
-    """The integrated geodesic: a callable path with dense output, and how the integration went."""
-
-    active: tuple[int, ...]
-    start: np.ndarray           # (n,) [rad]; inactive joints move linearly to goal
-    goal: np.ndarray
-    knots: np.ndarray           # (m + 1,) step boundaries in s
-    states: np.ndarray          # (m + 1, 2k) y at the knots
-    stages: np.ndarray          # (m, 2k, 7) Runge-Kutta stages of each step
-    sensitivity: np.ndarray | None  # (2k, k) dy(1)/dv(0), if it was integrated
-    success: bool
-    message: str
-
-    def __call__(self, s, order: int = 0) -> np.ndarray:
-        """Full-configuration q, q' or q'' at s, (len(s), n): dense output (4th order)."""
-        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), self.knots[0], self.knots[-1])
-        a, k = list(self.active), len(self.active)
-        step = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
-        h = np.diff(self.knots)[step]
-        x = (s - self.knots[step]) / h
-        out = np.zeros((len(s), len(self.start)))
-        delta = self.goal - self.start
-        inactive = [j for j in range(len(self.start)) if j not in a]
-        if order == 0:
-            powers = np.stack([x, x**2, x**3, x**4], axis=1)
-            y = self.states[step] + h[:, None] * _dense(self.stages[step], powers)
-            out[:, a] = y[:, :k]
-            out[:, inactive] = self.start[inactive] + s[:, None] * delta[inactive]
-        elif order == 1:
-            y = self.states[step] + h[:, None] * _dense(self.stages[step],
-                                                        np.stack([x, x**2, x**3, x**4], axis=1))
-            out[:, a] = y[:, k:]
-            out[:, inactive] = delta[inactive]
-        elif order == 2:
-            powers = np.stack([np.ones_like(x), 2 * x, 3 * x**2, 4 * x**3], axis=1)
-            dy = _dense(self.stages[step], powers)
-            out[:, a] = dy[:, k:]
-        else:
-            raise ValueError("order must be 0, 1 or 2")
-        return out
-
-
-def integrate(eq: GeodesicEquation, start: np.ndarray, velocity: np.ndarray,
-              goal: np.ndarray | None = None, rtol: float = 1e-10, atol: float = 1e-12,
-              max_steps: int = 20000, sensitivity: bool = False) -> Flow:
-    """Integrate the geodesic from q(0) = start with q_a'(0) = velocity over s in [0, 1].
-
-    start, goal: full configurations [rad] (goal only moves the inactive joints; default start);
-    velocity: (k,) initial q_a' [rad per unit s]; ``sensitivity``: also integrate dy/dv0 (about
-    3 times the work). Never raises for numerical trouble: a Flow with success False and the
-    reason, holding what was integrated so far.
-    """
-    a = list(eq.active)
-    start = np.asarray(start, dtype=float)
-    goal = start if goal is None else np.asarray(goal, dtype=float)
-    k = len(a)
-    y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
-    sens = np.vstack([np.zeros((k, k)), np.eye(k)])
-    if sensitivity:  # the first stages: y' and (dy'/dy) S at s = 0
-        first, first_s = (np.asarray(out) for out in eq.tangent(y, sens, 0.0, start, goal))
-        first = first.ravel()
-    else:
-        first, first_s = np.asarray(eq.rhs(y, 0.0, start, goal)).ravel(), None
-    h = _initial_step(y, first, rtol, atol)
-    native = eq.native_steps[sensitivity]
-    if native is not None:
-        return _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol,
-                                   max_steps, sensitivity)
-    s, knots, states, stages = 0.0, [0.0], [y], []
-    success, message = True, "reached s = 1"
-    while s < 1.0:
-        if len(stages) >= max_steps:
-            success, message = False, f"more than {max_steps} steps before s = 1 (stopped at s = {s:.6g})"
-            break
-        h = min(h, 1.0 - s)
-        if sensitivity:
-            y_new, s_new, error, kk, last_s = eq.sensitivity_step_call(y, sens, first, first_s, s, h,
-                                                                       start, goal)
-        else:
-            (y_new, error, kk), s_new, last_s = eq.step_call(y, first, s, h, start, goal), None, None
-        y_new = y_new.ravel()
-        scaled = error.ravel() / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
-        norm = math.sqrt(scaled @ scaled / len(scaled))
-        if not math.isfinite(norm) or not math.isfinite(y_new.sum()):
-            h *= 0.1
-            if h < 1e-14:
-                success, message = False, (f"the geodesic equation is singular near s = {s:.6g} "
-                                           "(G is not invertible there)")
-                break
-            continue
-        if norm <= 1.0:
-            s += h
-            y, sens, first, first_s = y_new, s_new, kk[:, 6], last_s
-            knots.append(s)
-            states.append(y)
-            stages.append(kk)
-            h *= min(5.0, max(0.2, 0.9 * norm ** -0.2)) if norm > 0 else 5.0
-        else:
-            h *= max(0.2, 0.9 * norm ** -0.2)
-            if h < 1e-14:
-                success, message = False, f"step size underflow near s = {s:.6g} (singular metric?)"
-                break
-    return _flow(eq, start, goal, np.array(knots), np.array(states), np.array(stages).reshape(-1, 2 * k, 7),
-                 sens if sensitivity else None, success, message)
-
-
-def _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,
-                        sensitivity) -> Flow:
-    """:func:`integrate`'s loop run in C (the _ADAPTIVE_LOOP of the compiled step)."""
-    dim = len(y)
-    knots, states = np.empty(max_steps + 1), np.empty((max_steps + 1, dim))
-    stages = np.empty((max_steps, 7, dim))  # each step's (dim, 7) stages, column-major
-    knots[0], states[0] = 0.0, y
-    y, sens, first = y.copy(), np.asfortranarray(sens), first.copy()
-    first_s = np.asfortranarray(first_s if sensitivity else np.zeros(1))
-    taken, s_end = ctypes.c_longlong(), ctypes.c_double()
-    work = native.work()
-    loop = getattr(native.library, "geoplan_integrate_" + (eq.sensitivity_step if sensitivity else eq.step).name())
-    loop.restype = ctypes.c_int
-    code = loop(work.arg, work.res, ctypes.c_void_p(work.iw.ctypes.data), ctypes.c_void_p(work.w.ctypes.data),
-                ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(sens.ctypes.data),
-                ctypes.c_void_p(first.ctypes.data), ctypes.c_void_p(first_s.ctypes.data),
-                ctypes.c_void_p(start.ctypes.data), ctypes.c_void_p(goal.ctypes.data),
-                ctypes.c_double(h), ctypes.c_double(rtol), ctypes.c_double(atol),
-                ctypes.c_longlong(max_steps), ctypes.c_void_p(knots.ctypes.data),
-                ctypes.c_void_p(states.ctypes.data), ctypes.c_void_p(stages.ctypes.data),
-                ctypes.byref(taken), ctypes.byref(s_end))
-    n, s = taken.value, s_end.value
-    message = {0: "reached s = 1",
-               1: f"more than {max_steps} steps before s = 1 (stopped at s = {s:.6g})",
-               2: f"the geodesic equation is singular near s = {s:.6g} (G is not invertible there)",
-               3: f"step size underflow near s = {s:.6g} (singular metric?)"}[code]
-    return _flow(eq, start, goal, knots[:n + 1], states[:n + 1], stages[:n].transpose(0, 2, 1),
-                 sens if sensitivity else None, code == 0, message)
-
-
-def _dense(stages: np.ndarray, powers: np.ndarray) -> np.ndarray:
-    """sum_r stages[m, :, r] (P powers[m])_r, (m, 2k): the dense output's polynomial at each
-    sample (the stage weights first: a three-operand einsum took 4 ms of a 25 ms plan)."""
-    weights = powers @ _P.T
-    return np.matmul(stages, weights[:, :, None])[:, :, 0]
-
-
-def _flow(eq, start, goal, knots, states, stages, sensitivity, success, message) -> Flow:
-    """The Flow of an integration, kept callable even when the first step failed."""
-    if len(knots) < 2:
-        knots, states = np.append(knots, 1.0), np.vstack([states, states[:1]])
-        stages = np.zeros((1, states.shape[1], 7))
-    return Flow(tuple(eq.active), start, goal, knots, states, stages, sensitivity, success, message)
-
-
-def _initial_step(y: np.ndarray, f: np.ndarray, rtol: float, atol: float) -> float:
-    """A first step of the size whose error would be about the tolerance (Hairer, II.4)."""
-    scale = atol + rtol * np.abs(y)
-    d0, d1 = np.sqrt(np.mean((y / scale) ** 2)), np.sqrt(np.mean((f / scale) ** 2))
-    h = 0.01 * d0 / d1 if d0 > 1e-5 and d1 > 1e-5 else 1e-6
-    return float(min(h, 0.1))

@@ -5,8 +5,7 @@ Each file goes to a temporary name and is renamed; summary.json comes last.
 A folder written here only ever holds complete files: an interrupted or killed run leaves the
 previous complete file or none, and files of an earlier run that this run does not write are
 removed. The files are not forced to disk (no fsync): that guards against a power cut, not an
-interrupt, and cost 5 % of a sweep of 1000 problems (26.5 s against 25.2 s, 1.3 s more of the
-kernel's time).
+interrupt, and costs a sweep of many problems several per cent of its time.
 """
 
 from __future__ import annotations

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geodesic import Flow, equation_for, integrate
+from .geodesic import equation_for
+from .integrator import Flow, integrate
 
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
 # [rad] a smaller miss that no step reduces is accepted too: it is the flow's rounding noise

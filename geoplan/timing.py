@@ -28,25 +28,23 @@ from .trajectory import ConstantAcceleration, Trajectory
 SPLINE_KNOTS = 401      # evenly spaced samples of the path that the C2 spline interpolates first
 SPLINE_ROUNDS, MAX_KNOTS = 16, 8001
 CHECK_FRACTIONS = np.array([0.125, 0.375, 0.625, 0.875])  # of a knot interval, where it is checked
-GRIDPOINTS = 201        # TOPP-RA's discretisation of s (the paper's duration 0.3 % above 801's)
+GRIDPOINTS = 201        # TOPP-RA's first discretisation of s (refined below where needed)
 # Evenly spaced s per grid segment at which the limits are verified: a quick check and, once it
-# passes, a fine one where the quick one came within FINE_MARGIN of a limit (between the quick
-# check's samples random paths exceeded its largest ratio by up to 1.4 %). The first segments'
-# midpoints are the spline's other knots, where q''' jumps.
+# passes, a fine one where the quick one came within FINE_MARGIN of a limit (a path can exceed the
+# quick check's largest ratio between its samples). The first segments' midpoints are the
+# spline's other knots, where q''' jumps.
 QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
 LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refines the grid there
 REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
 # A segment whose path speed at both ends is below STALL times the largest has stalled: near a
 # corner of the path (a geodesic passing the joint-1 axis turns joint 1 in a sliver of s) the
-# discretised constraints left only 0 there (or 1.5e-10), an infinite duration. It is quartered
-# too. (At 1e-3 the slow stretches of sharp paths were quartered again and again.)
+# discretised constraints can leave only 0 there, an infinite duration. It is quartered too. A
+# larger STALL would quarter the merely slow stretches of sharp paths again and again.
 STALL = 1e-6
 MAX_GRIDPOINTS = 20001  # no refinement grows the grid beyond this
 # TOPP-RA's first-order discretisation is conservative by about delta |q''| / |q'| on a segment:
-# where that exceeds CURVED the segment is quartered first (up to CURVED_ROUNDS times). On 30
-# random youBot paths riding joint limits, durations were 12 % (median; up to 30 %) above those
-# of a 16 times finer grid; now 0.3 % (up to 3.7 %), for 0.6 ms more per retime (0.05: 0.03 %,
-# 3.5 ms more).
+# where that exceeds CURVED the segment is quartered first (up to CURVED_ROUNDS times), so paths
+# that ride a joint limit are not timed much slower than a far finer grid would time them.
 CURVED, CURVED_ROUNDS = 0.1, 3
 STILL = 1e-12           # [rad] a path that moves no joint further is not moving
 MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is a path that stalls
@@ -158,11 +156,9 @@ def path_spline(path, waypoints: np.ndarray | None = None,
     times at most, MAX_KNOTS in all). The trajectory follows this spline.
 
     Where the path turns sharply within a knot spacing (paths riding a joint limit, or passing
-    the joint-1 axis; its C0 mesh nodes, where q' jumps), the evenly spaced spline strays by
-    0.1 rad on youbot_several_minima, and strayed by a median of 0.04 rad (up to 0.33) on random
-    youBot problems; the added knots keep it within the tolerance there. A larger tolerance
-    cuts those turns: on 41 random youBot paths 1e-3 rad shortened the durations by a median of
-    2.6 % (up to 14 %), 1e-2 rad by 7.8 % (up to 17 %)."""
+    the joint-1 axis; its C0 mesh nodes, where q' jumps), an evenly spaced spline strays by
+    hundredths to tenths of a radian; the added knots keep it within the tolerance there. A larger tolerance
+    cuts those turns, for shorter durations."""
     import toppra
 
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)

@@ -1,6 +1,5 @@
 """Beyond the paper, part 1: Cartesian goals, all five joints, the pose and kinetic-energy metrics."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -93,8 +92,8 @@ def test_five_active_joints_are_polished_to_1e_6_in_few_iterations(monkeypatch):
 
     monkeypatch.setattr(CollocationNLP, "solve", counted)
     problem = geoplan.load_problem(ROOT / "problems" / "youbot_grasp_point.yaml")
-    result = geoplan.plan(replace(problem, compare=(), timing=None))
-    assert result.planned.final_regularization == POLISHED_REGULARIZATION == 1e-6
+    result = geoplan.plan_path(problem)
+    assert result.final_regularization == POLISHED_REGULARIZATION == 1e-6
     assert abs(result.path_length_m / result.straight_line_m - 1) <= 1e-10
     assert len(iterations) == 1 and iterations[0] <= 30, iterations
 

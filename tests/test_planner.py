@@ -1,7 +1,5 @@
 """The planner on many problems: the straight line whenever it is reachable, limits always kept."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -122,8 +120,7 @@ def test_cold_starts_share_a_coarse_minimum():
     from geoplan import collocation, planner
 
     p = geoplan.load_problem(ROOT / "problems" / "youbot_several_minima.yaml")
-    p = replace(p, compare=(), timing=None)
-    result = geoplan.plan(p)
+    result = geoplan.plan_path(p)
     by_name = {s.guess: s for s in result.starts}
     coarse = collocation.build_nlp(p.robot, p.metric, p.active, planner.COARSE_INTERVALS, p.degree)
     fine = collocation.build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree)

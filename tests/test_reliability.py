@@ -163,6 +163,7 @@ def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
     problem = geoplan.load_problem(PAPER_FILE)
     nlp = collocation.build_nlp(problem.robot, problem.metric, problem.active, 100, problem.degree)
     guess = nlp.resample(joint_linear(problem.start, problem.goal))
+    nlp.solver  # built before the alarms: each would land in the build (milliseconds) instead
 
     def alarm(signum, frame):
         raise KeyboardInterrupt

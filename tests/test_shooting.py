@@ -199,16 +199,16 @@ def test_native_loop_integrates_like_the_python_loop(monkeypatch, sensitivity):
     their error norms differ in the last bits (summation order), and the error estimate is a
     difference of nearly equal stages, so step sizes drift apart by ~1e-9. They agree to the
     tolerance: the same number of steps (+-1) and both flows within 1e-9 rad on 201 points."""
-    from geoplan.geodesic import integrate
+    from geoplan.integrator import integrate, steps_of
 
     eq = geodesic_equation(YOUBOT, ArcLength(), (0, 1, 2))
-    if eq.native_steps[sensitivity] is None:
+    if steps_of(eq).native_steps[sensitivity] is None:
         pytest.skip("no C compiler (or GEOPLAN_JIT=0): only the Python loop exists")
     kin, start = kinematics(YOUBOT), oracle.PAPER_START
     dp = np.diff(kin.position_many(np.stack([start, oracle.PAPER_GOAL])), axis=0)[0]
     v0 = np.linalg.solve(kin.jacobian_many(start)[0][:, :3], dp)  # the line's initial velocity
     native = integrate(eq, start, v0, sensitivity=sensitivity)
-    monkeypatch.setitem(eq.__dict__, "native_steps", {False: None, True: None})
+    monkeypatch.setitem(steps_of(eq).__dict__, "native_steps", {False: None, True: None})
     python = integrate(eq, start, v0, sensitivity=sensitivity)
     assert native.success and python.success and abs(len(native.knots) - len(python.knots)) <= 1
     s = np.linspace(0, 1, 201)

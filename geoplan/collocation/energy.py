@@ -40,7 +40,7 @@ def point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.F
     else:
         # phi = |u|^2 + eps |v|^2 with u = J_a v, J the embedding's Jacobian (a forward
         # derivative): the Hessian 2 Du^T Du + 2 sum_i u_i d2u_i, the second part by AD of the
-        # sum with the u_i held as weights. The arc length's: 1472 operations instead of 2403.
+        # sum with the u_i held as weights: far fewer operations than the Hessian of phi by AD.
         along = ca.SX.zeros(n)
         along[list(active)] = v
         u = ca.jtimes(embedding(robot, q, active), q, along)
@@ -83,7 +83,7 @@ def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) ->
 
 def _interval_sums(k: int, d: int) -> tuple[ca.Function, ca.Function, ca.Function]:
     """The linear maps around the Gauss points' functions, written out in scalar operations (the
-    Bezier lifts are mostly zeros: generic sparse products of them took 37 % of the Hessian):
+    Bezier lifts are mostly zeros, which generic sparse products handle slowly):
     (c, h) -> (q_a, v) at the points, v = c b1 / h; (point gradients (2k, m), h) -> the
     gradient in c; (point Hessians (2k, 2k m), h) -> the upper triangle of the Hessian in c."""
     m = d + QUADRATURE_EXTRA

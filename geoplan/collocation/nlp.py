@@ -218,7 +218,7 @@ class CollocationNLP:
         ``obstacles`` (a collision.Obstacles of this NLP's structure) must clear every link sphere
         by ``margin`` [m] at every mesh node and Gauss point. ``exact_guess``: the guess solves
         the problem up to rounding (the straight line's IK, for arc length), so IPOPT's barrier
-        starts at EXACT_GUESS_MU instead of 1e-6 (the paper example: 2 iterations instead of 3).
+        starts at EXACT_GUESS_MU instead of 1e-6 (fewer iterations).
         ``warm``: the guess is the solution of a nearby problem (a larger regularisation), so the
         monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS).
         """
@@ -240,10 +240,8 @@ class CollocationNLP:
         """Solve from each of ``guesses`` at once: one IPOPT solve of the NLP of as many
         independent copies (their Hessian block-diagonal), sharing IPOPT's work per iteration.
         The copies share its step lengths, barrier and status, so each may end in another local
-        minimum than its own solve would (17 of 420 coarse starts of 60 random problems, lower
-        or higher; as planner starts, on 300 other random problems the best minimum known was
-        reached as often, in 201, and the mean excess over it fell from 3.0e-4 to 2.6e-4).
-        Every solution reports the shared status and iterations and an equal share of
+        minimum than its own solve would (as often lower as higher: the planner finds the best
+        minimum known as often as with separate solves). Every solution reports the shared status and iterations and an equal share of
         the time. Without constraints only (no free end, no obstacle); otherwise, or if the
         joint solve fails, the guesses are solved one by one (``targets``: see solve)."""
         def one_by_one():
