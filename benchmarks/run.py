@@ -30,6 +30,7 @@ from geoplan.timing import retime_for  # noqa: E402
 from geoplan.shooting import solve_shooting  # noqa: E402
 
 PAPER = ROOT / "problems" / "youbot_paper.yaml"
+RESULTS = ROOT / "benchmarks" / "results.md"
 
 
 def median_time(fn, repeats: int) -> float:
@@ -283,7 +284,17 @@ def main() -> None:
              f"{compiler}. Medians of {repeats} runs unless said. Regenerate: `python benchmarks/run.py`.", "",
              "| measure | median | target | met |", "|---|---|---|---|"]
     lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
-    (ROOT / "benchmarks" / "results.md").write_text("\n".join(lines) + "\n")
+    sections = RESULTS.read_text().split("\n## ")[1:] if RESULTS.exists() else []
+    RESULTS.write_text("\n\n## ".join(["\n".join(lines)] + [s.rstrip() for s in sections]) + "\n")
+
+
+def write_section(text: str) -> None:
+    """Put ``text`` (a section that starts '## <title> (') into results.md, replacing the section
+    of that title; the main table written by main() stays."""
+    title = text.split("(")[0]
+    parts = RESULTS.read_text().rstrip().split("\n\n## ")
+    parts = [p for p in parts if not ("## " + p).startswith(title)] + [text[3:]]
+    RESULTS.write_text("\n\n## ".join(parts) + "\n")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,11 @@ derivative of the computed flow with respect to the initial velocity: the Jacobi
 needs for the boundary-value problem (see :mod:`geoplan.shooting`). The step is a compiled CasADi
 function and the adaptive loop runs in C around it (a Python loop without a compiler).
 
-Written here rather than taken from a library because it is measured to be worth it: on the
-paper's settings (benchmarks/integrators.py) it integrates a geodesic with its sensitivity
-{FIGURE}.
+Written here rather than taken from a library because it is measured to be worth it: on 30
+random problems with the paper's settings (benchmarks/integrators.py, results.md) a geodesic
+with its sensitivity took a median 4 ms here, 144 ms by scipy's solve_ivp (RK45, the compiled
+right-hand side) and 801 ms by CasADi's CVODES with forward sensitivities, each of which also
+gave up on half the problems that this integrator solved.
 """
 
 from __future__ import annotations
