@@ -178,6 +178,16 @@ def main() -> None:
         rows.append((name, f"{value:.4g} {unit}", "" if target is None else f"<= {target:g} {unit}", ok))
         print(rows[-1], flush=True)
 
+    paper_rows(row, repeats)
+    scaling_rows(row, repeats)
+    random_rows(row, args.quick)
+    sweep_rows(row, args.quick)
+    startup_rows(row)
+    write_table(rows, repeats)
+
+
+def paper_rows(row, repeats: int) -> None:
+    """Building and solving the paper example, its plan, retiming and shooting."""
     problem = paper()
     robot, metric, active = problem.robot, problem.metric, problem.active
     row("build the NLP and its IPOPT solver, first time in a process (50 intervals; median of 5 processes)",
@@ -199,6 +209,12 @@ def main() -> None:
     row("shooting BVP, paper example",
         1e3 * median_time(lambda: solve_shooting(robot, metric, active, problem.start, problem.goal,
                                                  guess=result.path(0.0, 1)[0, :3]), repeats), "ms", 20)
+
+
+def scaling_rows(row, repeats: int) -> None:
+    """IPOPT's time against the mesh, and the obstacle example."""
+    problem = paper()
+    robot, metric, active = problem.robot, problem.metric, problem.active
     for n in (25, 50, 100, 200, 400, 800):
         p = paper(collocation={"intervals": n}, compare=[])
         clock = time.perf_counter()
@@ -213,7 +229,13 @@ def main() -> None:
     row("geoplan.plan() of youbot_obstacle (1 sphere, floor; 2 starts; median of 3)",
         median_time(lambda: geoplan.plan(obstacle), 3), "s")
 
-    count = 20 if args.quick else 200
+
+def random_rows(row, quick: bool) -> None:
+    """Collocation and the paper's shooting on random problems."""
+    robot = geoplan.YOUBOT
+    problem = paper()
+    metric, active = problem.metric, problem.active
+    count = 20 if quick else 200
     ok_c, ok_s, t_c, t_s = 0, 0, [], []
     for start, goal in random_ends(robot, count, seed=0):
         p = paper(start=start.tolist(), goal=goal.tolist(), compare=[], multistart=False)
@@ -229,9 +251,13 @@ def main() -> None:
     row(f"shooting (joint-linear guess) on {count} random problems: solved", 100 * ok_s / count, "%")
     row(f"shooting on {count} random problems: median time", 1e3 * statistics.median(t_s), "ms")
 
+
+def sweep_rows(row, quick: bool) -> None:
+    """`geoplan run DIR` over random problem files, and where a problem's time goes."""
+    robot = geoplan.YOUBOT
     # A sweep takes 15-60 s and this shared machine's speed drifts by 10-50 % within minutes, so
     # the settings take turns (each sees the same stretches) and each is timed a few times.
-    batch, sweeps = (100, 1) if args.quick else (1000, 3)
+    batch, sweeps = (100, 1) if quick else (1000, 3)
     settings = (("the paper's settings: shooting, torque retiming", {}),
                 ("the paper's settings with multistart false", {"multistart": False}),
                 ("a problem file's defaults: multistart, shooting and joint-linear comparisons, "
@@ -250,11 +276,14 @@ def main() -> None:
 
     # Where the time of a paper's-settings problem goes (1000 of them in 30 s on 2 cores leave
     # 60 ms of CPU each).
-    stages = 20 if args.quick else 200
+    stages = 20 if quick else 200
     for stage, seconds in stage_times(robot, stages).items():
         row(f"paper's settings, {stage}: mean per problem of {stages} random problems in one process",
             1e3 * seconds, "ms")
 
+
+def startup_rows(row) -> None:
+    """First runs on an empty compile cache, start-up time and peak memory."""
     for name in ("youbot_paper", "youbot_pose"):
         row(f"first geoplan run of problems/{name}.yaml on a machine (empty compile cache; one run)",
             first_run_seconds(ROOT / "problems" / f"{name}.yaml"), "s")
@@ -271,6 +300,9 @@ def main() -> None:
         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")], capture_output=True, text=True)
     row("peak memory of geoplan run problems/youbot_paper.yaml", int(run.stdout.strip()) / 1024, "MB", 300)
 
+
+def write_table(rows: list, repeats: int) -> None:
+    """results.md: the machine, the table, and the other sections kept."""
     from importlib.metadata import version
 
     from geoplan.compiled import _compiler
