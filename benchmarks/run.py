@@ -288,6 +288,15 @@ def startup_rows(row) -> None:
         row(f"first geoplan run of problems/{name}.yaml on a machine (empty compile cache; one run)",
             first_run_seconds(ROOT / "problems" / f"{name}.yaml"), "s")
 
+    for label, code in (("import geoplan", "import geoplan"),
+                        ("import geoplan and load_problem(problems/youbot_paper.yaml)",
+                         f"import geoplan; geoplan.load_problem(r'{PAPER}')")):
+        times = []
+        for _ in range(10):
+            clock = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], capture_output=True, check=True, cwd=ROOT)
+            times.append(time.perf_counter() - clock)
+        row(f"{label}, a fresh process (median of 10)", statistics.median(times), "s")
     help_times = []
     for _ in range(5):
         clock = time.perf_counter()

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import geoplan
-from conftest import PAPER_FILE, ROOT, paper_document
+from conftest import ROOT, paper_document
 from geoplan import compare
 from geoplan.kinematics import kinematics
 from geoplan.result import Method

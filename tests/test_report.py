@@ -98,10 +98,10 @@ def _numbers(tree, prefix=""):
     return out
 
 
-def test_committed_results_are_fresh():
+def test_committed_results_are_fresh(paper_result):
     """Re-planning youbot_paper reproduces the committed summary.json (1e-6)."""
     committed = json.loads((ROOT / "results" / "youbot_paper" / "summary.json").read_text())
-    fresh = geoplan.plan(geoplan.load_problem(PAPER_FILE)).summary()
+    fresh = paper_result.summary()
     old, new = _numbers(committed), _numbers(fresh)
     assert old.keys() == new.keys()
     for key in old:
