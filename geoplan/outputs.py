@@ -52,14 +52,16 @@ def trajectory_table(trajectory) -> tuple[list[str], np.ndarray]:
 
 
 def write_results(result, folder) -> Path:
-    """Write summary.json and path.csv of ``result`` into ``folder`` (created if needed)."""
+    """Write the files of ``result`` into ``folder`` (created if needed): summary.json, path.csv,
+    shooting.csv (when shooting solved) and trajectory.csv (when retimed); files of these names
+    that this result has not are removed (see the module docstring)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     files = {
         "path.csv": csv_text(*path_table(result)),
         **{f"{name}.csv": csv_text(*path_table(result, path))
            for name, path in result.alternatives.items() if name == "shooting"},
-        "summary.json": json.dumps(result.summary(), indent=2) + "\n",
+        "summary.json": json.dumps(result.summary(), indent=2, allow_nan=False) + "\n",
     }
     if result.trajectory is not None and result.trajectory.solved:
         files["trajectory.csv"] = csv_text(*trajectory_table(result.trajectory))

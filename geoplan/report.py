@@ -208,6 +208,12 @@ def deviation_figure(summary, path_t, shooting_t, out: Path) -> None:
     _save(fig, out)
 
 
+# The unit of the length in each metric (sqrt_energy).
+METRIC_UNITS = {"arc_length": " (the end-effector's length, m)",
+                "pose": " (m, rotations weighted by rotation_weight m/rad)",
+                "kinetic_energy": " (sqrt(kg) m)", "joint_space": " (rad)"}
+
+
 def _fmt(value, digits=6, unit=""):
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "–"
@@ -267,12 +273,14 @@ def problem_report(folder: Path) -> Path:
               _table(["method", "end-effector length", "ratio to straight line", "endpoint error",
                       "solve time", "duration after retiming"], comparison_rows(summary)), ""]
     methods = summary.get("methods", {})
-    facts = [f"- sqrt(energy) {summary['sqrt_energy']:.7f} (equals the length at constant speed)",
+    facts = [f"- sqrt(energy) {_fmt(summary['sqrt_energy'], 7)}: the path's length in the "
+             f"`{summary['metric']}` metric{METRIC_UNITS.get(summary['metric'], '')}, which it equals "
+             "when the path runs at constant speed in the metric (as a minimiser of the energy does)",
              f"- largest joint-limit violation on a dense resample: "
-             f"{summary['max_limit_violation_rad']:.3g} rad"]
+             f"{_fmt(summary['max_limit_violation_rad'], 3, ' rad')}"]
     if "collocation" in methods:
         facts.append(f"- geodesic-equation residual of the collocation path: "
-                     f"{methods['collocation']['geodesic_residual']:.3g} (0 for a free geodesic; "
+                     f"{_fmt(methods['collocation']['geodesic_residual'], 3)} (0 for a free geodesic; "
                      "large where the path rides on a joint limit)")
     if "shooting" in methods:
         shot = methods["shooting"]

@@ -8,6 +8,7 @@ a :class:`Comparison` of :class:`Method` rows, :func:`~geoplan.timing.time_path`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING
 
@@ -225,12 +226,15 @@ class Result:
         return s, q, kinematics(self.problem.robot).position_many(q)
 
     def summary(self) -> dict:
-        """The dict written to summary.json (plain JSON types)."""
+        """The dict written to summary.json, in strict JSON: a number that is not finite (a
+        failed stage's: a NaN duration, an infinite miss) is None, and ``non_finite`` maps its key
+        to what it was; the stage's status and message say why."""
         p, plan = self.problem, self.planned
         kin = kinematics(p.robot)
         ratio = plan.path_length_m / plan.straight_line_m if plan.straight_line_m > 0 else 1.0
         out = {
             "name": p.name,
+            "description": p.description,
             "status": self.status,
             "message": self.message,
             "robot": p.robot.name,
@@ -261,4 +265,21 @@ class Result:
             if target is not None:
                 out[key] = target.tolist()
         out.update(self.extras)
+        replaced = {}
+        out = _strict(out, "", replaced)
+        if replaced:
+            out["non_finite"] = replaced
         return out
+
+
+def _strict(value, key: str, replaced: dict):
+    """``value`` with every float that is not finite replaced by None, its key path (such as
+    ``timing.duration_s``) and former value ('nan', 'inf', '-inf') recorded in ``replaced``."""
+    if isinstance(value, dict):
+        return {k: _strict(v, f"{key}.{k}" if key else str(k), replaced) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v, f"{key}[{i}]", replaced) for i, v in enumerate(value)]
+    if isinstance(value, float) and not math.isfinite(value):
+        replaced[key] = repr(float(value))
+        return None
+    return value

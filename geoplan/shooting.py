@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geodesic import equation_for
-from .integrator import Flow, integrate
+from .integrator import Flow, integrate, steps_of
 
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
-# [rad] a smaller miss that no step reduces is accepted too: it is the flow's rounding noise
-# (the planar 3R's metric G + 1e-8 I resolved its endpoint to about 3e-11 at any rtol).
+# [rad] a smaller miss that no step reduces is accepted too: it is the flow's rounding noise,
+# which can exceed ENDPOINT_TOLERANCE where G + eps I is ill-conditioned (a redundant arm).
 STALLED_TOLERANCE = 1e-9
 MAX_ITERATIONS = 30
 STEP_BUDGET = 4000           # integration steps over all of Newton's attempts (~50 per attempt)
@@ -63,12 +63,14 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
     ``guess`` is the initial q_a'(0); default goal_a - start_a, the slope of the joint-linear path.
     A guess whose geodesic fails to integrate (it runs into a singularity) is halved until it
     integrates, then Newton continues from there. Never raises for numerical trouble: a failed
-    result says why.
+    result says why. ``solve_time_s`` is the solve's: compiling the equation's steps on a
+    machine's first use is not counted.
     """
-    clock = time.perf_counter()
     a = list(active)
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     eq = equation_for(robot, metric, tuple(active), start, goal)
+    steps_of(eq).native_steps  # built (and compiled) before the clock starts
+    clock = time.perf_counter()
     v0 = np.asarray(goal[a] - start[a] if guess is None else guess, dtype=float)
     k = len(a)
 

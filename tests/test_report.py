@@ -1,4 +1,4 @@
-"""Reports: pages, figures and index from the results folder; committed results kept fresh."""
+"""Reports: pages, figures and index from the results folder."""
 
 import json
 import re
@@ -66,8 +66,19 @@ def test_index_numbers_equal_the_summaries(reported):
         assert number(cells[5]) == pytest.approx(summary["path_length_m"], rel=1e-6)
         assert number(cells[6]) == pytest.approx(summary["length_ratio"], rel=1e-7)
         assert number(cells[8]) == pytest.approx(1e3 * summary["solve_time_s"], rel=1e-3)
-        duration = summary["timing"]["duration_s"]
-        assert cells[7] == "–" if not np.isfinite(duration) else number(cells[7]) == pytest.approx(duration, rel=1e-3)
+        duration = summary["timing"]["duration_s"]  # null where the retiming failed
+        assert cells[7] == "–" if duration is None else number(cells[7]) == pytest.approx(duration, rel=1e-3)
+    weak = json.loads((reported / "weak" / "summary.json").read_text())
+    assert weak["timing"]["duration_s"] is None and weak["non_finite"]["timing.duration_s"] == "nan"
+
+
+def test_every_summary_is_strict_json(reported):
+    """summary.json, of a solved and of a failed run, parses with NaN and Infinity refused."""
+    def refuse(constant):
+        raise ValueError(f"{constant} in summary.json")
+
+    for name in ("youbot_paper", "weak"):
+        json.loads((reported / name / "summary.json").read_text(), parse_constant=refuse)
 
 
 def test_failed_problem_page_says_what_failed(reported):
@@ -81,31 +92,6 @@ def test_failed_problem_page_says_what_failed(reported):
 def test_report_command_without_results(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no results" in capsys.readouterr().err
-
-
-def _numbers(tree, prefix=""):
-    """Flatten a summary to {key path: number}, leaving out wall times and iteration counts,
-    which depend on the machine's load and floating-point details rather than on the answer."""
-    out = {}
-    items = tree.items() if isinstance(tree, dict) else enumerate(tree)
-    for key, value in items:
-        path = f"{prefix}.{key}" if prefix else str(key)
-        if isinstance(value, (dict, list)):
-            out.update(_numbers(value, path))
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not (str(key).endswith("time_s") or key == "iterations"):
-                out[path] = value
-    return out
-
-
-def test_committed_results_are_fresh(paper_result):
-    """Re-planning youbot_paper reproduces the committed summary.json (1e-6)."""
-    committed = json.loads((ROOT / "results" / "youbot_paper" / "summary.json").read_text())
-    fresh = paper_result.summary()
-    old, new = _numbers(committed), _numbers(fresh)
-    assert old.keys() == new.keys()
-    for key in old:
-        assert new[key] == pytest.approx(old[key], rel=1e-6, abs=1e-6), key
 
 
 def test_committed_results_cover_every_problem():

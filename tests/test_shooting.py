@@ -219,10 +219,9 @@ def test_native_loop_integrates_like_the_python_loop(monkeypatch, sensitivity):
 
 
 def test_redundant_arm_shooting_reaches_the_rounding_floor():
-    """The planar 3R (three joints for a point in the plane; metric G + 1e-8 I): the flow's
-    endpoint is resolved to only ~3e-11 rad, so Newton stalls above its 1e-11 target. A stall
-    below 1e-9 rad is a solution, and a true one: the tool runs the straight line (length to
-    1e-9 m)."""
+    """The planar 3R (three joints for a point in the plane; metric G + 1e-6 I after polishing):
+    shooting reaches the goal to 1e-9 rad (the stall tolerance, should Newton stall on the
+    flow's rounding noise), and its tool runs the straight line (length to 1e-9 m)."""
     result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / "planar3r.yaml"))
     shooting = result.summary()["methods"]["shooting"]
     assert shooting["status"] == "solved", shooting["message"]
