@@ -17,6 +17,8 @@ import yaml
 from . import expressions
 from .errors import ProblemError
 
+MAX_DEPTH = 20  # levels of nesting a document may have (problem files need 4)
+
 
 class _UniqueKeys:
     """A loader mixin: a key given twice is an error, not a silent overwrite."""
@@ -25,6 +27,10 @@ class _UniqueKeys:
         seen = set()
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, (list, dict, set)):
+                raise yaml.constructor.ConstructorError(
+                    None, None, "a key must be a name or a number, not a list or a mapping",
+                    key_node.start_mark)
             if key in seen:
                 raise yaml.constructor.ConstructorError(
                     None, None, f"key '{key}' given twice", key_node.start_mark)
@@ -51,6 +57,7 @@ def read_yaml(file: str):
         raise ProblemError("is a directory, not a problem file", file=file) from None
     except (OSError, UnicodeDecodeError) as error:
         raise ProblemError(f"cannot be read ({error.__class__.__name__})", file=file) from None
+    too_deep = ProblemError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep", file=file)
     try:
         try:
             data = yaml.load(text, Loader=_FastUniqueKeyLoader)
@@ -61,9 +68,29 @@ def read_yaml(file: str):
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(error, "problem", None) or "malformed"
         raise ProblemError(f"invalid YAML{where}: {problem}", file=file) from None
+    except RecursionError:
+        raise too_deep from None
+    if _depth(data) > MAX_DEPTH:
+        raise too_deep
     if data is None:
         raise ProblemError("the file is empty; expected a mapping of problem keys", file=file)
     return data
+
+
+def _depth(data) -> int:
+    """Levels of nesting of lists and mappings in ``data`` (0 for a plain value), counted without
+    recursion, each container once (YAML aliases share them), up to MAX_DEPTH + 1."""
+    deepest, stack, seen = 0, [(data, 0)], set()
+    while stack:
+        value, level = stack.pop()
+        if isinstance(value, (list, dict)) and id(value) not in seen:
+            seen.add(id(value))
+            if level >= MAX_DEPTH:
+                return level + 1
+            children = value.values() if isinstance(value, dict) else value
+            stack.extend((child, level + 1) for child in children)
+            deepest = max(deepest, level + 1)
+    return deepest
 
 
 class Reader:

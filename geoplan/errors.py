@@ -6,6 +6,8 @@ is never an exception but a result with a status (exit code 3).
 
 from __future__ import annotations
 
+import reprlib
+
 
 class GeoplanError(Exception):
     """Root of every error geoplan raises on purpose."""
@@ -38,6 +40,12 @@ class ProblemError(GeoplanError, ValueError):
         return ": ".join(parts).replace("\n", " ")
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 3, 8, 8, 60, 60
+
+
 def _short(value: object, limit: int = 60) -> str:
-    text = repr(value)
+    """``value`` as written in a message: a bounded repr, cut at ``limit`` characters (a value
+    built of YAML aliases can be enormous)."""
+    text = _REPR.repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

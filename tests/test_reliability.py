@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import geoplan
-from conftest import PAPER_FILE, paper_document
+from conftest import PAPER_FILE, ROOT, paper_document
 from geoplan.robot import YOUBOT
 
 PROPERTY = settings(max_examples=200, deadline=None, derandomize=True,
@@ -149,6 +149,56 @@ def test_random_yaml_text_never_raises_anything_else(text, tmp_path_factory):
         geoplan.load_problem(path)
     except geoplan.ProblemError as error:
         assert "\n" not in str(error)
+
+
+SHIPPED_TEXTS = [path.read_text() for path in sorted((ROOT / "problems").glob("*.yaml"))]
+
+
+def _alias_bomb(levels: int) -> str:
+    """start: an alias of an alias ... 9 wide at each level (9^levels values if expanded)."""
+    rows = ["bomb0: &b0 [1, 2, 3, 4, 5, 6, 7, 8, 9]"]
+    rows += [f"bomb{i}: &b{i} [" + ", ".join([f"*b{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "\n".join(rows + [f"start: *b{levels - 1}"])
+
+
+MALFORMED = st.one_of(
+    st.sampled_from(["[1, 2]: 3", "? {a: 1}\n: 3", "? [name]\n: x", "start: [0, 1, 1", "\tname: x",
+                     "name: !!python/object/apply:os.system [ls]", "goal: *nowhere", "name: &a x\nrobot: *a",
+                     "timing: {velocity: [1, 2, 3, 4, 5], velocity: [1]}", "collocation: {{intervals: 3}: 1}",
+                     "name: x\n  robot: y", "- a\n- b", "...", "---\n---", "%YAML 9.9\n---\na: 1"]),
+    # deeper than libyaml's and Python's recursion limits let PyYAML build (RecursionError)
+    st.sampled_from([3, 25, 300, 1200]).map(lambda depth: "start: " + "[" * depth + "]" * depth),
+    st.integers(1, 400).map(lambda depth: "timing:\n" + "".join("  " * i + "k:\n" for i in range(1, depth))),
+    st.integers(2, 12).map(_alias_bomb),
+    st.text(max_size=30))
+
+
+@st.composite
+def malformed_texts(draw):
+    """A shipped problem file with 1-3 lines replaced by, or with the insertion of, malformed YAML."""
+    lines = draw(st.sampled_from(SHIPPED_TEXTS)).splitlines()
+    for _ in range(draw(st.integers(1, 3))):
+        at = draw(st.integers(0, len(lines)))
+        lines[at:at + draw(st.integers(0, 1))] = [draw(MALFORMED)]
+    return "\n".join(lines) + "\n"
+
+
+@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(text=malformed_texts())
+def test_malformed_yaml_is_exit_2_with_one_line(text, tmp_path_factory):
+    """`geoplan check` on any such file exits 0, or 2 with one line on stderr: never 1."""
+    import contextlib
+    import io
+
+    from geoplan.cli import main
+
+    path = tmp_path_factory.mktemp("malformed") / "p.yaml"
+    path.write_text(text, encoding="utf-8")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["check", str(path)])
+    assert code in (0, 2), err.getvalue()
+    assert code == 0 or len(err.getvalue().strip().splitlines()) == 1, err.getvalue()
 
 
 def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
