@@ -31,11 +31,13 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-FLAGS = ("-O2", "-shared", "-fPIC")
+# -ffp-contract=off: no fused multiply-adds, so the compiled code rounds as CasADi's interpreter
+# does, on every CPU (gcc contracts by default where the target has FMA, such as aarch64).
+FLAGS = ("-O2", "-ffp-contract=off", "-shared", "-fPIC")
 # Generated sources this long (the full-pose and kinetic-energy metrics' interval functions and
 # sensitivity steps) are compiled at -O1: -O2 took twice as long to compile them and ran the
 # same instructions. Smaller sources, such as the paper example's, run faster at -O2.
-LARGE_SOURCE, LARGE_FLAGS = 1_000_000, ("-O1", "-shared", "-fPIC")
+LARGE_SOURCE, LARGE_FLAGS = 1_000_000, ("-O1", "-ffp-contract=off", "-shared", "-fPIC")
 _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at

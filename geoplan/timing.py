@@ -3,8 +3,8 @@
 The path is sampled densely and made a C2 cubic spline in s (toppra's; within 1e-4 rad of the
 path, see path_spline), with joint velocity and acceleration limits (and optionally joint
 torque limits through the inverse dynamics) and zero path velocity at both ends. TOPP-RA's
-passes run compiled (geoplan.reachability, checked against toppra's own, which run instead
-without a C compiler), and the output is toppra's "ParametrizeConstAccel" (evaluated here,
+passes are geoplan.reachability's (compiled, or the same in numpy; checked against toppra's
+own), and the output is toppra's "ParametrizeConstAccel" (evaluated here,
 vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
 verified on a dense resample and the largest ratio of |value| / limit is reported. The limits
 hold at the gridpoints, so where a path turns sharply (riding a joint limit) they can be
@@ -222,7 +222,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
     """(sdot at the gridpoints, "") of the time-optimal parameterisation from rest to rest, or
     (None, the reason). toppra's discretisation: velocity limits bound sdot^2 at each gridpoint,
     acceleration limits hold at both ends of each segment, torque limits at each gridpoint. The
-    passes run compiled (geoplan.reachability), else in toppra itself."""
+    passes are geoplan.reachability's (compiled, or in numpy without a compiler)."""
     from .reachability import passes
 
     dq, ddq = spline(grid, 1), spline(grid, 2)
@@ -237,10 +237,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
         tau = np.broadcast_to(limits.torque, a.shape)
         rows.append((a[:-1], b[:-1], c[:-1], -tau[:-1], tau[:-1]))
     a, b, c, lo, hi = (np.hstack(parts) for parts in zip(*rows))
-    native = passes(a, b, c, lo, hi, np.zeros(len(delta)), xhi, delta)
-    if native is not None:
-        return native
-    return _toppra_speeds(spline, grid, limits, torques)
+    return passes(a, b, c, lo, hi, np.zeros(len(delta)), xhi, delta)
 
 
 def torque_coefficients(torques, q, dq, ddq) -> tuple[np.ndarray, ...]:
@@ -252,7 +249,7 @@ def torque_coefficients(torques, q, dq, ddq) -> tuple[np.ndarray, ...]:
 
 
 def _toppra_speeds(spline, grid, limits: Limits, torques) -> tuple[np.ndarray | None, str]:
-    """:func:`path_speeds` by toppra's own passes (without a C compiler)."""
+    """:func:`path_speeds` by toppra's own passes: the reference the tests check ours against."""
     import toppra.algorithm as algorithm
     import toppra.constraint as constraint
 

@@ -1,6 +1,13 @@
-"""Shared fixtures: the paper example planned once, and helpers to write problem files."""
+"""Shared fixtures: the paper example planned once, and helpers to write problem files.
 
+Compiled functions go to a cache of the tests' own (GEOPLAN_TEST_CACHE, else geoplan-test-cache
+in the system's temporary folder), never the user's; it is kept between runs, so a second run
+finds it warm.
+"""
+
+import os
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -9,7 +16,11 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))  # the oracle module
 
+os.environ["GEOPLAN_CACHE"] = os.environ.get("GEOPLAN_TEST_CACHE") or os.path.join(
+    tempfile.gettempdir(), "geoplan-test-cache")
+
 import geoplan  # noqa: E402
+from geoplan.compiled import _compiler  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_FILE = ROOT / "problems" / "youbot_paper.yaml"
@@ -36,6 +47,10 @@ class MatrixOnly:
 
     def inner_product_matrix(self, robot, q, active):
         return self.metric.inner_product_matrix(robot, q, active)
+
+
+needs_compiler = pytest.mark.skipif(_compiler() is None, reason="no C compiler (or GEOPLAN_JIT=0): "
+                                    "this test is about the compiled code")
 
 
 @pytest.fixture(scope="session")

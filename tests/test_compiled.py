@@ -4,6 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from conftest import needs_compiler
 from geoplan import compiled as jit
 
 
@@ -67,6 +68,7 @@ def test_native_calls_from_threads_do_not_mix():
         assert all(pool.map(worker, range(4)))
 
 
+@needs_compiler
 def test_a_large_function_compiled_at_its_flags_gives_the_same_numbers(monkeypatch):
     """A generated source of LARGE_SOURCE characters or more (here lowered to 10 000) is compiled
     with LARGE_FLAGS (-O1) and still agrees with CasADi's own evaluation to 0 ulp."""
@@ -85,6 +87,7 @@ def test_a_large_function_compiled_at_its_flags_gives_the_same_numbers(monkeypat
         assert np.array_equal(jit.point_function(function)(point)[0], np.asarray(reference(point)))
 
 
+@needs_compiler
 def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch, tmp_path):
     """A function compiled before is loaded without generating C again (the key is its
     serialisation), and a function that computes anything else gets a library of its own."""
@@ -107,6 +110,7 @@ def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch
     assert np.array_equal(jit.point_function(changed)(point, ones)[0], np.asarray(other(point, ones)[0]))
 
 
+@needs_compiler
 def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch, tmp_path):
     """Where CasADi cannot serialise a function, its generated C is the key: it is still
     compiled, cached once, and gives CasADi's numbers; its C is generated once a call (the key
@@ -133,3 +137,40 @@ def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch
     x, m = np.array([0.3, -1.2, 2.0]), np.arange(6.0).reshape(2, 3)
     got, expected = jit.point_function(function)(x, m), reference(x, m)
     assert all(np.array_equal(g, np.asarray(e)) for g, e in zip(got, expected))
+
+
+def test_the_paper_example_interpreted_gives_the_compiled_answers(paper_result, tmp_path):
+    """`geoplan run` of the paper example with GEOPLAN_JIT=0 (CasADi's interpreter, TOPP-RA's
+    passes in numpy) writes the summary of the compiled run: every number to 1e-9 relative
+    (times and iteration counts aside), every string equal but the messages that quote times."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from conftest import PAPER_FILE
+
+    env = dict(os.environ, GEOPLAN_JIT="0")
+    subprocess.run([sys.executable, "-m", "geoplan.cli", "run", str(PAPER_FILE), "--out", str(tmp_path)],
+                   check=True, capture_output=True, env=env)
+    interpreted = json.loads((tmp_path / "summary.json").read_text())
+    compiled = paper_result.summary()
+
+    def flat(tree, prefix=""):
+        items = tree.items() if isinstance(tree, dict) else enumerate(tree)
+        out = {}
+        for key, value in items:
+            path = f"{prefix}.{key}" if prefix else str(key)
+            if isinstance(value, (dict, list)):
+                out.update(flat(value, path))
+            elif not str(key).endswith("time_s"):
+                out[path] = value
+        return out
+
+    a, b = flat(compiled), flat(interpreted)
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], float):
+            assert b[key] == pytest.approx(a[key], rel=1e-9, abs=1e-15), key
+        else:
+            assert a[key] == b[key], key

@@ -9,7 +9,7 @@ import yaml
 
 import geoplan
 import oracle
-from conftest import PAPER_FILE, ROOT, paper_document
+from conftest import PAPER_FILE, ROOT, needs_compiler, paper_document
 from geoplan.cli import main
 from geoplan.dynamics import dynamics
 from geoplan.path import joint_linear
@@ -378,14 +378,44 @@ def test_compiled_passes_equal_toppras(paper_result, torque):
     s = np.linspace(0, 1, SPLINE_KNOTS)
     spline = toppra.SplineInterpolator(s, paper_result.path(s))
     grid = np.linspace(0, 1, GRIDPOINTS)
-    from geoplan.reachability import _library
-
-    if _library() is None:
-        pytest.skip("no C compiler (or GEOPLAN_JIT=0): retime uses toppra's passes themselves")
     ours, _ = path_speeds(spline, grid, limits, dynamics(YOUBOT).torques)
     theirs, _ = _toppra_speeds(spline, grid, limits, dynamics(YOUBOT).torques)
     assert ours[0] == ours[-1] == 0.0
     assert np.abs(ours - theirs).max() <= 1e-6 * theirs.max()
+
+
+@needs_compiler
+def test_passes_in_numpy_equal_the_compiled_ones_bit_for_bit():
+    """Without a compiler the passes run in numpy: on youbot_several_minima's sharp path (torque
+    rows included, 201 and 3001 gridpoints) their path speeds equal the compiled passes' exactly,
+    and on a path whose speed must vanish between the ends both report the same gridpoint."""
+    from geoplan import reachability
+    from geoplan.timing import path_spline, torque_coefficients
+
+    problem = geoplan.load_problem(ROOT / "problems" / "youbot_several_minima.yaml")
+    limits = problem.timing.limits
+    spline = path_spline(geoplan.plan_path(problem).path)[0]
+    for points in (201, 3001):
+        grid = np.linspace(0, 1, points)
+        dq, ddq, delta = spline(grid, 1), spline(grid, 2), np.diff(grid)
+        with np.errstate(divide="ignore"):  # a joint at rest: no bound
+            xhi = np.min((limits.velocity / np.abs(dq)) ** 2, axis=1)[:-1]
+        acc = np.broadcast_to(limits.acceleration, dq.shape)
+        a, b, c = torque_coefficients(dynamics(YOUBOT).torques, spline(grid), dq, ddq)
+        tau = np.broadcast_to(YOUBOT.torque_limits, a.shape)
+        rows = [(dq[:-1], ddq[:-1], 0 * dq[:-1], -acc[:-1], acc[:-1]),
+                (dq[1:] + 2 * delta[:, None] * ddq[1:], ddq[1:], 0 * dq[1:], -acc[1:], acc[1:]),
+                (a[:-1], b[:-1], c[:-1], -tau[:-1], tau[:-1])]
+        stages = [np.hstack(parts) for parts in zip(*rows)] + [np.zeros(len(delta)), xhi, delta]
+        compiled, numpy_ = reachability.passes(*stages), reachability.passes_in_python(*stages)
+        assert compiled[0] is not None and np.array_equal(compiled[0], numpy_[0])
+        stages[6] = np.where(np.arange(len(delta)) == points // 2, 0.0, xhi)  # sdot = 0 in the middle
+        compiled, numpy_ = reachability.passes(*stages), reachability.passes_in_python(*stages)
+        assert compiled[0] is not None and compiled[0][points // 2] == 0.0
+        assert np.array_equal(compiled[0], numpy_[0])
+        stages[4] = stages[4] * 0 - 1.0  # every row's upper bound below its lower one: infeasible
+        compiled, numpy_ = reachability.passes(*stages), reachability.passes_in_python(*stages)
+        assert compiled[0] is None and numpy_[0] is None and compiled[1] == numpy_[1]
 
 
 def test_a_stalling_path_fails_instead_of_filling_memory(paper_result):
