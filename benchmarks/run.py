@@ -1,7 +1,7 @@
 """geoplan benchmarks: medians of repeated runs, written to benchmarks/results.md.
 
-    python benchmarks/run.py            # every figure (about 15 minutes)
-    python benchmarks/run.py --quick    # fewer repeats and problems
+    python benchmarks/run.py            # every figure (about 20 minutes on 2 cores)
+    python benchmarks/run.py --quick    # fewer repeats and problems (about 10 minutes)
 
 Targets are those of the performance issue; each row says whether the median meets it.
 """

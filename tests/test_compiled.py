@@ -14,10 +14,16 @@ def _function(name):
     return ca.Function(name, [x, m], [ca.vertcat(ca.sin(x[0]) * x[1], 0, x[2] ** 2), ca.mtimes(m, x) * m[0, 1]])
 
 
-@pytest.mark.parametrize("jit_on", [True, False])
-def test_point_and_batch_calls_equal_casadi(monkeypatch, jit_on):
-    """Compiled (or, with GEOPLAN_JIT=0, interpreted) calls agree with CasADi to 0 ulp, a shared
-    input broadcast to every point and matrices flattened column-major."""
+def _by_numpy(x, m):
+    """The probe function of _function, written out in numpy (the same IEEE operations)."""
+    return [np.array([[np.sin(x[0]) * x[1]], [0.0], [x[2] ** 2]]), (m @ x)[:, None] * m[0, 1]]
+
+
+@pytest.mark.parametrize("jit_on", [pytest.param(True, marks=needs_compiler), False])
+def test_point_and_batch_calls_equal_numpy(monkeypatch, jit_on):
+    """Compiled (or, with GEOPLAN_JIT=0, interpreted) point and batch calls give the function's
+    values as numpy computes them (to 1 ulp: sin may round differently), a shared input
+    broadcast to every point and matrices flattened column-major."""
     monkeypatch.setenv("GEOPLAN_JIT", "1" if jit_on else "0")
     reference = _function(f"probe_{int(jit_on)}")
     (function,) = jit.compiled(reference)
@@ -27,14 +33,14 @@ def test_point_and_batch_calls_equal_casadi(monkeypatch, jit_on):
     batch = jit.batch_function(function)(xs, m.ravel(order="F"))
     point = jit.point_function(function)
     for k, x in enumerate(xs):
-        expected = [np.asarray(out) for out in reference(x, m)]
+        expected = _by_numpy(x, m)
         got = point(x, m)
         for e, g, b in zip(expected, got, batch):
-            assert g.shape == e.shape and np.array_equal(g, e)
-            assert np.array_equal(b[k], e.ravel(order="F"))
+            assert g.shape == e.shape and np.allclose(g, e, rtol=2.3e-16, atol=0)
+            assert np.array_equal(b[k], g.ravel(order="F"))
 
 
-@pytest.mark.parametrize("jit_on", [True, False])
+@pytest.mark.parametrize("jit_on", [pytest.param(True, marks=needs_compiler), False])
 def test_batch_rejects_wrong_shapes(monkeypatch, jit_on):
     """An input neither (m, nnz) nor (nnz,) is refused with the shapes named."""
     monkeypatch.setenv("GEOPLAN_JIT", "1" if jit_on else "0")
