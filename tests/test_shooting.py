@@ -103,21 +103,21 @@ def test_equation_at_rest_is_the_moving_one_at_rest(metric, active):
 def test_initial_value_shooting_traces_a_straight_line():
     """From any initial conditions (away from singularities) the arc-length geodesic moves the
     end-effector on a straight line at constant speed: p(s) = p(0) + s Jp(q0) v0 (1e-9 m)."""
-    kin = kinematics(YOUBOT)
+    kin, rng = kinematics(YOUBOT), np.random.default_rng(0)  # its own: RNG's draws depend on test order
     checked = 0
-    for q0 in CONFIGS[:5]:
-        direction = RNG.normal(size=3)
+    for q0 in CONFIGS[:10]:
+        direction = rng.normal(size=3)
         jac = np.asarray(kin.jacobian(q0))[:, :3]
         v0 = np.linalg.solve(jac, 0.05 * direction / np.linalg.norm(direction))
         flow = geoplan.shoot(YOUBOT, ArcLength(), (0, 1, 2), q0, v0)
-        if not flow.success:  # a line into a singularity: the flow cannot pass it
+        if not flow.success:  # a start 6 mm from a singularity, or a line into one: the flow stops
             continue
         s = np.linspace(0, 1, 41)
         p = kin.position_many(flow(s))
         expected = oracle.position(q0) + np.outer(s, jac @ v0)
         assert np.abs(p - expected).max() <= 1e-9
         checked += 1
-    assert checked >= 4, f"only {checked} of 5 flows integrated: the test shows too little"
+    assert checked >= 9, f"only {checked} of 10 flows integrated: the test shows too little"
 
 
 def test_shooting_recovers_exact_initial_velocity(paper_result):
