@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -132,10 +133,29 @@ def _built(name: str, source, what: str) -> Path | None:
     library = cache_dir() / f"{name}_{_key(what)}.so"
     try:
         if not library.exists():
-            _compile(compiler, source(), library)
+            with _compiling(library):  # another process compiling it: wait for its library
+                if not library.exists():
+                    _compile(compiler, source(), library)
     except (OSError, subprocess.SubprocessError):
         return None
     return library
+
+
+@contextmanager
+def _compiling(library: Path):
+    """An exclusive lock on compiling ``library`` among processes (where fcntl exists)."""
+    library.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not on this platform: processes may compile the same library twice
+        yield
+        return
+    with open(library.with_suffix(".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def native_call(function: ca.Function) -> "_NativeCall | None":
