@@ -145,6 +145,7 @@ def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch
     assert all(np.array_equal(g, np.asarray(e)) for g, e in zip(got, expected))
 
 
+@needs_compiler
 def test_the_paper_example_interpreted_gives_the_compiled_answers(paper_result, tmp_path):
     """`geoplan run` of the paper example with GEOPLAN_JIT=0 (CasADi's interpreter, TOPP-RA's
     passes in numpy) writes the summary of the compiled run: every number to 1e-9 relative
