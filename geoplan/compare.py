@@ -12,6 +12,8 @@ inside every interval. It is dimensionless and independent of the speed of the p
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .measures import SAMPLES_PER_INTERVAL, dense_samples, end_effector_length, limit_violation
@@ -19,25 +21,36 @@ from .result import CollocationMethod, Comparison, JointLinearMethod, ShootingMe
 
 
 def shooting(problem, plan) -> ShootingMethod:
-    """The paper's method: Newton shooting for the geodesic of G + eps I between the plan's ends
-    (eps the plan's final regularisation: the metric collocation minimised)."""
+    """The paper's method, independent of collocation: Newton shooting between the plan's ends
+    from q_a'(0) = goal_a - start_a, the joint-linear path's slope (the paper gives no seed)."""
+    return _shooting(problem, plan, "joint_linear_slope", None)
+
+
+def shooting_from_collocation(problem, plan) -> ShootingMethod:
+    """A verification, not a comparison: shooting seeded with collocation's own q_a'(0)."""
+    return _shooting(problem, plan, "collocation", plan.path(0.0, 1)[0, list(problem.active)])
+
+
+def _shooting(problem, plan, seed: str, guess) -> ShootingMethod:
+    """Newton shooting for the geodesic of G + eps I (eps the plan's final regularisation: the
+    metric collocation minimised) from ``guess`` (None: the joint-linear slope)."""
     from .kinematics import kinematics
     from .metrics import Regularized
     from .shooting import solve_shooting
 
     p, a = problem, list(problem.active)
+    seed_velocity = plan.goal[a] - plan.start[a] if guess is None else np.asarray(guess, float)
     shot = solve_shooting(p.robot, Regularized(p.metric, plan.final_regularization), p.active,
-                          plan.start, plan.goal, guess=plan.path(0.0, 1)[0, a])
+                          plan.start, plan.goal, guess=seed_velocity)
     row = ShootingMethod(shot.status, shot.message, shot.initial_velocity, shot.endpoint_error_rad,
-                         shot.iterations, shot.solve_time_s)
+                         shot.iterations, shot.solve_time_s, seed=seed, seed_velocity=seed_velocity)
     if not shot.solved:
         return row
     s = dense_samples(plan.intervals)
-    return ShootingMethod(
-        **{**vars(row), "max_deviation_rad": float(np.abs(shot.path(s) - plan.path(s)).max()),
-           "path_length_m": end_effector_length(kinematics(p.robot), shot.path),
-           # shooting knows nothing of joint limits: say whether its geodesic keeps to them
-           "max_limit_violation_rad": limit_violation(p.robot, shot.path), "path": shot.path})
+    return replace(row, max_deviation_rad=float(np.abs(shot.path(s) - plan.path(s)).max()),
+                   path_length_m=end_effector_length(kinematics(p.robot), shot.path),
+                   # shooting knows nothing of joint limits: say whether its geodesic keeps to them
+                   max_limit_violation_rad=limit_violation(p.robot, shot.path), path=shot.path)
 
 
 def joint_linear(problem, plan) -> JointLinearMethod:
@@ -49,7 +62,10 @@ def joint_linear(problem, plan) -> JointLinearMethod:
     return JointLinearMethod(end_effector_length(kinematics(problem.robot), path), path=path)
 
 
-METHODS = {"shooting": shooting, "joint_linear": joint_linear}  # a problem's ``compare`` names these
+# The methods a problem's ``compare`` may name, and those it compares when it names none.
+METHODS = {"shooting": shooting, "shooting_from_collocation": shooting_from_collocation,
+           "joint_linear": joint_linear}
+DEFAULT_METHODS = ("shooting", "joint_linear")
 
 
 def compare_methods(problem, plan) -> Comparison:

@@ -1,4 +1,4 @@
-"""Writing a result's files (summary.json, path.csv, shooting.csv, trajectory.csv) atomically.
+"""Writing a result's files (summary.json, path.csv, shooting CSVs, trajectory.csv) atomically.
 
 Each file goes to a temporary name and is renamed; summary.json comes last.
 
@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "trajectory.csv")
+OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "shooting_from_collocation.csv", "trajectory.csv")
+SHOOTINGS = ("shooting", "shooting_from_collocation")  # methods whose solved paths get a CSV
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -53,14 +54,15 @@ def trajectory_table(trajectory) -> tuple[list[str], np.ndarray]:
 
 def write_results(result, folder) -> Path:
     """Write the files of ``result`` into ``folder`` (created if needed): summary.json, path.csv,
-    shooting.csv (when shooting solved) and trajectory.csv (when retimed); files of these names
+    shooting.csv and shooting_from_collocation.csv (when those methods solved) and
+    trajectory.csv (when retimed); files of these names
     that this result has not are removed (see the module docstring)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     files = {
         "path.csv": csv_text(*path_table(result)),
         **{f"{name}.csv": csv_text(*path_table(result, path))
-           for name, path in result.alternatives.items() if name == "shooting"},
+           for name, path in result.alternatives.items() if name in SHOOTINGS},
         "summary.json": json.dumps(result.summary(), indent=2, allow_nan=False) + "\n",
     }
     if result.trajectory is not None and result.trajectory.solved:

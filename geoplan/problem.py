@@ -17,7 +17,7 @@ import numpy as np
 from .documents import Reader, read_yaml
 from .errors import ProblemError
 from .collision import Obstacles
-from .compare import METHODS as COMPARE
+from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
 from .robot import BUILTIN_ROBOTS, Robot
 
@@ -65,7 +65,7 @@ class Problem:
     degree: int = 5                   # polynomial degree d of each interval
     regularization: float = 1e-10     # joint-space term eps |q'|^2 added to the metric
     samples: int = 201                # rows of path.csv
-    compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation
+    compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation (compare.METHODS)
     timing: TimingSettings | None = None  # retime with TOPP-RA when given
     multistart: bool = True           # also try the via-point guesses (see geoplan.guesses)
     obstacles: Obstacles | None = None  # spheres and floor every link sphere must clear
@@ -154,7 +154,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         regularization=r.number(data.get("regularization", default_regularization(robot, metric, active)),
                                 "regularization", low=0.0),
         samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),
-        compare=r.names(data.get("compare", list(COMPARE)), "compare", COMPARE),
+        compare=r.names(data.get("compare", list(DEFAULT_METHODS)), "compare", COMPARE),
         timing=_timing(r, data["timing"], robot) if "timing" in data else None,
         multistart=r.boolean(data.get("multistart", True), "multistart"),
         obstacles=obstacles,

@@ -14,10 +14,13 @@ import numpy as np
 
 from .outputs import write_atomic
 
-COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "joint_linear": "#2ca02c",
-          "straight_line": "#000000"}
-LABELS = {"collocation": "geodesic (collocation)", "shooting": "geodesic (ODE shooting, paper)",
+COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "shooting_from_collocation": "#d62728",
+          "joint_linear": "#2ca02c", "straight_line": "#000000"}
+LABELS = {"collocation": "geodesic (collocation)",
+          "shooting": "geodesic (ODE shooting, paper; seeded by the joint-linear slope)",
+          "shooting_from_collocation": "geodesic (ODE shooting seeded by collocation: a check)",
           "joint_linear": "joint-linear (traditional)", "straight_line": "straight line"}
+METHOD_ORDER = ("collocation", "shooting", "shooting_from_collocation", "joint_linear")
 FIGSIZE, DPI = (11, 6.5), 100
 FIGURES = ("joints.png", "end_effector.png", "timing.png", "deviation.png")
 
@@ -62,7 +65,7 @@ def _robot(summary: dict):
     return BUILTIN_ROBOTS.get(summary["robot"])
 
 
-def joints_figure(summary, path_t, shooting_t, out: Path) -> None:
+def joints_figure(summary, path_t, shot, out: Path) -> None:
     """Joint angles against s for every method (the paper's Fig. 3, extended)."""
     q = _columns(path_t, "q")
     n = q.shape[1]
@@ -77,9 +80,9 @@ def joints_figure(summary, path_t, shooting_t, out: Path) -> None:
         ax.plot(s, start[j] + s * (goal[j] - start[j]), color=COLORS["joint_linear"],
                 label=LABELS["joint_linear"])
         ax.plot(s, q[:, j], color=COLORS["collocation"], lw=2.5, label=LABELS["collocation"])
-        if shooting_t is not None:
-            ax.plot(s, _columns(shooting_t, "q")[:, j], color=COLORS["shooting"], ls="--", lw=1.5,
-                    label=LABELS["shooting"])
+        if shot is not None:  # (method name, its table)
+            ax.plot(s, _columns(shot[1], "q")[:, j], color=COLORS[shot[0]], ls="--", lw=1.5,
+                    label=LABELS[shot[0]])
         if np.ptp(q[:, j]) < 1e-6:  # a joint at rest: show its value, not rounding noise
             ax.set_ylim(q[0, j] - 0.1, q[0, j] + 0.1)
         active = j + 1 in summary["active"]
@@ -95,7 +98,7 @@ def joints_figure(summary, path_t, shooting_t, out: Path) -> None:
     _save(fig, out)
 
 
-def end_effector_figure(summary, path_t, shooting_t, out: Path) -> None:
+def end_effector_figure(summary, path_t, shot, out: Path) -> None:
     """End-effector paths in 3-D with the straight line and the arm at start and goal (Fig. 4)."""
     from .kinematics import kinematics
 
@@ -127,9 +130,9 @@ def end_effector_figure(summary, path_t, shooting_t, out: Path) -> None:
     ax.plot(*np.stack([p0, p1]).T, color=COLORS["straight_line"], ls=":", lw=2,
             label=LABELS["straight_line"])
     ax.plot(*xyz.T, color=COLORS["collocation"], lw=3, label=LABELS["collocation"])
-    if shooting_t is not None:
-        ax.plot(shooting_t["x"], shooting_t["y"], shooting_t["z"], color=COLORS["shooting"],
-                ls="--", lw=1.5, label=LABELS["shooting"])
+    if shot is not None:
+        ax.plot(shot[1]["x"], shot[1]["y"], shot[1]["z"], color=COLORS[shot[0]],
+                ls="--", lw=1.5, label=LABELS[shot[0]])
     points = np.vstack(everything)
     centre = (points.max(0) + points.min(0)) / 2
     half = (points.max(0) - points.min(0)).max() / 2 * 1.05
@@ -185,11 +188,11 @@ def timing_figure(summary, traj_t, out: Path) -> None:
     _save(fig, out)
 
 
-def deviation_figure(summary, path_t, shooting_t, out: Path) -> None:
-    """|collocation - shooting| against s per active joint, log scale."""
+def deviation_figure(summary, path_t, shot, out: Path) -> None:
+    """|collocation - shooting| against s per active joint, log scale; the title names the seed."""
     from matplotlib import colormaps
 
-    q, qs = _columns(path_t, "q"), _columns(shooting_t, "q")
+    q, qs = _columns(path_t, "q"), _columns(shot[1], "q")
     active = summary["active"]
     shades = colormaps["viridis"](np.linspace(0.0, 0.85, q.shape[1]))
     fig = _figure()
@@ -203,8 +206,9 @@ def deviation_figure(summary, path_t, shooting_t, out: Path) -> None:
     ax.set_ylim(bottom=1e-17)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title(f"{summary['name']}: collocation minus ODE shooting "
-                 "(endpoints agree exactly; floor 1e-17 shown)")
+    seed = "seeded by the joint-linear slope" if shot[0] == "shooting" else "seeded by collocation: a check"
+    ax.set_title(f"{summary['name']}: collocation minus ODE shooting ({seed}; "
+                 "endpoints agree exactly; floor 1e-17 shown)")
     _save(fig, out)
 
 
@@ -224,13 +228,13 @@ def comparison_rows(summary: dict) -> list[list[str]]:
     """Rows of the per-problem table: method, length, ratio, endpoint error, solve time, duration."""
     methods, line = summary.get("methods", {}), summary["straight_line_m"]
     rows = []
-    for name in ("collocation", "shooting", "joint_linear"):
+    for name in METHOD_ORDER:
         if name not in methods:
             continue
         m = methods[name]
         length = m.get("path_length_m")
         ratio = length / line if length is not None and line > 0 else None
-        endpoint = 0.0 if name in ("collocation", "joint_linear") else m.get("endpoint_error_rad")
+        endpoint = m.get("endpoint_error_rad", 0.0)
         solve = m.get("solve_time_s")
         status = m.get("status", "")
         rows.append([LABELS[name] + (f" ({status})" if status == "failed" else ""),
@@ -250,7 +254,9 @@ def problem_report(folder: Path) -> Path:
     """Write ``folder``/report.md and its figures from the files ``geoplan run`` wrote there."""
     summary = json.loads((folder / "summary.json").read_text())
     path_t = _read_csv(folder / "path.csv")
-    shooting_t = _read_csv(folder / "shooting.csv")
+    # The figures show the paper's shooting where it solved, else the check seeded by collocation.
+    shot = next(((name, table) for name in ("shooting", "shooting_from_collocation")
+                 if (table := _read_csv(folder / f"{name}.csv")) is not None), None)
     traj_t = _read_csv(folder / "trajectory.csv")
     for name in FIGURES:  # figures of an earlier report that this one may not make
         (folder / name).unlink(missing_ok=True)
@@ -282,17 +288,19 @@ def problem_report(folder: Path) -> Path:
         facts.append(f"- geodesic-equation residual of the collocation path: "
                      f"{_fmt(methods['collocation']['geodesic_residual'], 3)} (0 for a free geodesic; "
                      "large where the path rides on a joint limit)")
-    if "shooting" in methods:
-        shot = methods["shooting"]
-        if shot["status"] == "solved":
-            facts.append(f"- shooting: largest deviation from collocation "
-                         f"{shot['max_deviation_rad']:.3g} rad; {shot['message']}")
-            if shot.get("max_limit_violation_rad", 0) > 0:
+    for name in ("shooting", "shooting_from_collocation"):
+        if name not in methods:
+            continue
+        block, label = methods[name], LABELS[name].split("(")[1].rstrip(")")
+        if block["status"] == "solved":
+            facts.append(f"- {label}: largest deviation from collocation "
+                         f"{block['max_deviation_rad']:.3g} rad; {block['message']}")
+            if block.get("max_limit_violation_rad", 0) > 0:
                 facts.append(f"- **the shooting geodesic leaves the joint limits** by up to "
-                             f"{shot['max_limit_violation_rad']:.3g} rad: the ODE knows no limits, "
+                             f"{block['max_limit_violation_rad']:.3g} rad: the ODE knows no limits, "
                              "so it is not a feasible plan here")
         else:
-            facts.append(f"- shooting failed: {shot['message']}")
+            facts.append(f"- {label} failed: {block['message']}")
     if "obstacles" in summary:
         block = summary["obstacles"]
         facts.append(f"- obstacles: {block['count']} sphere(s), floor {block['floor_m']} m; smallest "
@@ -309,13 +317,13 @@ def problem_report(folder: Path) -> Path:
             ratios += f", torque {timing['max_torque_ratio']:.4f}"
         facts.append(f"- retiming: largest |value| / limit on a dense resample: {ratios}")
     lines += facts + ["", "## Figures", ""]
-    figures = [("joints.png", "Joint angles along the path", joints_figure, (summary, path_t, shooting_t)),
-               ("end_effector.png", "End-effector path", end_effector_figure, (summary, path_t, shooting_t))]
+    figures = [("joints.png", "Joint angles along the path", joints_figure, (summary, path_t, shot)),
+               ("end_effector.png", "End-effector path", end_effector_figure, (summary, path_t, shot))]
     if traj_t is not None:
         figures.append(("timing.png", "TOPP-RA profiles", timing_figure, (summary, traj_t)))
-    if shooting_t is not None:
-        figures.append(("deviation.png", "Collocation minus shooting", deviation_figure,
-                        (summary, path_t, shooting_t)))
+    if shot is not None:
+        figures.append(("deviation.png", f"Collocation minus {LABELS[shot[0]].split('(')[1].rstrip(')')}",
+                        deviation_figure, (summary, path_t, shot)))
     for name, title, draw, args in figures:
         draw(*args, folder / name)
         lines += [f"### {title}", "", f"![{title}]({name})", ""]

@@ -123,6 +123,8 @@ class ShootingMethod(Method):
     path_length_m: float | None = None            # [m] when solved
     max_limit_violation_rad: float | None = None  # [rad] shooting ignores the limits
     duration_s: float | None = None
+    seed: str | None = None                       # "joint_linear_slope" or "collocation"
+    seed_velocity: np.ndarray | None = None       # (k,) Newton's first q_a'(0) [rad per unit s]
     path: object = field(default=None, compare=False)
 
 

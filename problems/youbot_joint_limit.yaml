@@ -10,3 +10,4 @@ active: [1, 2, 3]
 collocation:
   intervals: 50
 timing: {}                                # TOPP-RA with the youBot's limits
+compare: [shooting, shooting_from_collocation, joint_linear]  # the paper's shooting fails here: check collocation too

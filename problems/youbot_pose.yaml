@@ -12,3 +12,4 @@ active: [1, 2, 3, 4, 5]
 collocation:
   intervals: 50
 timing: {}
+compare: [shooting, shooting_from_collocation, joint_linear]  # the paper's shooting fails here: check collocation too

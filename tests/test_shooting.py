@@ -238,3 +238,27 @@ def test_shooting_messages_count_in_words():
 
     assert _count(1) == "1 iteration" and _count(0) == "0 iterations" and _count(3) == "3 iterations"
     assert " in 1 Newton iteration (" in _gave_up(1) and " in 2 Newton iterations (" in _gave_up(2)
+
+
+def test_the_papers_shooting_does_not_use_collocation(paper_result):
+    """`shooting` starts from the joint-linear slope goal_a - start_a and says so: given a plan
+    whose path is replaced by another, its row is the same to the bit; `shooting_from_collocation`
+    starts from the plan's own q_a'(0), and both reach the exact initial velocity (1e-8)."""
+    from dataclasses import replace
+
+    from geoplan.compare import shooting, shooting_from_collocation
+    from geoplan.path import joint_linear
+
+    problem, planned = paper_result.problem, paper_result.planned
+    a = list(problem.active)
+    ours = shooting(problem, planned)
+    assert ours.seed == "joint_linear_slope"
+    assert np.array_equal(ours.seed_velocity, planned.goal[a] - planned.start[a])
+    other = shooting(problem, replace(planned, path=joint_linear(planned.start, planned.start + 0.1)))
+    assert np.array_equal(other.initial_velocity, ours.initial_velocity) and other.iterations == ours.iterations
+    check = shooting_from_collocation(problem, planned)
+    assert check.seed == "collocation" and np.array_equal(check.seed_velocity, planned.path(0.0, 1)[0, a])
+    assert check.iterations < ours.iterations  # it starts next to the answer
+    for row in (ours, check):
+        assert row.status == "solved"
+        assert np.abs(row.initial_velocity - exact_initial_velocity()).max() <= 1e-8
