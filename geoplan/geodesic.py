@@ -106,7 +106,7 @@ def _rhs_expression(robot: Robot, metric, active: tuple[int, ...], moving: bool)
     inactive joints move linearly from start to goal, or (``moving`` False) stay at start."""
     a = list(active)
     n, k = robot.dof, len(a)
-    acceleration = _acceleration(robot, metric, active)
+    acceleration = _acceleration(robot, metric, active, moving)
     qa, v, s = ca.SX.sym("q", k), ca.SX.sym("v", k), ca.SX.sym("s")
     start, goal = ca.SX.sym("start", n), ca.SX.sym("goal", n)
     rate = goal - start if moving else ca.SX.zeros(n)  # zeros drop the terms of their motion
@@ -116,31 +116,41 @@ def _rhs_expression(robot: Robot, metric, active: tuple[int, ...], moving: bool)
     return ca.Function("geodesic_rhs", [y, s, start, goal], [ca.vertcat(v, acceleration(q, v, velocity))])
 
 
-def _acceleration(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
+def _acceleration(robot: Robot, metric, active: tuple[int, ...], moving: bool = False) -> ca.Function:
     """q_a'' of eq. 1 as an SX function of (q (n,), v = q_a' (k,), q' (n,)), in its
-    Euler-Lagrange form: the same equation at a fraction of the cost of all k^3 symbols, where
-    the motion of the inactive joints (in q') makes the metric depend on s explicitly (tests
-    check both forms below against -Gamma(q_a', q_a') and against each other)."""
+    Euler-Lagrange form: the same equation at a fraction of the cost of all k^3 symbols. With
+    ``moving`` the Lagrangian is 1/2 q'^T G q' of the whole velocity (the inactive joints' rates
+    in q'), else 1/2 v^T G_aa v with the inactive joints at rest (tests check both forms against
+    -Gamma(q_a', q_a') and against each other)."""
     a = list(active)
     n, k = robot.dof, len(a)
     q, w, q_dot = ca.SX.sym("q", n), ca.SX.sym("w", k), ca.SX.sym("q_dot", n)
     embedding = getattr(metric, "embedding", None)
-    if embedding is None:
+    if embedding is None and moving:
+        # G_aa q_a'' = -(dG_a:/ds) q' + 1/2 grad_a(q'^T G q'), G over every joint.
+        full = metric.inner_product_matrix(robot, q, tuple(range(n)))
+        force = (-ca.jtimes(ca.mtimes(full[a, :], q_dot), q, q_dot)
+                 + 0.5 * ca.gradient(ca.bilin(full, q_dot, q_dot), q)[a])
+        g = full[a, a]
+    elif embedding is None:
         # G q_a'' = -(dG/ds) q_a' + 1/2 grad_a(q_a'^T G q_a').
         g = metric.inner_product_matrix(robot, q, active)
         force = -ca.jtimes(ca.mtimes(g, w), q, q_dot) + 0.5 * ca.gradient(ca.bilin(g, w, w), q)[a]
     else:
-        # G = J_a^T J_a, J = dphi/dq of the metric's embedding phi(q). With u = J_a q_a' and
-        # r' the inactive joints' velocity, G q_a'' = -J_a^T (dJ_a/ds) q_a' - (d(J r')/dq_a)^T u:
-        # no derivative of G, and so fewer operations than the generic form.
+        # G = J^T J, J = dphi/dq of the metric's embedding phi(q), so no derivative of G is
+        # needed. With U = J q' (the whole velocity), J_a^T J_a q_a'' = -J_a^T (dU/ds)|_(q'' = 0):
+        # the terms of d(J_a)/ds and of grad_a cancel, J's second derivatives being symmetric.
+        # With the inactive joints at rest in the metric (not ``moving``), u = J_a q_a' and
+        # G q_a'' = -J_a^T (dJ_a/ds) q_a' - (d(J r')/dq_a)^T u, r' their rates.
         phi = embedding(robot, q, active)
-        along = ca.SX.zeros(n)
-        along[a] = w
-        u = ca.jtimes(phi, q, along)
         jac = ca.jacobian(phi, q)[:, a]
-        force = (-ca.mtimes(jac.T, ca.jtimes(u, q, q_dot))
-                 - ca.jtimes(ca.jtimes(phi, q, q_dot - along), q, u, True)[a])
+        if moving:
+            force = -ca.mtimes(jac.T, ca.jtimes(ca.jtimes(phi, q, q_dot), q, q_dot))
+        else:
+            along = ca.SX.zeros(n)
+            along[a] = w
+            u = ca.jtimes(phi, q, along)
+            force = (-ca.mtimes(jac.T, ca.jtimes(u, q, q_dot))
+                     - ca.jtimes(ca.jtimes(phi, q, q_dot - along), q, u, True)[a])
         g = ca.mtimes(jac.T, jac)
     return ca.Function("acceleration", [q, w, q_dot], [ca.solve(g, force)])
-
-

@@ -18,6 +18,7 @@ from .path import BezierPath, gauss_legendre
 QUADRATURE_POINTS = 8
 MIN_PIECES = 200
 SAMPLES_PER_INTERVAL = 20  # dense checks (limits, clearance, deviation, residual) per mesh interval
+RATE_AT_REST = 1e-12       # [rad per unit s] an inactive joint slower than this is at rest
 
 
 def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndarray]:
@@ -46,15 +47,20 @@ def end_effector_length(kin: Kinematics, path) -> float:
 
 
 def squared_speeds(robot, metric, active, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """q_a'^T G(q) q_a' at rows of configurations q and their derivatives dq."""
-    k = len(active)
-    g = metric_batch(robot, metric, active)(q)[0].reshape(len(q), k, k)  # symmetric: order moot
-    v = dq[:, list(active)]
+    """q'^T G(q) q' at rows of configurations q and their derivatives dq: of the whole velocity
+    where an inactive joint moves, else q_a'^T G_aa q_a' (the same number, fewer operations).
+    Inactive rates under RATE_AT_REST are the rounding of a resampled path at rest."""
+    inactive = [j for j in range(robot.dof) if j not in active]
+    moving = bool(inactive) and float(np.abs(dq[:, inactive]).max()) > RATE_AT_REST
+    joints = tuple(range(robot.dof)) if moving else tuple(active)
+    k = len(joints)
+    g = metric_batch(robot, metric, joints)(q)[0].reshape(len(q), k, k)  # symmetric: order moot
+    v = dq[:, list(joints)]
     return np.einsum("mi,mij,mj->m", v, g, v)
 
 
 def energy(robot, metric, active: tuple[int, ...], path) -> float:
-    """int q_a'^T G(q) q_a' ds, the path energy in the metric (no regularisation)."""
+    """int q'^T G(q) q' ds, the path energy in the metric (no regularisation; see squared_speeds)."""
     s, w = quadrature_grid(path)
     return float(w @ squared_speeds(robot, metric, active, path(s), path(s, 1)))
 
@@ -64,7 +70,7 @@ class PathMeasures:
     """The three integrals of one path, from one evaluation of it on the quadrature grid."""
 
     end_effector_length: float  # [m]
-    energy: float               # int q_a'^T G q_a' ds, no regularisation
+    energy: float               # int q'^T G q' ds, no regularisation
     metric_length: float        # int sqrt(q_a'^T G q_a') ds, the length in the metric
 
 

@@ -7,7 +7,10 @@ below, which lets the planner stop trying initial guesses once one reaches it, a
 ``embedding(robot, q, active)``: a map phi(q) with G = J_a^T J_a, J_a = dphi/dq_active, from which
 the energy's Hessian (geoplan.collocation) and the geodesic equation (geoplan.geodesic) are built
 with fewer operations, without G's derivatives. The length of a path in the metric is
-int sqrt(q_a'^T G q_a') ds; its energy int q_a'^T G q_a' ds.
+int sqrt(q'^T G q') ds and its energy int q'^T G q' ds, of the whole joint velocity q': where a
+joint the planner does not plan moves (start != goal there, interpolated linearly), G is taken
+over every joint and that joint's prescribed rate counts too; the planned joints' G_aa where
+the others are at rest.
 """
 
 from __future__ import annotations

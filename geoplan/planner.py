@@ -38,7 +38,7 @@ def plan_path(problem: Problem) -> PathPlan:
     structure = ((0, False) if problem.obstacles is None
                  else (len(problem.obstacles.radii), problem.obstacles.floor is not None))
     nlp = build_nlp(robot, problem.metric, problem.active, problem.intervals, problem.degree,
-                    problem.free_ends, structure)
+                    problem.free_ends, structure, moves_inactive(problem))
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
     guesses = initial_guesses(p, nlp)
     bound = getattr(p.metric, "energy_lower_bound", None)
@@ -163,7 +163,15 @@ def _coarse_nlp(p: Problem):
     solutions took more iterations and found longer paths)."""
     if p.obstacles is not None or p.intervals < DIRECT_BELOW:
         return None
-    return build_nlp(p.robot, p.metric, p.active, COARSE_INTERVALS, p.degree, p.free_ends)
+    return build_nlp(p.robot, p.metric, p.active, COARSE_INTERVALS, p.degree, p.free_ends,
+                     moving=moves_inactive(p))
+
+
+def moves_inactive(problem: Problem) -> bool:
+    """Whether a joint the planner does not plan moves (start != goal there): then the metric
+    sees its prescribed rate too."""
+    inactive = [j for j in range(problem.robot.dof) if j not in problem.active]
+    return bool(np.any(problem.start[inactive] != problem.goal[inactive]))
 
 
 def initial_guesses(problem: Problem, nlp) -> dict:

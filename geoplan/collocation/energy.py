@@ -22,27 +22,42 @@ from ..robot import Robot
 QUADRATURE_EXTRA = 3
 
 
-def point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.Function, ...]:
-    """phi = v^T (G + eps I) v at one point, its gradient and its Hessian in (q_a, v), each a
-    function of (q_a, q_rest, v, eps)."""
+def point_functions(robot: Robot, metric, active: tuple[int, ...],
+                    moving: bool = False) -> tuple[ca.Function, ...]:
+    """phi = q'^T G q' + eps |v|^2 at one point, its gradient and its Hessian in (q_a, v), each a
+    function of (q_a, q_rest, v, eps), and with ``moving`` of the inactive joints' rates too
+    (q_rest' = goal - start: the metric sees the whole joint velocity q' = (v, rate)). Without
+    ``moving`` the inactive joints are at rest and phi = v^T (G_aa + eps I) v."""
     n, k = robot.dof, len(active)
     q_a, q_rest, v, eps = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("v", k), ca.SX.sym("eps")
     q = full_configuration(q_a, q_rest, active, n)
     z = ca.vertcat(q_a, v)
     inputs = [q_a, q_rest, v, eps]
+    rate = ca.SX.sym("rate", n - k)
+    if moving:
+        inputs.append(rate)
     embedding = getattr(metric, "embedding", None)
     if embedding is None:
         q_sym = ca.SX.sym("q", n)
-        speed_of = ca.Function("squared_speed", [q_sym, v],
-                               [ca.bilin(metric.inner_product_matrix(robot, q_sym, active), v, v)])
-        phi = speed_of(q, v) + eps * ca.dot(v, v)
+        if moving:  # the whole velocity in the whole metric
+            q_dot = ca.SX.sym("q_dot", n)
+            speed_of = ca.Function("squared_speed", [q_sym, q_dot], [ca.bilin(
+                metric.inner_product_matrix(robot, q_sym, tuple(range(n))), q_dot, q_dot)])
+            phi = speed_of(q, full_configuration(v, rate, active, n)) + eps * ca.dot(v, v)
+        else:
+            speed_of = ca.Function("squared_speed", [q_sym, v],
+                                   [ca.bilin(metric.inner_product_matrix(robot, q_sym, active), v, v)])
+            phi = speed_of(q, v) + eps * ca.dot(v, v)
         hess, grad = ca.hessian(phi, z)
     else:
-        # phi = |u|^2 + eps |v|^2 with u = J_a v, J the embedding's Jacobian (a forward
+        # phi = |u|^2 + eps |v|^2 with u = J q', J the embedding's Jacobian (a forward
         # derivative): the Hessian 2 Du^T Du + 2 sum_i u_i d2u_i, the second part by AD of the
         # sum with the u_i held as weights: far fewer operations than the Hessian of phi by AD.
-        along = ca.SX.zeros(n)
-        along[list(active)] = v
+        if moving:
+            along = full_configuration(v, rate, active, n)
+        else:
+            along = ca.SX.zeros(n)
+            along[list(active)] = v
         u = ca.jtimes(embedding(robot, q, active), q, along)
         du = ca.jacobian(u, z)
         weights = ca.SX.sym("weights", u.numel())
@@ -57,14 +72,16 @@ def point_functions(robot: Robot, metric, active: tuple[int, ...]) -> tuple[ca.F
 
 
 @cache  # shared by every mesh's and active set's NLP
-def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) -> tuple[ca.Function, ...]:
+def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int,
+                       moving: bool = False) -> tuple[ca.Function, ...]:
     """One interval's energy h sum_g w_g phi_g, its gradient (k, d + 1) and its Hessian
     (k (d + 1), k (d + 1), upper triangle: the NLP uses no other) in the interval's control
     points c, each a function of (c (k, d + 1), q_rest (n - k, m) at its m = d + QUADRATURE_EXTRA
-    Gauss points, eps, h its length). The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map
+    Gauss points, eps, h its length, and with ``moving`` the inactive joints' rates (n - k,)).
+    The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map
     from c to (q_a, v) at point g: per-interval dense blocks, so the NLP's Hessian is a plain sum
     of overlapping blocks. Compiled."""
-    value_of, gradient_of, hessian_of = point_functions(robot, metric, active)
+    value_of, gradient_of, hessian_of = point_functions(robot, metric, active, moving)
     n, k = robot.dof, len(active)
     m = d + QUADRATURE_EXTRA
     tau, weights = gauss_legendre(m)
@@ -73,8 +90,12 @@ def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int) ->
     eps, h = ca.MX.sym("eps"), ca.MX.sym("h")
     q_a, v = to_points(c, h)
     args = (q_a, rest, v, ca.repmat(eps, 1, m))
-    energy = h * ca.mtimes(value_of.map(m)(*args), ca.DM(weights))
     inputs = [c, rest, eps, h]
+    if moving:
+        rate = ca.MX.sym("rate", n - k)
+        args += (ca.repmat(rate, 1, m),)
+        inputs.append(rate)
+    energy = h * ca.mtimes(value_of.map(m)(*args), ca.DM(weights))
     return compiled(ca.Function("interval_value", inputs, [energy]),
                     ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(m)(*args), h)]),
                     ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(m)(*args), h)]),

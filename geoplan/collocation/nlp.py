@@ -96,8 +96,9 @@ class CollocationNLP:
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
                  free_ends: tuple[bool, bool] = (False, False), obstacles: tuple[int, bool] = (0, False),
-                 rows: tuple[int, ...] | None = None):
+                 rows: tuple[int, ...] | None = None, moving: bool = False):
         self.robot, self.metric, self.active = robot, metric, tuple(active)
+        self.moving = moving  # inactive joints move (start != goal there): the metric sees their rates
         self.free_ends = tuple(free_ends)
         self.obstacle_structure = tuple(obstacles)
         self.intervals, self.degree = intervals, degree
@@ -150,10 +151,14 @@ class CollocationNLP:
         tau = gauss_legendre(d + QUADRATURE_EXTRA)[0]
         h = 1.0 / intervals
         s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
-        value_of, gradient_of, hessian_of = interval_functions(self.robot, self.metric, self.active, d)
+        value_of, gradient_of, hessian_of = interval_functions(self.robot, self.metric, self.active, d,
+                                                               self.moving)
         blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
         args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points),
                 ca.repmat(sym.eps, 1, intervals), ca.DM.ones(1, intervals) * h)
+        if self.moving:
+            rest = list(self.inactive)
+            args += (ca.repmat(sym.goal[rest] - sym.start[rest], 1, intervals),)
         energy = ca.sum2(value_of.map(intervals)(*args))
         # Each interval's gradient (k, d + 1) added into the control columns it uses.
         gather = sparse_map(blocks, np.arange(len(blocks)), np.ones(len(blocks)), (self.columns, len(blocks)))
@@ -370,14 +375,15 @@ class CollocationNLP:
 @cache
 def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
               free_ends: tuple[bool, bool] = (False, False),
-              obstacles: tuple[int, bool] = (0, False)) -> CollocationNLP:
-    """The NLP for this robot, metric, active joints, mesh, Cartesian ends and number of
-    obstacles (and floor), built once and then reused for every start, goal and obstacle place."""
-    return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles)
+              obstacles: tuple[int, bool] = (0, False), moving: bool = False) -> CollocationNLP:
+    """The NLP for this robot, metric, active joints, mesh, Cartesian ends, number of obstacles
+    (and floor) and whether inactive joints move, built once and then reused for every start,
+    goal and obstacle place."""
+    return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles, moving=moving)
 
 
 @lru_cache(maxsize=16)
 def subset_nlp(nlp: CollocationNLP, rows: tuple[int, ...]) -> CollocationNLP:
     """``nlp`` with only the clearance ``rows`` imposed (an active set); the last few are kept."""
     return CollocationNLP(nlp.robot, nlp.metric, nlp.active, nlp.intervals, nlp.degree, nlp.free_ends,
-                          nlp.obstacle_structure, rows)
+                          nlp.obstacle_structure, rows, nlp.moving)
