@@ -1,10 +1,15 @@
-"""Collocation solves that keep the arm clear of obstacles between its check points too.
+"""Collocation solves that keep the arm's link capsules clear of obstacles on the whole path.
 
-The NLP imposes clearance only at its check points (every mesh node and Gauss point). Between
-two checks Delta s apart a sphere centre moves at most v Delta s (v its largest speed |dc/ds|),
-so a clearance of margin = v Delta s / 2 at the checks keeps it >= 0 in between. Only the
-clearance rows near their margin are imposed (an active set), which keeps each IPOPT iteration
-small; the rows left out are checked after each solve.
+The NLP imposes clearance only at its check points (every mesh node and Gauss point), where its
+rows keep every link capsule clear by a margin (geoplan.collision). Between two checks at most
+Delta s apart (the largest gap of the check points) no point of a link moves faster than
+v = collision.speed_bound(path), so its clearance falls by at most v Delta s / 2 before the
+nearer check: with margin >= v Delta s / 2 the capsules clear every obstacle for every s, by
+construction. The margin comes from the guess's v; after each solve it is checked against the
+solution's own v (and the exact clearance on a dense resample), and the solve is repeated with
+the larger margin while it falls short. Only the clearance rows near their margin are imposed
+(an active set), which keeps each IPOPT iteration small; the rows left out are checked after
+each solve.
 """
 
 from __future__ import annotations
@@ -26,22 +31,20 @@ ACTIVE_ROUNDS = 8
 
 def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = False,
                 warm: bool = False):
-    """Solve ``nlp`` from ``guess``, keeping every link sphere clear of the obstacles between the
-    check points too (see the module docstring); without obstacles, a plain solve.
+    """Solve ``nlp`` from ``guess``, keeping every link capsule clear of the obstacles between
+    the check points too (see the module docstring); without obstacles, a plain solve.
 
-    v comes from the previous path (the guess first); after each solve the clearance is checked
-    on a dense resample (20 points per interval) and, while it is negative, the margin grows and
-    the solve is repeated from the last solution. Returns (solution, margin [m]). ``exact_guess``
-    (see CollocationNLP.solve) holds only without obstacles: the straight line may cross them;
-    ``warm``: the guess solves the problem at a larger eps (see CollocationNLP.solve)."""
+    The margin is v Delta s / 2 with v the largest speed of a link sphere's centre on a dense
+    resample of the guess, then of each solution while its exact clearance on the dense resample
+    is negative (the margin grows by the shortfall and the solve is repeated). Returns
+    (solution, margin [m], whether that margin also covers collision.speed_bound, a speed bound
+    that holds: then the capsules clear the obstacles for every s by construction).
+    ``exact_guess`` (see CollocationNLP.solve) holds only without obstacles: the straight line
+    may cross them; ``warm``: the guess solves the problem at a larger eps (see CollocationNLP.solve)."""
     if problem.obstacles is None:
         return nlp.solve(problem.start, problem.goal, guess, eps, targets, exact_guess=exact_guess,
-                         warm=warm), 0.0
-    from .collision import clearance
-
-    ends = clearance(problem.robot, problem.obstacles, np.stack([problem.start, problem.goal]))
-    cap = 0.9 * max(float(ends.min()), 0.0)  # the fixed ends must satisfy their own checks
-    margin, path, solves = min(_margin(problem, guess, nlp), cap), guess, []
+                         warm=warm), 0.0, True
+    margin, path, solves = required_margin(problem, guess, nlp), guess, []
     for _ in range(MARGIN_ROUNDS):
         solves += solve_active(nlp, problem, path, eps, targets, margin, warm)
         solution = solves[-1]
@@ -49,9 +52,10 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
         if not solution.success or worst >= 0.0:
             break
         path = solution.path
-        margin = min(max(_margin(problem, path, nlp), margin) - worst, cap)
+        margin = max(required_margin(problem, path, nlp), margin) - worst
+    guaranteed = bool(solution.success and margin >= required_margin(problem, solution.path, nlp, bound=True))
     return replace(solution, iterations=sum(s.iterations for s in solves),
-                   solve_time_s=sum(s.solve_time_s for s in solves)), margin
+                   solve_time_s=sum(s.solve_time_s for s in solves)), float(margin), guaranteed
 
 
 def solve_active(nlp, problem, guess, eps: float, targets, margin: float,
@@ -63,32 +67,55 @@ def solve_active(nlp, problem, guess, eps: float, targets, margin: float,
     inactive, so the last solution solves the whole NLP (after ACTIVE_ROUNDS repeats it may not,
     and the caller's dense clearance check still catches a path that enters an obstacle)."""
     p, path, solves = problem, guess, []
+    varies = _varying_rows(nlp)  # the rows of a fixed end are constants: never imposed
     clear = nlp.clearances(p.start, p.goal, guess, p.obstacles, margin)
-    rows = np.flatnonzero(clear < ACTIVE_DISTANCE)
+    rows = np.intersect1d(np.flatnonzero(clear < ACTIVE_DISTANCE), varies)
     for _ in range(ACTIVE_ROUNDS):
         solves.append(subset_nlp(nlp, tuple(rows.tolist())).solve(
             p.start, p.goal, path, eps, targets, p.obstacles, margin, warm=warm))
         clear = nlp.clearances(p.start, p.goal, solves[-1].path, p.obstacles, margin)
-        left_out = np.setdiff1d(np.flatnonzero(clear < ACTIVE_DISTANCE / 2), rows)
+        left_out = np.setdiff1d(np.intersect1d(np.flatnonzero(clear < ACTIVE_DISTANCE / 2), varies), rows)
         if not solves[-1].success or not len(left_out):
             break
-        rows, path = np.union1d(rows, np.flatnonzero(clear < ACTIVE_DISTANCE)), solves[-1].path
+        rows = np.union1d(rows, np.intersect1d(np.flatnonzero(clear < ACTIVE_DISTANCE), varies))
+        path = solves[-1].path
     return solves
 
 
-def _margin(problem, path, nlp) -> float:
-    """v_max * (largest gap between clearance checks) / 2 along ``path`` [m]."""
-    from .collision import sphere_centres
+def _varying_rows(nlp) -> np.ndarray:
+    """The clearance rows that depend on the path: all but the checks at a fixed end."""
+    checks = np.arange(nlp.check_points)
+    keep = np.ones(len(checks), bool)
+    keep[0], keep[-1] = nlp.free_ends[0], nlp.free_ends[1]
+    return (checks[keep][:, None] * nlp.n_conditions + np.arange(nlp.n_conditions)).ravel()
 
-    s = dense_samples(problem.intervals)
-    c = sphere_centres(problem.robot, path(s))
-    speed = np.linalg.norm(np.diff(c, axis=1), axis=0).max() / (s[1] - s[0])
-    gap = 1.0 / (problem.intervals * (nlp.degree + 1)) * 1.5  # Gauss points are not uniform
-    return 0.5 * speed * gap
+
+def required_margin(problem, path, nlp, bound: bool = False) -> float:
+    """The margin [m] that keeps the capsules clear between the checks along ``path``: v Delta s / 2,
+    Delta s the largest gap between two checks, v the largest speed of a link sphere's centre on
+    a dense resample or (``bound``) collision.speed_bound, which holds for every point of every
+    link; with ``bound``, also v Delta s_1 - g(end) for the first and last gaps at a fixed end,
+    whose rows are not imposed (g its exact clearance)."""
+    from .collision import clearance, speed_bound, sphere_centres
+    from .collocation.sparsity import check_points
+
+    gaps = np.diff(check_points(nlp.intervals, nlp.degree)[1])
+    if not bound:
+        s = dense_samples(problem.intervals)
+        c = sphere_centres(problem.robot, path(s))
+        v = np.linalg.norm(np.diff(c, axis=1), axis=0).max() / (s[1] - s[0])
+        return float(0.5 * v * gaps.max())
+    v = speed_bound(problem.robot, path)
+    needed = [0.5 * v * gaps.max()]
+    for end, (q, gap) in enumerate(((path(0.0)[0], gaps[0]), (path(1.0)[0], gaps[-1]))):
+        if not nlp.free_ends[end]:
+            needed.append(v * gap - float(clearance(problem.robot, problem.obstacles, q[None, :])[0]))
+    return float(max(needed))
 
 
 def dense_clearance(problem, path) -> float:
-    """Smallest clearance [m] of any link sphere on 20 samples per interval (+inf: no obstacles)."""
+    """Smallest exact clearance [m] of the link capsules on 20 samples per interval (+inf: no
+    obstacles)."""
     from .collision import clearance
 
     if problem.obstacles is None:

@@ -24,7 +24,7 @@ def plan(problem: Problem) -> Result:
     status, message = planned.status, planned.message
     clearance = planned.clearance
     if status == "solved" and clearance is not None and clearance.min_clearance_m < 0:
-        status, message = "failed", (f"a link sphere enters an obstacle by {-clearance.min_clearance_m:.3g} m "
+        status, message = "failed", (f"a link capsule enters an obstacle by {-clearance.min_clearance_m:.3g} m "
                                      "on the dense check")
     timing = None
     if problem.timing is not None:
@@ -40,5 +40,5 @@ def plan(problem: Problem) -> Result:
         if status == "solved" and gap is not None and gap < 0:
             status, message = "failed", (
                 f"the retimed trajectory, within {trajectory.path_tolerance_rad:g} rad of the path "
-                f"(timing.path_tolerance), brings a link sphere {-gap:.3g} m into an obstacle")
+                f"(timing.path_tolerance), brings a link capsule {-gap:.3g} m into an obstacle")
     return Result(problem, status, message, planned, comparison, timing)

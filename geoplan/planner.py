@@ -56,11 +56,12 @@ def plan_path(problem: Problem) -> PathPlan:
     shortest = min(lengths.values())
     # Starts that found the same minimum differ in its length by rounding: keep the first of them.
     best = next(i for i in pool if lengths[i] <= shortest * (1 + TIE_SLACK))
-    path, chosen, measured = paths[best], starts[best], measures[best]
+    path, chosen, measured, margin = paths[best], starts[best], measures[best], margins[best]
     final_eps = p.regularization
     if converged and p.regularization > POLISHED_REGULARIZATION:
-        path, final_eps = _polish(nlp, p, path, targets)
+        path, final_eps, polished = _polish(nlp, p, path, targets)
         measured = path_measures(kin, p.metric, p.active, path)
+        margin = polished or margin
     start = path(0.0)[0] if p.free_ends[0] else p.start  # a Cartesian end: as the planner chose it
     goal = path(1.0)[0] if p.free_ends[1] else p.goal
     if converged:
@@ -71,7 +72,7 @@ def plan_path(problem: Problem) -> PathPlan:
             f"{s.guess}: {s.status}" for s in starts)
     clearance = None
     if p.obstacles is not None:
-        clearance = Clearance(p.obstacles, robot.collision_radius, dense_clearance(p, path), margins[best])
+        clearance = Clearance(p.obstacles, robot.collision_radius, dense_clearance(p, path), *margin)
     p0, p1 = (np.asarray(kin.position(q)).ravel() for q in (start, goal))
     return PathPlan(
         status=status, message=message, path=path, start=start, goal=goal, chosen=chosen,
@@ -135,14 +136,14 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
             measures.append(measures[twin])
             continue
         # The straight line's IK is the geodesic itself where the metric's bound is the line's.
-        solution, margin = solve_clear(nlp, p, guess, p.regularization, targets,
-                                       exact_guess=name == "straight_line_ik" and bound is not None)
+        solution, margin, guaranteed = solve_clear(nlp, p, guess, p.regularization, targets,
+                                                   exact_guess=name == "straight_line_ik" and bound is not None)
         measures.append(path_measures(kin, p.metric, p.active, solution.path))
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             coarse_time + solution.solve_time_s, solution.objective,
                             measures[-1].end_effector_length, coarse_iterations))
         paths.append(solution.path)
-        margins.append(margin)
+        margins.append((margin, guaranteed))
         if (solution.success and bound is not None
                 and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
@@ -189,16 +190,17 @@ def initial_guesses(problem: Problem, nlp) -> dict:
     return guesses
 
 
-def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float]:
+def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float, tuple | None]:
     """Continue the solution to smaller regularisations, eps / 100 at a time down to
     POLISHED_REGULARIZATION, each solve warm-started from the last: a large eps makes a
     rank-deficient problem well posed but bends the path by O(eps); its limit keeps the choice
-    of the least joint motion. Returns the last converged path and its eps."""
-    eps = problem.regularization
+    of the least joint motion. Returns the last converged path, its eps and its (margin,
+    by construction) (None: no polished solve converged)."""
+    eps, clear = problem.regularization, None
     while eps > POLISHED_REGULARIZATION:
         trial = max(eps / 100, POLISHED_REGULARIZATION)
-        solution, _ = solve_clear(nlp, problem, path, trial, targets, warm=True)
+        solution, *margin = solve_clear(nlp, problem, path, trial, targets, warm=True)
         if not solution.success:
             break
-        path, eps = solution.path, trial
-    return path, eps
+        path, eps, clear = solution.path, trial, tuple(margin)
+    return path, eps, clear

@@ -140,7 +140,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
             worst = float(clearance(robot, obstacles, q[None, :])[0])
             if not free and worst < 0:
                 r.fail(key, data[key], f"the arm there overlaps an obstacle or the floor by {-worst:.4f} m "
-                       f"(link spheres of radius {robot.collision_radius:g} m)")
+                       f"(link capsules of radius {robot.collision_radius:g} m)")
     return Problem(
         name=name,
         description=r.text(data.get("description", ""), "description"),

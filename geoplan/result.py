@@ -43,16 +43,19 @@ class Clearance:
     """How a path keeps clear of the problem's obstacles and floor: the ``obstacles`` block."""
 
     obstacles: object                 # collision.Obstacles
-    collision_radius_m: float         # [m] of the link spheres
-    min_clearance_m: float            # [m] smallest on the dense check of the path
+    collision_radius_m: float         # [m] of the link capsules
+    min_clearance_m: float            # [m] exact capsule clearance, smallest on the dense check
     margin_m: float                   # [m] the margin the NLP imposed at its check points
+    # the margin bounds how far the clearance can fall between the checks (avoidance): the
+    # capsules then clear every obstacle for every s, not only at the samples
+    by_construction: bool = False
 
     def summary(self) -> dict:
         o = self.obstacles
         out = {"count": len(o.radii), "floor_m": o.floor,
                "spheres": [{"center_m": c.tolist(), "radius_m": float(r)} for c, r in zip(o.centers, o.radii)],
                "min_clearance_m": self.min_clearance_m, "margin_m": self.margin_m,
-               "collision_radius_m": self.collision_radius_m}
+               "collision_radius_m": self.collision_radius_m, "by_construction": self.by_construction}
         return out
 
 

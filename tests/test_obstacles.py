@@ -1,4 +1,4 @@
-"""Obstacles: every link sphere clears them on a dense resample; the path bends around them."""
+"""Obstacles: every link capsule clears them on the whole path; the path bends around them."""
 
 import numpy as np
 import pytest
@@ -20,16 +20,101 @@ def avoided():
     return geoplan.plan(geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml"))
 
 
-def test_no_link_sphere_enters_the_obstacle(avoided):
-    """On 40 samples per interval, every link sphere (and the floor) keeps clear (>= 0 m)."""
+def youbot_chain(q):
+    """The youBot's joint points and tool (m, 5 or 6 points, 3) in closed form (eq. 14's terms)."""
+    q = np.atleast_2d(q)
+    t1, t2, t23, t234 = q[:, 0], q[:, 1], q[:, 1] + q[:, 2], q[:, 1] + q[:, 2] + q[:, 3]
+    c1, s1 = np.cos(t1), np.sin(t1)
+
+    def step(length, angle):
+        return length * np.stack([c1 * np.sin(angle), s1 * np.sin(angle), np.cos(angle)], axis=1)
+
+    p1 = np.tile([0.0, 0.0, oracle.L1], (len(q), 1))
+    p2 = p1 + step(oracle.L2, t2)
+    p3 = p2 + step(oracle.L3, t23)
+    p4 = p3 + step(0.081, t234)
+    return np.stack([np.zeros_like(p1), p1, p2, p3, p4, p3 + step(oracle.L45, t234)], axis=1)
+
+
+def brute_capsule_clearance(q, center, radius, floor, per_link=4001):
+    """The capsules' clearance from the closed-form chain, every link sampled at ``per_link`` points."""
+    chain = youbot_chain(q)
+    t = np.linspace(0, 1, per_link)[None, :, None]
+    worst = np.inf
+    for i in range(1, chain.shape[1] - 1):  # link 1 (base to shoulder) never moves
+        x = chain[:, i, None, :] + t * (chain[:, i + 1, None, :] - chain[:, i, None, :])
+        worst = min(worst, (np.linalg.norm(x - center, axis=2) - radius - YOUBOT.collision_radius).min(),
+                    (x[..., 2] - YOUBOT.collision_radius - floor).min())
+    return worst
+
+
+def test_no_link_capsule_enters_the_obstacle(avoided):
+    """On 400 samples per interval, every point of every link capsule (sampled 4001 times a link,
+    from the closed-form chain) keeps clear of the sphere and the floor; the reported
+    min_clearance_m is that clearance (to 1e-6 m: the dense check has 20 samples per interval)."""
     assert avoided.solved
-    s = np.linspace(0, 1, avoided.problem.intervals * 40 + 1)
-    q = avoided.path(s)
-    c = sphere_centres(YOUBOT, q)
-    gaps = np.linalg.norm(c - CENTER[:, None, None], axis=0) - RADIUS - YOUBOT.collision_radius
-    assert gaps.min() >= 0.0
-    assert (c[2] - YOUBOT.collision_radius + 0.1).min() >= 0.0
-    assert avoided.summary()["obstacles"]["min_clearance_m"] >= 0.0
+    q = avoided.path(np.linspace(0, 1, avoided.problem.intervals * 400 + 1))
+    obstacles = avoided.problem.obstacles
+    worst = brute_capsule_clearance(q, obstacles.centers[0], obstacles.radii[0], obstacles.floor)
+    assert worst >= 0.0
+    assert abs(avoided.summary()["obstacles"]["min_clearance_m"] - worst) <= 1e-6
+
+
+def test_the_exact_capsule_clearance_is_the_brute_force_one():
+    """collision.clearance on 200 random configurations and obstacles equals the closed-form chain
+    sampled 4001 times a link, to the sampling's resolution (1e-8 m), and never exceeds it."""
+    from geoplan.collision import Obstacles
+
+    rng = np.random.default_rng(5)
+    qs = rng.uniform(YOUBOT.lower, YOUBOT.upper, (200, 5))
+    for q in qs:
+        center, radius, floor = rng.uniform([-0.4, -0.4, -0.1], [0.4, 0.4, 0.6]), rng.uniform(0.01, 0.1), -0.2
+        exact = clearance(YOUBOT, Obstacles(center[None, :], np.array([radius]), floor), q[None, :])[0]
+        brute = brute_capsule_clearance(q, center, radius, floor)
+        assert exact <= brute + 1e-12 and brute - exact <= 1e-8
+
+
+def test_the_sphere_rows_cover_the_whole_capsule():
+    """Where every clearance row of a configuration (margin 0) is >= 0, and the shoulder's fixed
+    point (not a row: it never moves) keeps the rows' distance too, the exact capsule clearance is
+    >= 0: on 4000 random configurations and obstacles, the 3 in 4 where they hold. Without the
+    rows' spacing term (plain |c - o| - R - r, the spheres alone) some such capsule enters."""
+    import casadi as ca
+
+    from geoplan.collision import Obstacles, clearances_expr, sphere_offsets
+
+    q_sym, par = ca.SX.sym("q", 5), ca.SX.sym("obstacle", 4)
+    rows = ca.Function("rows", [q_sym, par], [clearances_expr(YOUBOT, q_sym, par, 0.0, 1, False, 0.0)])
+    rng = np.random.default_rng(9)
+    held, entered_without = 0, 0
+    for _ in range(4000):
+        q = rng.uniform(YOUBOT.lower, YOUBOT.upper)
+        center, radius = rng.uniform([-0.4, -0.4, 0.0], [0.4, 0.4, 0.6]), rng.uniform(0.005, 0.05)
+        values = np.asarray(rows(q, np.append(center, radius))).ravel()
+        exact = clearance(YOUBOT, Obstacles(center[None, :], np.array([radius])), q[None, :])[0]
+        shoulder = np.linalg.norm(center - [0.0, 0.0, oracle.L1]) - np.hypot(radius + 0.04, sphere_offsets(YOUBOT)[0])
+        if values.min() >= 0.0 and shoulder >= 0.0:
+            held += 1
+            assert exact >= -1e-12
+        plain = np.linalg.norm(sphere_centres(YOUBOT, q[None, :])[:, 0, :].T - center, axis=1) - radius - 0.04
+        entered_without += plain.min() >= 0.0 and exact < 0.0
+    assert held >= 2000 and entered_without > 0
+    assert sphere_offsets(YOUBOT).max() <= YOUBOT.collision_radius / 2
+
+
+def test_the_speed_bound_holds():
+    """collision.speed_bound is >= the largest speed |dx/ds| of any chain point (closed form, by
+    differences on 20001 samples) along 30 random Bezier paths inside the limits."""
+    from geoplan.collision import speed_bound
+    from geoplan.path import BezierPath
+
+    rng = np.random.default_rng(2)
+    s = np.linspace(0, 1, 20001)
+    for _ in range(30):
+        path = BezierPath(rng.uniform(YOUBOT.lower[:, None], YOUBOT.upper[:, None], (5, 4 * 3 + 1)), 3)
+        chain = youbot_chain(path(s))
+        speed = np.linalg.norm(np.diff(chain, axis=0), axis=2).max() / (s[1] - s[0])
+        assert speed <= speed_bound(YOUBOT, path)
 
 
 def feasible_detour():
@@ -80,8 +165,8 @@ def test_bad_obstacles_are_invalid(write_problem, capsys, obstacles):
     assert "obstacles[1]" in capsys.readouterr().err
 
 
-def test_clearance_of_the_spheres_is_exact():
-    """At q = 0 (arm straight up) a sphere obstacle beside the top sphere: clearance by hand."""
+def test_clearance_of_the_capsules_is_exact():
+    """At q = 0 (arm straight up) a sphere obstacle beside the tool: clearance by hand."""
     from geoplan.collision import Obstacles
 
     obstacles = Obstacles(np.array([[0.2, 0.0, 0.583]]), np.array([0.05]), None)
