@@ -17,8 +17,8 @@ from .outputs import write_atomic
 COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "shooting_from_collocation": "#d62728",
           "joint_linear": "#2ca02c", "straight_line": "#000000"}
 LABELS = {"collocation": "geodesic (collocation)",
-          "shooting": "geodesic (ODE shooting, paper; seeded by the joint-linear slope)",
-          "shooting_from_collocation": "geodesic (ODE shooting seeded by collocation: a check)",
+          "shooting": "ODE shooting (paper; joint-linear seed)",
+          "shooting_from_collocation": "ODE shooting (from collocation: a check)",
           "joint_linear": "joint-linear (traditional)", "straight_line": "straight line"}
 METHOD_ORDER = ("collocation", "shooting", "shooting_from_collocation", "joint_linear")
 FIGSIZE, DPI = (11, 6.5), 100
@@ -291,7 +291,7 @@ def problem_report(folder: Path) -> Path:
     for name in ("shooting", "shooting_from_collocation"):
         if name not in methods:
             continue
-        block, label = methods[name], LABELS[name].split("(")[1].rstrip(")")
+        block, label = methods[name], LABELS[name]
         if block["status"] == "solved":
             facts.append(f"- {label}: largest deviation from collocation "
                          f"{block['max_deviation_rad']:.3g} rad; {block['message']}")
@@ -322,7 +322,7 @@ def problem_report(folder: Path) -> Path:
     if traj_t is not None:
         figures.append(("timing.png", "TOPP-RA profiles", timing_figure, (summary, traj_t)))
     if shot is not None:
-        figures.append(("deviation.png", f"Collocation minus {LABELS[shot[0]].split('(')[1].rstrip(')')}",
+        figures.append(("deviation.png", f"Collocation minus {LABELS[shot[0]]}",
                         deviation_figure, (summary, path_t, shot)))
     for name, title, draw, args in figures:
         draw(*args, folder / name)
