@@ -101,11 +101,15 @@ def test_five_active_joints_are_polished_to_1e_6_in_few_iterations(monkeypatch):
 GOAL_TURNING = [np.pi / 18, np.pi / 12, np.pi / 18, 1.2, 0.8]
 
 
-def test_pose_metric_tends_to_arc_length():
+def test_pose_metric_tends_to_arc_length(monkeypatch):
     """As the rotation weight w falls, the pose geodesic's end-effector length falls towards the
     arc-length geodesic's (the translation part of G is Jp^T Jp)."""
-    lengths = [plan(metric="pose", rotation_weight=w, active=[1, 2, 3, 4, 5], goal=GOAL_TURNING,
-                    compare=[]).path_length_m for w in (1.0, 0.3, 0.1)]
+    with monkeypatch.context() as interpreted:
+        # The same numbers interpreted (tests/test_compiled.py): each weight is a function of its
+        # own, and compiling the three would add 35 s to a first run of the suite.
+        interpreted.setenv("GEOPLAN_JIT", "0")
+        lengths = [plan(metric="pose", rotation_weight=w, active=[1, 2, 3, 4, 5], goal=GOAL_TURNING,
+                        compare=[]).path_length_m for w in (1.0, 0.3, 0.1)]
     arc = plan(active=[1, 2, 3, 4, 5], goal=GOAL_TURNING, compare=[]).path_length_m
     gaps = [length - arc for length in lengths]
     assert gaps[0] > gaps[1] > gaps[2] > -1e-9

@@ -33,7 +33,7 @@ def test_a_moving_wrist_still_gives_the_straight_line(goal_4):
     assert np.abs(q[:, 3] - (np.pi / 2 + s * (goal_4 - np.pi / 2))).max() <= 1e-12  # joint 4 as given
 
 
-def test_a_moving_wrist_in_the_kinetic_energy_metric_minimises_the_whole_energy():
+def test_a_moving_wrist_in_the_kinetic_energy_metric_minimises_the_whole_energy(monkeypatch):
     """kinetic_energy with joint 4 turning: the path is stationary for E = int q'^T M q' ds of the
     whole velocity (joint 4's rate in it; M from the dynamics, the quadrature written here): a
     bump eps sin(pi s) on any planned joint changes E by less than 1e-6 E / rad at first order
@@ -44,6 +44,11 @@ def test_a_moving_wrist_in_the_kinetic_energy_metric_minimises_the_whole_energy(
     from geoplan.dynamics import mass_matrix_expr
     from geoplan.path import gauss_legendre
 
+    # Interpreted (the same numbers, tests/test_compiled.py): compiling the full-M functions,
+    # used by this test alone, would add 40 s to a first run of the suite. The functions other
+    # tests share (kinematics, inverse kinematics) are built compiled first: they are cached.
+    geoplan.plan_path(_wrist_turning(1.2))
+    monkeypatch.setenv("GEOPLAN_JIT", "0")
     problem = _wrist_turning(1.2, metric="kinetic_energy", compare=["shooting_from_collocation"])
     result = geoplan.plan(problem)
     check = result.summary()["methods"]["shooting_from_collocation"]
