@@ -1,15 +1,16 @@
-"""Collocation solves that keep the arm's link capsules clear of obstacles on the whole path.
+"""Collocation solves that keep the arm's link capsules clear of obstacles between the checks too.
 
 The NLP imposes clearance only at its check points (every mesh node and Gauss point), where its
 rows keep every link capsule clear by a margin (geoplan.collision). Between two checks at most
-Delta s apart (the largest gap of the check points) no point of a link moves faster than
-v = collision.speed_bound(path), so its clearance falls by at most v Delta s / 2 before the
-nearer check: with margin >= v Delta s / 2 the capsules clear every obstacle for every s, by
-construction. The margin comes from the guess's v; after each solve it is checked against the
-solution's own v (and the exact clearance on a dense resample), and the solve is repeated with
-the larger margin while it falls short. Only the clearance rows near their margin are imposed
-(an active set), which keeps each IPOPT iteration small; the rows left out are checked after
-each solve.
+Delta s apart (the largest gap of the check points) a link point moving at speed v loses at most
+v Delta s / 2 of clearance before the nearer check, so the margin is v Delta s / 2 with v the
+largest link-sphere speed on a dense resample (of the guess, then of each solution), and the
+solve is repeated with a larger margin while the exact clearance on the dense resample is
+negative. That v is sampled, not a bound: the result says "by construction" only where the
+margin also covers collision.speed_bound, which holds for every s (a margin driven by that
+bound grew without end on youbot_obstacle). Only the clearance rows near their margin are
+imposed (an active set), which keeps each IPOPT iteration small; the rows left out are checked
+after each solve.
 """
 
 from __future__ import annotations
