@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from .kinematics import apply, joint_frames, tool_pose
+from .path import read_only
 from .robot import Robot
 
 
@@ -82,9 +83,7 @@ def _spheres(robot: Robot) -> tuple[ca.Function, int, np.ndarray]:
             centres.append(c)
             # half the spacing to its neighbours: on both links for a sphere at a joint point
             offsets.append(0.5 * (max(spacing[i], spacing[i + 1]) if t == 1.0 else spacing[i]))
-    offsets = np.array(offsets)
-    offsets.flags.writeable = False
-    return ca.Function("link_spheres", [q], [ca.horzcat(*centres)]), len(centres), offsets
+    return ca.Function("link_spheres", [q], [ca.horzcat(*centres)]), len(centres), read_only(np.array(offsets))
 
 
 @cache

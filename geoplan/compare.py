@@ -38,12 +38,11 @@ def _shooting(problem, plan, seed: str, guess) -> ShootingMethod:
     from .metrics import Regularized
     from .shooting import solve_shooting
 
-    p, a = problem, list(problem.active)
-    seed_velocity = plan.goal[a] - plan.start[a] if guess is None else np.asarray(guess, float)
+    p = problem
     shot = solve_shooting(p.robot, Regularized(p.metric, plan.final_regularization), p.active,
-                          plan.start, plan.goal, guess=seed_velocity)
+                          plan.start, plan.goal, guess=guess)
     row = ShootingMethod(shot.status, shot.message, shot.initial_velocity, shot.endpoint_error_rad,
-                         shot.iterations, shot.solve_time_s, seed=seed, seed_velocity=seed_velocity)
+                         shot.iterations, shot.solve_time_s, seed=seed, seed_velocity=shot.seed_velocity)
     if not shot.solved:
         return row
     s = dense_samples(plan.intervals)

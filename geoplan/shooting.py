@@ -37,6 +37,7 @@ class ShootingResult:
     endpoint_error_rad: float    # |q_a(1) - goal_a|, infinity norm [rad]
     iterations: int
     solve_time_s: float
+    seed_velocity: np.ndarray | None = None  # (k,) Newton's first q_a'(0): the guess, or its default
 
     @property
     def solved(self) -> bool:
@@ -71,7 +72,7 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
     eq = equation_for(robot, metric, tuple(active), start, goal)
     steps_of(eq).native_steps  # built (and compiled) before the clock starts
     clock = time.perf_counter()
-    v0 = np.asarray(goal[a] - start[a] if guess is None else guess, dtype=float)
+    v0 = seed = np.asarray(goal[a] - start[a] if guess is None else guess, dtype=float)
     k = len(a)
 
     budget = [STEP_BUDGET]
@@ -135,7 +136,7 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
             jac = None
         v0, flow, miss = v0 - step, trial_flow, trial_miss
     return ShootingResult(status, message, flow, v0, float(np.abs(miss).max()), iterations,
-                          time.perf_counter() - clock)
+                          time.perf_counter() - clock, seed)
 
 
 def _gave_up(iterations: int) -> str:
