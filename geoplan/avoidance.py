@@ -1,16 +1,18 @@
-"""Collocation solves that keep the arm's link capsules clear of obstacles between the checks too.
+"""Collocation solves that keep the arm's link capsules clear of obstacles for every s, by construction.
 
 The NLP imposes clearance only at its check points (every mesh node and Gauss point), where its
-rows keep every link capsule clear by a margin (geoplan.collision). Between two checks at most
-Delta s apart (the largest gap of the check points) a link point moving at speed v loses at most
-v Delta s / 2 of clearance before the nearer check, so the margin is v Delta s / 2 with v the
-largest link-sphere speed on a dense resample (of the guess, then of each solution), and the
-solve is repeated with a larger margin while the exact clearance on the dense resample is
-negative. That v is sampled, not a bound: the result says "by construction" only where the
-margin also covers collision.speed_bound, which holds for every s (a margin driven by that
-bound grew without end on youbot_obstacle). Only the clearance rows near their margin are
-imposed (an active set), which keeps each IPOPT iteration small; the rows left out are checked
-after each solve.
+rows keep every link capsule a margin m clear (geoplan.collision). Between two checks c, c + 1,
+h apart, the clearance g falls no faster than a bound L_c on the speed of every link point
+there (collision.gap_speed_bounds), so on the whole gap g >= (G_c + G_c+1 - L_c h) / 2, G the
+clearance the link spheres prove at the checks (collision.proven_clearance). The smallest of
+these over the gaps, ``clearance_bound``, is a lower bound on the capsules' clearance for every
+s: where it is >= 0 the path is clear by construction (the dense exact check confirms it). The
+margin is max L_c h / 2 over the gaps (at a fixed end, whose rows are constants and not
+imposed, L h - G_end for its gap), from the guess, then from each solution, grown and the solve
+repeated while the bound is negative. A round that fails to converge (with a larger margin,
+say) leaves the last converged one. Only the clearance rows near the margin are imposed (an
+active set), which keeps each IPOPT iteration small; the rows left out are checked after each
+solve.
 """
 
 from __future__ import annotations
@@ -23,7 +25,10 @@ from .collocation import subset_nlp
 from .measures import dense_samples
 
 
-MARGIN_ROUNDS = 4
+MARGIN_ROUNDS = 6
+# each round gives the margin the last solution asks for and this much more, so that the next
+# solution, which bends a little further round the obstacle, usually needs no more
+MARGIN_GROWTH = 1.1
 # [m] clearance rows (one link sphere and obstacle at one check point) within this of their
 # margin are imposed; the rest are left out of the NLP while they stay clear by half of it.
 ACTIVE_DISTANCE = 0.05
@@ -32,34 +37,32 @@ ACTIVE_ROUNDS = 8
 
 def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = False,
                 warm: bool = False):
-    """Solve ``nlp`` from ``guess``, keeping every link capsule clear of the obstacles between
-    the check points too (see the module docstring); without obstacles, a plain solve.
+    """Solve ``nlp`` from ``guess``, keeping every link capsule clear of the obstacles for every
+    s (see the module docstring); without obstacles, a plain solve.
 
-    The margin is v Delta s / 2 with v the largest speed of a link sphere's centre on a dense
-    resample of the guess, then of each solution while its exact clearance on the dense resample
-    is negative (the margin grows by the shortfall and the solve is repeated). Returns
-    (solution, margin [m], whether that margin also covers collision.speed_bound, a speed bound
-    that holds: then the capsules clear the obstacles for every s by construction).
-    ``exact_guess`` (see CollocationNLP.solve) holds only without obstacles: the straight line
-    may cross them; ``warm``: the guess solves the problem at a larger eps (see CollocationNLP.solve)."""
+    Returns (solution, the margin imposed [m], the solution's clearance bound [m], a lower bound
+    on its capsules' clearance for every s; +inf without obstacles). ``exact_guess`` (see
+    CollocationNLP.solve) holds only without obstacles: the straight line may cross them;
+    ``warm``: the guess solves the problem at a larger eps (see CollocationNLP.solve)."""
     if problem.obstacles is None:
         return nlp.solve(problem.start, problem.goal, guess, eps, targets, exact_guess=exact_guess,
-                         warm=warm), 0.0, True
-    margin, path, solves = required_margin(problem, guess, nlp), guess, []
+                         warm=warm), 0.0, float("inf")
+    margin, path, solves, kept = required_margin(problem, guess, nlp), guess, [], None
     for _ in range(MARGIN_ROUNDS):
         solves += solve_active(nlp, problem, path, eps, targets, margin, warm)
-        solution = solves[-1]
-        worst = dense_clearance(problem, solution.path)
-        if not solution.success or worst >= 0.0:
+        if not solves[-1].success:
+            break  # keep the last converged round, if any
+        path = solves[-1].path
+        kept = solves[-1], margin, clearance_bound(problem, path, nlp)
+        if kept[2] >= 0.0:
             break
-        path = solution.path
-        margin = max(required_margin(problem, path, nlp), margin) - worst
-    guaranteed = bool(solution.success and margin >= required_margin(problem, solution.path, nlp, bound=True))
+        margin = max(MARGIN_GROWTH * required_margin(problem, path, nlp), margin)
+    solution, margin, bound = kept or (solves[-1], margin, -float("inf"))
     return replace(solution, iterations=sum(s.iterations for s in solves),
-                   solve_time_s=sum(s.solve_time_s for s in solves)), float(margin), guaranteed
+                   solve_time_s=sum(s.solve_time_s for s in solves)), float(margin), float(bound)
 
 
-def solve_active(nlp, problem, guess, eps: float, targets, margin: float,
+def solve_active(nlp, problem, guess, eps: float, targets, margin: np.ndarray,
                  warm: bool = False) -> list:
     """The solves of ``nlp`` from ``guess`` with an active set of clearance rows, the last one
     its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are
@@ -91,27 +94,32 @@ def _varying_rows(nlp) -> np.ndarray:
     return (checks[keep][:, None] * nlp.n_conditions + np.arange(nlp.n_conditions)).ravel()
 
 
-def required_margin(problem, path, nlp, bound: bool = False) -> float:
-    """The margin [m] that keeps the capsules clear between the checks along ``path``: v Delta s / 2,
-    Delta s the largest gap between two checks, v the largest speed of a link sphere's centre on
-    a dense resample or (``bound``) collision.speed_bound, which holds for every point of every
-    link; with ``bound``, also v Delta s_1 - g(end) for the first and last gaps at a fixed end,
-    whose rows are not imposed (g its exact clearance)."""
-    from .collision import clearance, speed_bound, sphere_centres
+def _gaps(problem, path, nlp) -> tuple[np.ndarray, np.ndarray]:
+    """(the most the clearance can fall across each gap between two checks, L_c h_c [m], the
+    clearance the link spheres prove at each check, G [m]) along ``path``."""
+    from .collision import gap_speed_bounds, proven_clearance
     from .collocation.sparsity import check_points
 
-    gaps = np.diff(check_points(nlp.intervals, nlp.degree)[1])
-    if not bound:
-        s = dense_samples(problem.intervals)
-        c = sphere_centres(problem.robot, path(s))
-        v = np.linalg.norm(np.diff(c, axis=1), axis=0).max() / (s[1] - s[0])
-        return float(0.5 * v * gaps.max())
-    v = speed_bound(problem.robot, path)
-    needed = [0.5 * v * gaps.max()]
-    for end, (q, gap) in enumerate(((path(0.0)[0], gaps[0]), (path(1.0)[0], gaps[-1]))):
+    s = check_points(nlp.intervals, nlp.degree)[1]
+    fall = gap_speed_bounds(problem.robot, path, s) * np.diff(s)
+    return fall, proven_clearance(problem.robot, problem.obstacles, path(s))
+
+
+def required_margin(problem, path, nlp) -> float:
+    """The margin [m] that proves ``path`` clear for every s (see the module docstring)."""
+    fall, proven = _gaps(problem, path, nlp)
+    needed = fall / 2
+    for end, gap in enumerate((0, -1)):  # a fixed end's gap: its own clearance stands in
         if not nlp.free_ends[end]:
-            needed.append(v * gap - float(clearance(problem.robot, problem.obstacles, q[None, :])[0]))
-    return float(max(needed))
+            needed[gap] = fall[gap] - proven[gap if end == 0 else -1]
+    return float(max(needed.max(), 0.0))
+
+
+def clearance_bound(problem, path, nlp) -> float:
+    """A lower bound [m] on the clearance of ``path``'s capsules for every s: the smallest
+    (G_c + G_c+1 - L_c h_c) / 2 over the gaps between the checks (see the module docstring)."""
+    fall, proven = _gaps(problem, path, nlp)
+    return float(np.min((proven[:-1] + proven[1:] - fall) / 2))
 
 
 def dense_clearance(problem, path) -> float:

@@ -12,8 +12,10 @@ the segment between them keeps rho = R + r + margin from o (its nearest point to
 delta / 2 of one of them), so the whole capsule clears the obstacle by the margin
 (:func:`sphere_offsets` gives delta / 2). The floor needs no such term: the segment's ends are
 centres. Links that never move are left out, and a centre that never moves is not constrained
-(it stays where the validated start put it), so the stretch of a link between it and its moving
-neighbour (on the youBot, the shoulder end of link 2) is covered by the exact check alone.
+(it stays where it is): the stretch of a link between it and its moving neighbour (on the
+youBot, the shoulder end of link 2) is covered by its own constant clearance, which
+:func:`proven_clearance` includes. Between the check points, :func:`gap_speed_bounds` bounds how
+fast the clearance can fall (geoplan.avoidance turns it into the margin and a proof).
 """
 
 from __future__ import annotations
@@ -27,6 +29,11 @@ import numpy as np
 from .kinematics import apply, joint_frames, tool_pose
 from .path import read_only
 from .robot import Robot
+
+
+# gap_speed_bounds bounds each gap between two checks on this many parts: 8 brings the bound
+# within 1.3 times the largest sampled speed on youbot_obstacle's gaps (1 part: up to 2.8 times)
+PIECES = 8
 
 
 @dataclass(frozen=True)
@@ -64,7 +71,7 @@ def sphere_offsets(robot: Robot) -> np.ndarray:
 
 
 @cache
-def _spheres(robot: Robot) -> tuple[ca.Function, int, np.ndarray]:
+def _spheres(robot: Robot) -> tuple[ca.Function, int, np.ndarray, tuple]:
     q = ca.SX.sym("q", robot.dof)
     chain = chain_expr(robot, q)
     rest = np.vstack([robot.points, robot.home[:3, 3]])
@@ -72,18 +79,23 @@ def _spheres(robot: Robot) -> tuple[ca.Function, int, np.ndarray]:
     lengths = np.linalg.norm(np.diff(rest, axis=0), axis=1)
     counts = [max(2, int(np.ceil(length / r)) + 1) for length in lengths]
     spacing = [length / (count - 1) for length, count in zip(lengths, counts)] + [0.0]
-    centres, offsets = [], []
+    centres, offsets, fixed = [], [], []
+    moves = [ca.depends_on(ca.vertcat(chain[i], chain[i + 1]), q) for i in range(len(chain) - 1)] + [False]
     for i in range(len(chain) - 1):
         for t in np.linspace(0.0, 1.0, counts[i]):
             c = (1 - t) * chain[i] + t * chain[i + 1]
             if i and t == 0.0:
                 continue  # the previous segment's last sphere
-            if not ca.depends_on(c, q):
-                continue  # never moves
-            centres.append(c)
             # half the spacing to its neighbours: on both links for a sphere at a joint point
-            offsets.append(0.5 * (max(spacing[i], spacing[i + 1]) if t == 1.0 else spacing[i]))
-    return ca.Function("link_spheres", [q], [ca.horzcat(*centres)]), len(centres), read_only(np.array(offsets))
+            offset = 0.5 * (max(spacing[i], spacing[i + 1]) if t == 1.0 else spacing[i])
+            if not ca.depends_on(c, q):  # never moves: not in the NLP
+                if moves[i] or (t == 1.0 and moves[i + 1]):  # but ends a stretch of a moving link
+                    fixed.append((np.asarray(ca.evalf(c)).ravel(), offset))
+                continue
+            centres.append(c)
+            offsets.append(offset)
+    return (ca.Function("link_spheres", [q], [ca.horzcat(*centres)]), len(centres),
+            read_only(np.array(offsets)), tuple(fixed))
 
 
 @cache
@@ -143,14 +155,98 @@ def clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.ndarray:
     return worst
 
 
-def speed_bound(robot: Robot, path) -> float:
-    """An upper bound on the speed |dx/ds| [m per unit s] of every point x of every link segment
-    along a BezierPath: sum_j rho_j max_s |q_j'(s)|, rho_j the chain's length from joint j's
-    point to the tool (no point beyond joint j is further from its axis) and max |q_j'| the
-    largest of the derivative's Bezier control points (the convex hull property). The
-    clearance changes no faster."""
+def gap_speed_bounds(robot: Robot, path, s: np.ndarray, pieces: int = PIECES) -> np.ndarray:
+    """(len(s) - 1,) bounds [m per unit s] on the speed |dx/ds| of every point x of every moving
+    link on each gap [s_c, s_c+1] of the increasing s (each gap inside one interval of the
+    BezierPath ``path``), that hold for every s of the gap.
+
+    A link's velocity field is affine along it, so its points move no faster than its ends e,
+    whose speed is |J_e(q) q'| (J_e the joint Jacobian of e's position). About the gap's left
+    end c, with h its length: |J_e(q_c) q'(s)| <= |J_e(q_c) q'_c| + h sum_j M2_j |J_e,j(q_c)|,
+    and |(J_e(q(s)) - J_e(q_c)) q'(s)| <= h sum_ij M1_i M1_j l(max(i, j), e), since
+    |d^2 e / dq_i dq_j| <= l(max(i, j), e), a bound on e's distance from that joint's axis (a
+    column J_e,j = w_j x (e - p_j) turns rigidly with the joints before j, and e with those
+    after; see _axis_reach). M1_j, M2_j are the largest |q_j'|, |q_j''| on the interval: the largest of their
+    Bezier control points (convex hull property). The clearance changes no faster. Each gap is
+    bounded as the largest of its bounds on ``pieces`` equal parts (the h terms shrink with them).
+    """
+    s = np.asarray(s, dtype=float)
+    fine = (s[:-1, None] + np.diff(s)[:, None] * np.arange(pieces) / pieces).ravel()
+    return _piece_bounds(robot, path, np.append(fine, s[-1])).reshape(-1, pieces).max(axis=1)
+
+
+def _piece_bounds(robot: Robot, path, s: np.ndarray) -> np.ndarray:
+    """gap_speed_bounds of each gap of s in one piece (see there)."""
+    jacobian_of, ends = _chain_jacobian(robot)
+    h = np.diff(s)
+    n, m = robot.dof, len(h)
+    k = np.minimum(((s[:-1] + s[1:]) / 2 * path.intervals).astype(int), path.intervals - 1)
+    m1, m2 = (bounds[:, k] for bounds in _rate_bounds(path))  # (n, gaps)
+    q, rate = path(s[:-1]), path(s[:-1], 1)  # (gaps, n)
+    jac = np.asarray(jacobian_of.map(m)(q.T)).reshape(-1, 3, m, n)  # (chain points, 3, gaps, n)
+    reach = _axis_reach(robot)
+    bound = np.zeros(m)
+    for e in ends:
+        speed = np.linalg.norm(np.einsum("xgn,gn->xg", jac[e], rate), axis=0)
+        columns = np.linalg.norm(jac[e], axis=0)  # (gaps, n)
+        turn = reach[np.maximum.outer(np.arange(n), np.arange(n)), e]
+        bound = np.maximum(bound, speed + h * np.sum(m2.T * columns, axis=1)
+                           + h * np.einsum("ig,ij,jg->g", m1, turn, m1))
+    return bound
+
+
+@cache
+def _axis_reach(robot: Robot) -> np.ndarray:
+    """(n, L + 1) l(j, e) >= the distance [m] of chain point e from joint j's axis in every
+    configuration: the chain's length from joint j's point to e, or, with no joint between them,
+    that distance itself (it is constant then; 0 where e lies on the axis); 0 where j does not
+    move e."""
     chain = np.vstack([robot.points, robot.home[:3, 3]])
     links = np.linalg.norm(np.diff(chain, axis=0), axis=1)
-    rho = np.cumsum(links[::-1])[::-1][:robot.dof]  # from each joint's point to the tool
-    rates = np.abs(np.diff(path.control, axis=1)).max(axis=1) * path.degree * path.intervals
-    return float(rho @ rates)
+    reach = np.zeros((robot.dof, len(chain)))
+    for j in range(robot.dof):
+        for e in range(j + 1, len(chain)):
+            reach[j, e] = links[j:e].sum()
+        reach[j, j + 1] = np.linalg.norm(np.cross(chain[j + 1] - robot.points[j], robot.axes[j]))
+    return read_only(reach)
+
+
+def _rate_bounds(path) -> tuple[np.ndarray, np.ndarray]:
+    """(n, intervals) bounds on |q'| and |q''| on each interval of a BezierPath: the largest of
+    their Bezier control points."""
+    n, N, d = path.dof, path.intervals, path.degree
+    first = np.diff(path.control, axis=1).reshape(n, N, d) * (d * N)
+    second = np.diff(first, axis=2) * ((d - 1) * N) if d > 1 else np.zeros((n, N, 1))
+    return np.abs(first).max(axis=2), np.abs(second).max(axis=2)
+
+
+@cache
+def _chain_jacobian(robot: Robot) -> tuple[ca.Function, tuple[int, ...]]:
+    """(q -> (3 (L + 1), n) Jacobian of the chain's points, the points that end a moving link)."""
+    q = ca.SX.sym("q", robot.dof)
+    points = ca.vertcat(*chain_expr(robot, q))
+    links = _chain_points(robot)[1]
+    ends = tuple(sorted({e for i in links for e in (i, i + 1)}))
+    return ca.Function("chain_jacobian", [q], [ca.jacobian(points, q)]), ends
+
+
+def proven_clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.ndarray:
+    """(len(qs),) the clearance [m] that the link spheres prove for the capsules at each
+    configuration: the largest margin m with |c - o| >= sqrt((R + r + m)^2 + (delta / 2)^2) for
+    every sphere (those that never move, left out of the NLP, included) and c_z >= r + h + m
+    (see the module docstring); at most the exact clearance."""
+    centres_fn, m = link_spheres(robot)
+    _, _, offsets, fixed = _spheres(robot)
+    centres = sphere_centres(robot, qs)  # (3, len, m)
+    if fixed:
+        still = np.array([c for c, _ in fixed]).T[:, None, :].repeat(len(qs), axis=1)
+        centres = np.concatenate([centres, still], axis=2)
+        offsets = np.concatenate([offsets, [delta for _, delta in fixed]])
+    r = robot.collision_radius
+    worst = np.full(len(qs), np.inf)
+    for o_c, o_r in zip(obstacles.centers, obstacles.radii):
+        d2 = np.sum((centres - o_c[:, None, None]) ** 2, axis=0)
+        worst = np.minimum(worst, (np.sqrt(np.maximum(d2 - offsets**2, 0.0)) - o_r - r).min(axis=1))
+    if obstacles.floor is not None:
+        worst = np.minimum(worst, (centres[2] - r - obstacles.floor).min(axis=1))
+    return worst

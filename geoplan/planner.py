@@ -136,14 +136,14 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
             measures.append(measures[twin])
             continue
         # The straight line's IK is the geodesic itself where the metric's bound is the line's.
-        solution, margin, guaranteed = solve_clear(nlp, p, guess, p.regularization, targets,
+        solution, margin, clearance_bound = solve_clear(nlp, p, guess, p.regularization, targets,
                                                    exact_guess=name == "straight_line_ik" and bound is not None)
         measures.append(path_measures(kin, p.metric, p.active, solution.path))
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             coarse_time + solution.solve_time_s, solution.objective,
                             measures[-1].end_effector_length, coarse_iterations))
         paths.append(solution.path)
-        margins.append((margin, guaranteed))
+        margins.append((margin, clearance_bound))
         if (solution.success and bound is not None
                 and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
             break  # the lower bound is reached: no other start can do better
@@ -195,7 +195,7 @@ def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float, tuple 
     POLISHED_REGULARIZATION, each solve warm-started from the last: a large eps makes a
     rank-deficient problem well posed but bends the path by O(eps); its limit keeps the choice
     of the least joint motion. Returns the last converged path, its eps and its (margin,
-    by construction) (None: no polished solve converged)."""
+    clearance bound) (None: no polished solve converged)."""
     eps, clear = problem.regularization, None
     while eps > POLISHED_REGULARIZATION:
         trial = max(eps / 100, POLISHED_REGULARIZATION)

@@ -303,9 +303,13 @@ def problem_report(folder: Path) -> Path:
             facts.append(f"- {label} failed: {block['message']}")
     if "obstacles" in summary:
         block = summary["obstacles"]
+        bound = block.get("clearance_bound_m")
+        proof = (f"proven >= {bound:.3g} m for every s" if bound is not None and bound >= 0
+                 else "not proven between the checks")
         facts.append(f"- obstacles: {block['count']} sphere(s), floor {block['floor_m']} m; smallest "
-                     f"clearance of any link sphere (radius {block['collision_radius_m']} m) on the "
-                     f"dense check {block['min_clearance_m']:.4g} m (margin {block['margin_m']:.3g} m)"
+                     f"clearance of the link capsules (radius {block['collision_radius_m']} m) on the "
+                     f"dense check {block['min_clearance_m']:.4g} m ({proof}; margin "
+                     f"{block['margin_m']:.3g} m)"
                      + (f", along the retimed trajectory {block['trajectory_min_clearance_m']:.4g} m"
                         if "trajectory_min_clearance_m" in block else "")
                      + ". The ODE shooting and the joint-linear path ignore obstacles")

@@ -46,16 +46,22 @@ class Clearance:
     collision_radius_m: float         # [m] of the link capsules
     min_clearance_m: float            # [m] exact capsule clearance, smallest on the dense check
     margin_m: float                   # [m] the margin the NLP imposed at its check points
-    # the margin bounds how far the clearance can fall between the checks (avoidance): the
-    # capsules then clear every obstacle for every s, not only at the samples
-    by_construction: bool = False
+    # [m] a lower bound on the capsules' clearance for every s, from the clearance the link
+    # spheres prove at the checks and a bound on its fall between them (avoidance)
+    clearance_bound_m: float = float("-inf")
+
+    @property
+    def by_construction(self) -> bool:
+        """Whether the capsules clear every obstacle for every s, proven, not only sampled."""
+        return bool(self.clearance_bound_m >= 0.0)
 
     def summary(self) -> dict:
         o = self.obstacles
         out = {"count": len(o.radii), "floor_m": o.floor,
                "spheres": [{"center_m": c.tolist(), "radius_m": float(r)} for c, r in zip(o.centers, o.radii)],
                "min_clearance_m": self.min_clearance_m, "margin_m": self.margin_m,
-               "collision_radius_m": self.collision_radius_m, "by_construction": self.by_construction}
+               "collision_radius_m": self.collision_radius_m, "by_construction": self.by_construction,
+               "clearance_bound_m": self.clearance_bound_m}
         return out
 
 

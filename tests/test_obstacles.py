@@ -102,19 +102,70 @@ def test_the_sphere_rows_cover_the_whole_capsule():
     assert sphere_offsets(YOUBOT).max() <= YOUBOT.collision_radius / 2
 
 
-def test_the_speed_bound_holds():
-    """collision.speed_bound is >= the largest speed |dx/ds| of any chain point (closed form, by
-    differences on 20001 samples) along 30 random Bezier paths inside the limits."""
-    from geoplan.collision import speed_bound
+def test_the_proven_clearance_is_at_most_the_brute_force_one():
+    """collision.proven_clearance (what the spheres prove, the shoulder's fixed one included) is
+    <= the capsules' brute-force clearance, and within a sphere spacing term of it (<= 0.04 m),
+    on 500 random configurations, obstacles and floors."""
+    from geoplan.collision import Obstacles, proven_clearance
+
+    rng = np.random.default_rng(10)
+    for _ in range(500):
+        q = rng.uniform(YOUBOT.lower, YOUBOT.upper)
+        center, radius = rng.uniform([-0.4, -0.4, 0.0], [0.4, 0.4, 0.6]), rng.uniform(0.005, 0.05)
+        floor = rng.uniform(-0.3, 0.0)
+        proven = proven_clearance(YOUBOT, Obstacles(center[None, :], np.array([radius]), floor), q[None, :])[0]
+        brute = brute_capsule_clearance(q, center, radius, floor, 801)
+        assert brute - 0.04 <= proven <= brute + 1e-12
+
+
+def test_the_gap_speed_bounds_hold():
+    """collision.gap_speed_bounds is >= the largest speed |dx/ds| of any chain point (closed form,
+    by differences on 400 samples a gap) on every gap between the check points, along 20 random
+    Bezier paths inside the limits (inactive joints moving too)."""
+    from geoplan.collision import gap_speed_bounds
+    from geoplan.collocation.sparsity import check_points
     from geoplan.path import BezierPath
 
     rng = np.random.default_rng(2)
-    s = np.linspace(0, 1, 20001)
-    for _ in range(30):
-        path = BezierPath(rng.uniform(YOUBOT.lower[:, None], YOUBOT.upper[:, None], (5, 4 * 3 + 1)), 3)
-        chain = youbot_chain(path(s))
-        speed = np.linalg.norm(np.diff(chain, axis=0), axis=2).max() / (s[1] - s[0])
-        assert speed <= speed_bound(YOUBOT, path)
+    for _ in range(20):
+        centre = rng.uniform(YOUBOT.lower * 0.8, YOUBOT.upper * 0.8)
+        control = centre[:, None] + rng.uniform(-0.6, 0.6, (5, 1)) * np.linspace(0, 1, 6 * 4 + 1)
+        control += rng.normal(0.0, 0.02, control.shape)
+        path = BezierPath(control, 4)
+        s = check_points(6, 4)[1]
+        bounds = gap_speed_bounds(YOUBOT, path, s)
+        for c, bound in enumerate(bounds):
+            samples = np.linspace(s[c], s[c + 1], 401)
+            chain = youbot_chain(path(samples))
+            speed = np.linalg.norm(np.diff(chain, axis=0), axis=2).max() / (samples[1] - samples[0])
+            assert speed <= bound
+
+
+def test_the_clearance_holds_by_construction(avoided, monkeypatch):
+    """youbot_obstacle is clear by construction: its clearance bound is >= 0 and below the
+    brute-force clearance, and on every gap between two checks the brute-force capsule
+    clearance stays above (G_c + G_c+1 - L_c h) / 2, the bound the proof rests on, G_c the
+    brute-force clearance at the checks (>= the spheres' proven one); with a single round of
+    margin (the guess's) the bound is negative here and the flag false, as it must be then."""
+    import geoplan.avoidance as avoidance
+    from geoplan.collision import gap_speed_bounds
+    from geoplan.collocation.sparsity import check_points
+
+    block = avoided.summary()["obstacles"]
+    assert block["by_construction"] is True
+    assert 0.0 <= block["clearance_bound_m"] <= block["min_clearance_m"]
+    problem, path = avoided.problem, avoided.path
+    o = problem.obstacles
+    s = check_points(problem.intervals, problem.degree)[1]
+    bounds = gap_speed_bounds(YOUBOT, path, s)
+    for c in range(len(s) - 1):
+        samples = np.linspace(s[c], s[c + 1], 41)
+        g = [brute_capsule_clearance(path(x), o.centers[0], o.radii[0], o.floor, 401) for x in samples]
+        assert min(g) >= (g[0] + g[-1] - bounds[c] * (s[c + 1] - s[c])) / 2 - 1e-6
+    monkeypatch.setattr(avoidance, "MARGIN_ROUNDS", 1)
+    doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
+    one_round = geoplan.plan_path(geoplan.problem_from_dict(dict(doc, compare=[]))).clearance
+    assert one_round.clearance_bound_m < 0.0 and one_round.by_construction is False
 
 
 def feasible_detour():
