@@ -34,6 +34,8 @@ _LAZY = {
     "write_results": "outputs",
     "YOUBOT": "robot",
     "Robot": "robot",
+    "load_robot": "robot_file",
+    "load_urdf": "urdf",
 }
 
 __all__ = ["GeoplanError", "ProblemError", "__version__", *_LAZY]

@@ -1,9 +1,11 @@
-"""Rigid-body dynamics of a serial arm from its link masses and centres of mass, by CasADi AD.
+"""Rigid-body dynamics of a serial arm from its bodies' masses, centres of mass and inertias, by CasADi AD.
 
-The inertia model (an assumption: Table I gives no inertia tensors): the body moved by joint i is
-a uniform solid cylinder of mass m_i, radius ``robot.link_radius`` and the length of its segment
-(from joint i's point to the next joint's point, or to the tool), whose axis is that segment and
-whose centre of mass is the given one. Gravity is 9.81 m/s^2 along -z of the base frame.
+Each body's inertia about its centre of mass is ``robot.inertias`` where the robot gives them
+(a URDF's inertials). Otherwise (an assumption: the paper's Table I gives no inertia tensors) the
+body moved by joint i is a uniform solid cylinder of mass m_i, radius ``robot.link_radius`` and
+the length of its segment (from joint i's point to the next joint's point, or to the tool), whose
+axis is that segment and whose centre of mass is the given one. ``robot.dynamics_model`` says
+which. Gravity is 9.81 m/s^2 along -z of the base frame.
 
 M(q) = sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i (the kinetic-energy metric). The inverse
 dynamics are the recursive Newton-Euler algorithm in the base frame: about 1,000 operations
@@ -41,8 +43,15 @@ class Dynamics:
         return self._torques(q, qd, qdd)[0]
 
 
+def body_inertia(robot: Robot, i: int) -> np.ndarray:
+    """Body i's inertia about its CoM in base axes at q = 0 (3, 3) [kg m^2]: the robot's, or
+    its cylinder's (:func:`link_inertia`)."""
+    return robot.inertias[i] if robot.inertias is not None else link_inertia(robot, i)[1]
+
+
 def link_inertia(robot: Robot, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """(unit axis (3,), inertia about the CoM in base axes at q = 0 (3, 3) [kg m^2]) of body i."""
+    """(unit axis (3,), inertia about the CoM in base axes at q = 0 (3, 3) [kg m^2]) of body i
+    modelled as a uniform cylinder along its link."""
     chain = np.vstack([robot.points, robot.home[:3, 3]])
     segment = chain[i + 1] - chain[i]
     length = float(np.linalg.norm(segment))
@@ -54,7 +63,7 @@ def link_inertia(robot: Robot, i: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mass_matrix_expr(robot: Robot, q: ca.SX) -> ca.SX:
-    """M(q) of the cylinder model, symbolic (q must be a pure symbol)."""
+    """M(q), symbolic (q must be a pure symbol)."""
     if robot.masses is None or robot.centers_of_mass is None:
         raise ValueError(f"robot '{robot.name}' has no masses and centres of mass")
     frames = joint_frames(robot, q)
@@ -68,7 +77,7 @@ def mass_matrix_expr(robot: Robot, q: ca.SX) -> ca.SX:
             w_hat = ca.mtimes(ca.jacobian(ca.vec(rot), q[j]).reshape((3, 3)), rot.T)
             jw.append(ca.vertcat(w_hat[2, 1], w_hat[0, 2], w_hat[1, 0]))
         jw = ca.horzcat(*jw)
-        inertia = ca.mtimes([rot, ca.DM(link_inertia(robot, i)[1]), rot.T])
+        inertia = ca.mtimes([rot, ca.DM(body_inertia(robot, i)), rot.T])
         m_total += robot.masses[i] * ca.mtimes(jv.T, jv) + ca.mtimes([jw.T, inertia, jw])
     return m_total
 
@@ -93,7 +102,7 @@ def inverse_dynamics_expr(robot: Robot, q, qd, qdd) -> ca.SX:
         a = a + s_v * qdd[i] + ca.cross(omega, x_v) + ca.cross(v, x_w)
         omega, v = omega + x_w, v + x_v
         rot, c = frames[i][:3, :3], apply(frames[i], robot.centers_of_mass[i])
-        inertia = ca.mtimes([rot, ca.DM(link_inertia(robot, i)[1]), rot.T])
+        inertia = ca.mtimes([rot, ca.DM(body_inertia(robot, i)), rot.T])
         c_acc = a + ca.cross(alpha, c) + ca.cross(omega, v + ca.cross(omega, c))
         force = robot.masses[i] * (c_acc + ca.DM([0.0, 0.0, GRAVITY]))
         moment = ca.mtimes(inertia, alpha) + ca.cross(omega, ca.mtimes(inertia, omega))

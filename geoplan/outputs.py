@@ -1,4 +1,4 @@
-"""Writing a result's files (summary.json, path.csv, shooting CSVs, trajectory.csv) atomically.
+"""Writing a result's files (summary.json, path.csv, shooting CSVs, trajectory.csv and .yaml) atomically.
 
 Each file goes to a temporary name and is renamed; summary.json comes last.
 
@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "shooting_from_collocation.csv", "trajectory.csv")
+OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "shooting_from_collocation.csv", "trajectory.csv",
+               "trajectory.yaml")
 SHOOTINGS = ("shooting", "shooting_from_collocation")  # methods whose solved paths get a CSV
 
 
@@ -52,10 +53,38 @@ def trajectory_table(trajectory) -> tuple[list[str], np.ndarray]:
                                     trajectory.velocities, trajectory.accelerations])
 
 
+def joint_trajectory_text(trajectory, joint_names) -> str:
+    """trajectory.yaml: the rows of trajectory.csv as a ROS 2 trajectory_msgs/JointTrajectory
+    (header, joint_names, points with positions, velocities, accelerations, effort and
+    time_from_start {sec, nanosec}), in YAML flow lists; numbers to 15 significant digits, each
+    with a decimal point so that YAML 1.1 readers (PyYAML) read floats too."""
+    lines = ["header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}",
+             "joint_names: [" + ", ".join(joint_names) + "]", "points:"]
+    for t, q, qd, qdd in zip(trajectory.times, trajectory.positions, trajectory.velocities,
+                             trajectory.accelerations):
+        nanoseconds = int(round(float(t) * 1e9))
+        lines += [f"  - positions: {_flow(q)}", f"    velocities: {_flow(qd)}",
+                  f"    accelerations: {_flow(qdd)}", "    effort: []",
+                  f"    time_from_start: {{sec: {nanoseconds // 10**9}, nanosec: {nanoseconds % 10**9}}}"]
+    return "\n".join(lines) + "\n"
+
+
+def _flow(values) -> str:
+    return "[" + ", ".join(_yaml_float(v) for v in np.asarray(values).tolist()) + "]"
+
+
+def _yaml_float(value: float) -> str:
+    text = "%.15g" % value
+    mantissa, _, exponent = text.partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    return mantissa + ("e" + exponent if exponent else "")
+
+
 def write_results(result, folder) -> Path:
     """Write the files of ``result`` into ``folder`` (created if needed): summary.json, path.csv,
     shooting.csv and shooting_from_collocation.csv (when those methods solved) and
-    trajectory.csv (when retimed); files of these names
+    trajectory.csv and trajectory.yaml (ROS 2, when retimed); files of these names
     that this result has not are removed (see the module docstring)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -67,6 +96,7 @@ def write_results(result, folder) -> Path:
     }
     if result.trajectory is not None and result.trajectory.solved:
         files["trajectory.csv"] = csv_text(*trajectory_table(result.trajectory))
+        files["trajectory.yaml"] = joint_trajectory_text(result.trajectory, result.problem.robot.names)
     files["summary.json"] = files.pop("summary.json")  # last: its presence means the rest is complete
     for name, text in files.items():
         write_atomic(folder / name, text)

@@ -183,16 +183,22 @@ def _obstacles(r: "Reader", items, floor) -> Obstacles | None:
 
 
 def _robot(r: "Reader", value, file: str | None) -> Robot:
-    """A built-in robot by name, or a robot file (*.yaml) relative to the problem file's folder."""
+    """A built-in robot by name, a robot file (*.yaml) or a URDF (*.urdf, or a mapping
+    ``{urdf: FILE, tip: LINK, base: LINK}``), relative to the problem file's folder."""
     if isinstance(value, str) and value in BUILTIN_ROBOTS:
         return BUILTIN_ROBOTS[value]
+    base = Path(file).parent if file else Path(".")
     if isinstance(value, str) and value.endswith((".yaml", ".yml")):
         from .robot_file import load_robot
 
-        base = Path(file).parent if file else Path(".")
         return load_robot(base / value)
-    r.fail("robot", value, f"expected a built-in robot ({', '.join(BUILTIN_ROBOTS)}) or a robot "
-           "file (*.yaml, relative to the problem file)")
+    if isinstance(value, str) and value.endswith(".urdf") or isinstance(value, dict):
+        from .robot_file import urdf_robot
+
+        return urdf_robot(r, {"urdf": value} if isinstance(value, str) else value, "robot", file)
+    r.fail("robot", value, f"expected a built-in robot ({', '.join(BUILTIN_ROBOTS)}), a robot "
+           "file (*.yaml) or a URDF (*.urdf, or {urdf: FILE, tip: LINK, base: LINK}), relative to "
+           "the problem file")
 
 
 def _end(r: "Reader", value, key: str, robot: Robot):
@@ -231,12 +237,56 @@ def reach(robot: Robot) -> tuple[np.ndarray, float]:
     return chain[first], radius
 
 
+def _moveit_limits(r: "Reader", value, robot: Robot, velocity, acceleration):
+    """(velocity, acceleration limits) with those of a MoveIt joint_limits.yaml (relative to the
+    problem file) by joint name: ``joint_limits: {NAME: {has_velocity_limits, max_velocity,
+    has_acceleration_limits, max_acceleration}}``; joints it leaves out keep the robot's. Its
+    default scaling factors are not applied (MoveIt scales requests by them; geoplan plans at
+    the limits)."""
+    key = "timing.limits_file"
+    path = (Path(r.file).parent if r.file else Path(".")) / r.text(value, key)
+    if not path.is_file():
+        r.fail(key, value, f"no such file {path}")
+    moveit = Reader(str(path))
+    doc = read_yaml(str(path))
+    moveit.mapping(doc, "", required=("joint_limits",), optional=(
+        "default_velocity_scaling_factor", "default_acceleration_scaling_factor"))
+    if not isinstance(doc["joint_limits"], dict):
+        moveit.fail("joint_limits", doc["joint_limits"], "expected a mapping of joint names")
+    out = {"velocity": None if velocity is None else velocity.copy(),
+           "acceleration": None if acceleration is None else acceleration.copy()}
+    for name, entry in doc["joint_limits"].items():
+        if name not in robot.names:
+            continue  # a MoveIt file lists every joint of the robot (grippers too)
+        k = f"joint_limits.{name}"
+        moveit.mapping(entry, k, optional=("has_velocity_limits", "max_velocity", "has_acceleration_limits",
+                                           "max_acceleration", "has_position_limits", "min_position",
+                                           "max_position", "has_jerk_limits", "max_jerk",
+                                           "has_effort_limits", "max_effort"))
+        i = robot.names.index(name)
+        for kind, flag, limit in (("velocity", "has_velocity_limits", "max_velocity"),
+                                  ("acceleration", "has_acceleration_limits", "max_acceleration")):
+            if entry.get(flag, False) is True and limit in entry:
+                if out[kind] is None:
+                    out[kind] = np.full(robot.dof, np.nan)
+                out[kind][i] = moveit.number(entry[limit], f"{k}.{limit}", low=0.0, low_open=True)
+    for kind, values in out.items():
+        if values is not None and np.isnan(values).any():
+            missing = [robot.names[i] for i in np.flatnonzero(np.isnan(values))]
+            raise ProblemError(f"no {kind} limit for joint(s) {', '.join(missing)} in the robot or the file",
+                               file=str(path), key="joint_limits")
+    return out["velocity"], out["acceleration"]
+
+
 def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
     """The ``timing`` section; limits default to the robot's."""
     data = {} if data is None else data
     r.mapping(data, "timing", optional=("velocity", "acceleration", "torque", "torque_limits",
-                                        "sample_period", "path_tolerance"))
+                                        "sample_period", "path_tolerance", "limits_file"))
     n = robot.dof
+    velocity, acceleration = robot.velocity_limits, robot.acceleration_limits
+    if "limits_file" in data:
+        velocity, acceleration = _moveit_limits(r, data["limits_file"], robot, velocity, acceleration)
 
     def limits(key, default, unit):
         if key not in data:
@@ -254,8 +304,8 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
         r.fail("timing.torque", torque, f"robot '{robot.name}' has no masses for its dynamics")
     return TimingSettings(
         limits=Limits(
-            velocity=limits("velocity", robot.velocity_limits, " rad/s"),
-            acceleration=limits("acceleration", robot.acceleration_limits, " rad/s^2"),
+            velocity=limits("velocity", velocity, " rad/s"),
+            acceleration=limits("acceleration", acceleration, " rad/s^2"),
             torque=limits("torque_limits", robot.torque_limits, " N m") if torque else None,
         ),
         torque=torque,

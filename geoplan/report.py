@@ -52,13 +52,17 @@ def _columns(table, prefix: str) -> np.ndarray:
 
 
 def _robot(summary: dict):
-    """The run's robot: built-in, or its robot file when that can still be read (else None)."""
+    """The run's robot: built-in, or its robot file or URDF when that can still be read (else None)."""
     from .errors import ProblemError
     from .robot import BUILTIN_ROBOTS
     from .robot_file import load_robot
 
     if summary.get("robot_file"):
         try:
+            if summary["robot_file"].endswith(".urdf"):  # the chain named by the problem file
+                from .urdf import load_urdf
+
+                return load_urdf(summary["robot_file"], summary["urdf"]["tip"], summary["urdf"]["base"])
             return load_robot(summary["robot_file"])
         except ProblemError:
             return None

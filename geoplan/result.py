@@ -250,6 +250,9 @@ class Result:
             "message": self.message,
             "robot": p.robot.name,
             "robot_file": p.robot.notes.get("file"),  # as resolved from the problem file
+            **({"urdf": p.robot.notes["urdf"]} if "urdf" in p.robot.notes else {}),  # base, tip links
+            "joint_names": list(p.robot.names),
+            "dynamics_model": p.robot.dynamics_model,  # inertia tensors, uniform cylinders or None
             "metric": p.metric.name,
             "active": [j + 1 for j in p.active],
             "start": plan.start.tolist(),

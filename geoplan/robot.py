@@ -28,14 +28,19 @@ class Robot:
     torque_limits: np.ndarray | None = None        # (n,) [N m]
     masses: np.ndarray | None = None        # (n,) mass of the link each joint moves [kg]
     centers_of_mass: np.ndarray | None = None  # (n, 3) link CoM at theta = 0 [m]
+    # (n, 3, 3) inertia of each body about its CoM in base axes at theta = 0 [kg m^2]; without
+    # it, each body is a uniform cylinder of link_radius along its link (geoplan.dynamics)
+    inertias: np.ndarray | None = None
     link_radius: float = 0.03   # [m] radius of the cylinder each link is modelled as (inertia)
-    collision_radius: float = 0.04  # [m] radius of the spheres that cover each link (obstacles)
+    collision_radius: float = 0.04  # [m] radius of the capsules that cover each link (obstacles)
+    joint_names: tuple[str, ...] = ()  # as a controller knows them (URDF); () -> joint1..jointn
     notes: dict = field(default_factory=dict)
 
     def _value(self) -> tuple:
         arrays = (self.axes, self.points, self.home, self.lower, self.upper, self.velocity_limits,
-                  self.acceleration_limits, self.torque_limits, self.masses, self.centers_of_mass)
-        return (self.name, self.link_radius, self.collision_radius) + tuple(
+                  self.acceleration_limits, self.torque_limits, self.masses, self.centers_of_mass,
+                  self.inertias)
+        return (self.name, self.link_radius, self.collision_radius, self.joint_names) + tuple(
             None if a is None else (np.shape(a), np.asarray(a, dtype=float).tobytes()) for a in arrays)
 
     def __eq__(self, other) -> bool:
@@ -48,6 +53,19 @@ class Robot:
     def dof(self) -> int:
         """Number of joints n."""
         return len(self.lower)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The joints' names: ``joint_names``, or joint1..jointn."""
+        return self.joint_names or tuple(f"joint{i + 1}" for i in range(self.dof))
+
+    @property
+    def dynamics_model(self) -> str | None:
+        """Which inertia model geoplan.dynamics uses: "inertia tensors" (given), "uniform
+        cylinders" (masses and centres of mass only) or None (no masses)."""
+        if self.masses is None or self.centers_of_mass is None:
+            return None
+        return "inertia tensors" if self.inertias is not None else "uniform cylinders"
 
     @property
     def twists(self) -> np.ndarray:

@@ -118,6 +118,10 @@ BAD_ROBOTS = {
     "not_rigid_home": (("home",), [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.583], [0, 0, 0, 1]], "home"),
     "unknown_key": (("joints", 0, "colour"), "red", "joints[1].colour"),
     "negative_mass": (("joints", 4, "mass"), -1, "joints[5].mass"),
+    "inertia_not_symmetric": (("joints", 0, "inertia"), [[1, 0.5, 0], [0, 1, 0], [0, 0, 1]], "joints[1].inertia"),
+    "inertia_not_3x3": (("joints", 0, "inertia"), [[1, 0, 0], [0, 1, 0]], "joints[1].inertia"),
+    "inertia_negative": (("joints", 0, "inertia"), [[-1, 0, 0], [0, 1, 0], [0, 0, 1]], "joints[1].inertia"),
+    "names_repeated": (("joints", 1, "name"), "joint1", "joints"),
 }
 
 
@@ -168,3 +172,34 @@ def test_multistart_keeps_the_shortest(start, goal):
     assert summary["starts_converged"] == len(converged)
     assert all(result.path_length_m <= s["path_length_m"] * (1 + 1e-9) for s in converged)
     assert result.max_limit_violation_rad <= 1e-9
+
+
+def test_robot_file_inertias_are_used(tmp_path, monkeypatch):
+    """youbot.yaml with each joint's inertia given (the uniform cylinder's closed form, radius
+    0.03 m along its vertical link: m (3 r^2 + l^2) / 12 across, m r^2 / 2 along) and names has
+    the built-in youBot's mass matrix and torques to 1e-12 (its cylinder model, by another
+    route), says "inertia tensors"; halving the inertias changes the mass matrix."""
+    from geoplan.dynamics import dynamics
+    from geoplan.robot import YOUBOT, YOUBOT_LINKS, YOUBOT_MASSES
+
+    monkeypatch.setenv("GEOPLAN_JIT", "0")
+    doc = yaml.safe_load((ROOT / "problems" / "robots" / "youbot.yaml").read_text())
+    for i, joint in enumerate(doc["joints"]):
+        m, r, length = YOUBOT_MASSES[i], 0.03, YOUBOT_LINKS[i]
+        across, along = m * (3 * r**2 + length**2) / 12, m * r**2 / 2
+        joint.update(inertia=np.diag([across, across, along]).tolist(), name=f"arm_joint_{i + 1}")
+    (tmp_path / "youbot.yaml").write_text(yaml.safe_dump(doc))
+    robot = load_robot(tmp_path / "youbot.yaml")
+    assert robot.dynamics_model == "inertia tensors" and YOUBOT.dynamics_model == "uniform cylinders"
+    assert robot.names == tuple(f"arm_joint_{i}" for i in range(1, 6))
+    rng = np.random.default_rng(3)
+    q, qd, qdd = (rng.uniform(-1, 1, 5) for _ in range(3))
+    mine, builtin = dynamics(robot), dynamics(YOUBOT)
+    assert np.abs(np.asarray(mine.mass_matrix(q)) - np.asarray(builtin.mass_matrix(q))).max() <= 1e-12
+    assert np.abs(np.asarray(mine.inverse_dynamics(q, qd, qdd)) -
+                  np.asarray(builtin.inverse_dynamics(q, qd, qdd))).max() <= 1e-12
+    for joint in doc["joints"]:
+        joint["inertia"] = (np.array(joint["inertia"]) / 2).tolist()
+    (tmp_path / "half.yaml").write_text(yaml.safe_dump(doc))
+    half = dynamics(load_robot(tmp_path / "half.yaml"))
+    assert np.abs(np.asarray(half.mass_matrix(q)) - np.asarray(builtin.mass_matrix(q))).max() > 1e-4
