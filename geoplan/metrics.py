@@ -90,7 +90,8 @@ class Pose:
 @dataclass(frozen=True)
 class KineticEnergy:
     """Twice the kinetic energy: G = M(q) on the active joints, the joint-space inertia matrix of
-    geoplan.dynamics' model (cylinder links at Table I's masses and centres of mass) [kg m^2]."""
+    geoplan.dynamics' model (the robot's inertia tensors, or cylinder links at its masses and
+    centres of mass: ``robot.dynamics_model``) [kg m^2]."""
 
     name: str = "kinetic_energy"
 

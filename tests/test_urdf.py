@@ -139,6 +139,22 @@ def test_urdf_arm_matches_pinocchio(arm, interpreted):
         assert robot.velocity_limits[i] == model.velocityLimit[joint.idx_v]
 
 
+def test_kinetic_energy_metric_is_pinocchios_mass_matrix(interpreted):
+    """The kinetic-energy metric of the UR5 from its URDF, on joints 1-3, is Pinocchio's joint
+    inertia matrix there (1e-10 kg m^2) at 20 random configurations: the same model as the torques."""
+    import casadi as ca
+
+    from geoplan.metrics import KineticEnergy
+
+    file, tip = ARMS["ur5"]
+    robot = geoplan.load_urdf(ROBOTS / file, tip=tip)
+    arm = PinocchioArm(pin.buildModelFromUrdf(str(ROBOTS / file)), robot.names, tip)
+    q = ca.SX.sym("q", robot.dof)
+    metric = ca.Function("G", [q], [KineticEnergy().inner_product_matrix(robot, q, (0, 1, 2))])
+    for q0 in np.random.default_rng(4).uniform(-np.pi, np.pi, (20, robot.dof)):
+        assert np.abs(np.asarray(metric(q0)) - arm.mass_matrix(q0)[:3, :3]).max() <= 1e-10
+
+
 def test_youbot_dynamics_match_pinocchio(interpreted):
     """geoplan's youBot (Table I's masses and centres of mass, each body a uniform cylinder of
     radius 0.03 m along its link) built in Pinocchio by hand: revolute joints at the PoE points,
@@ -353,3 +369,23 @@ def test_a_plain_urdf_file_with_a_single_leaf_is_a_robot(tmp_path):
     (tmp_path / "p.yaml").write_text(yaml.safe_dump(problem))
     loaded = geoplan.load_problem(tmp_path / "p.yaml")
     assert loaded.robot.names == ("j_b", "j_c") and loaded.robot.notes["urdf"] == {"base": "a", "tip": "c"}
+
+
+def test_robot_file_naming_a_urdf_overrides_it(tmp_path):
+    """A robot file (YAML) may say urdf, tip and base and override the name, collision radius,
+    acceleration limits and a joint's limits by name; an unknown joint name is refused naming
+    the robot file and the key."""
+    (tmp_path / "arm.yaml").write_text(yaml.safe_dump({
+        "urdf": str(ROOT / "problems" / "robots" / "ur5.urdf"), "tip": "tool0", "name": "my_ur5",
+        "collision_radius": 0.06, "acceleration_limit": 4,
+        "joints": {"elbow_joint": {"limits": [-2.5, 2.5], "velocity_limit": 1.5}}}))
+    robot = geoplan.load_robot(tmp_path / "arm.yaml")
+    assert robot.name == "my_ur5" and robot.collision_radius == 0.06 and robot.dof == 6
+    assert robot.acceleration_limits.tolist() == [4.0] * 6
+    assert (robot.lower[2], robot.upper[2], robot.velocity_limits[2]) == (-2.5, 2.5, 1.5)
+    assert robot.lower[0] == -6.28318530718 and robot.notes["file"] == str(tmp_path / "arm.yaml")
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump({
+        "urdf": str(ROOT / "problems" / "robots" / "ur5.urdf"), "tip": "tool0",
+        "joints": {"elbow": {"limits": [-1, 1]}}}))
+    with pytest.raises(geoplan.ProblemError, match=r"bad\.yaml: joints\.elbow: unknown key.*elbow_joint"):
+        geoplan.load_robot(tmp_path / "bad.yaml")
