@@ -1,4 +1,4 @@
-"""The ``geoplan`` command: ``run`` problems, ``check`` them without solving.
+"""The ``geoplan`` command: ``run`` problems, ``check`` them without solving, ``report`` and ``table`` results.
 
 Exit codes: 0 every problem solved; 2 invalid input (one line on stderr per invalid file,
 nothing written); 3 a solver failed (its summary.json says how); 130 interrupted.
@@ -58,7 +58,18 @@ def _parser() -> argparse.ArgumentParser:
                      help="also write each problem's report.md with figures, and the index")
     run.add_argument("--jobs", type=_positive_int, default=_cores(), metavar="N",
                      help=f"worker processes for several problems (default: all {_cores()} cores)")
+    run.add_argument("--resume", action="store_true",
+                     help="skip every problem whose results are complete and come from the same "
+                          "problem file (and robot file) content and geoplan version")
+    run.add_argument("--scheduler", metavar="ADDRESS",
+                     help="solve on a dask.distributed cluster: a scheduler's address "
+                          "(tcp://host:port), or 'local' for a local cluster of --jobs workers "
+                          "(needs geoplan[cluster]); workers write the results, so they must see "
+                          "the output folder")
     run.set_defaults(command=_run)
+    table = sub.add_parser("table", help="rebuild RESULTS_DIR/summary.csv from the summaries")
+    table.add_argument("results", nargs="?", default="results", metavar="RESULTS_DIR")
+    table.set_defaults(command=_table)
     rep = sub.add_parser("report", help="write reports from the results of earlier runs")
     rep.add_argument("results", nargs="?", default="results", metavar="RESULTS_DIR",
                      help="folder of <name>/summary.json folders (default results)")
@@ -174,16 +185,64 @@ def _run(args) -> int:
     tasks = [(problem, Path(args.out) if single and args.out
               else Path(args.out or "results") / problem.name, args.report) for problem in problems]
     failed = 0
-    with Progress(len(problems) if len(problems) > 1 else 0) as progress:
-        for outcome in solve_all(tasks, min(args.jobs, len(tasks))):
+    if args.resume:
+        tasks, failed = _resume(tasks, args.report)
+    if args.scheduler:
+        from .cluster import solve_on_cluster, ClusterError
+
+        try:
+            outcomes = solve_on_cluster(tasks, args.scheduler, args.jobs)
+        except ClusterError as error:
+            print(f"geoplan: error: --scheduler {args.scheduler}: {error}", file=sys.stderr)
+            return EXIT_INVALID
+    else:
+        outcomes = solve_all(tasks, min(args.jobs, len(tasks)))
+    with Progress(len(tasks) if len(problems) > 1 else 0) as progress:
+        for outcome in outcomes:
             failed += not outcome.solved
             progress.advance(outcome.stdout, outcome.stderr, failed)
-    if args.report and not (single and args.out):
-        from .report import write_index
-        print(f"reports: {write_index(Path(args.out or 'results'))}")
+    if not (single and args.out):
+        from .table import write_table
+
+        out = Path(args.out or "results")
+        write_table(out)
+        if args.report:
+            from .report import write_index
+            print(f"reports: {write_index(out)}")
     if len(problems) > 1:
         print(f"{len(problems) - failed} solved, {failed} failed")
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _resume(tasks: list[tuple], report: bool) -> tuple[list[tuple], int]:
+    """(the tasks whose results are not current, how many of the skipped ones failed); says how
+    many it skipped."""
+    import json
+
+    from .outputs import is_current
+
+    todo, failed = [], 0
+    for task in tasks:
+        problem, folder, _ = task
+        if is_current(folder, problem, report):
+            failed += json.loads((folder / "summary.json").read_text())["status"] != "solved"
+        else:
+            todo.append(task)
+    print(f"resume: skipped {len(tasks) - len(todo)} of {len(tasks)} problems (complete results of the "
+          "same problem file and geoplan version)")
+    return todo, failed
+
+
+def _table(args) -> int:
+    from .table import write_table
+
+    results = Path(args.results)
+    if not any(results.glob("*/summary.json")):
+        print(f"geoplan: error: {results}: no results to tabulate (no <name>/summary.json)", file=sys.stderr)
+        return EXIT_INVALID
+    path = write_table(results)
+    print(f"{path}: {sum(1 for _ in results.glob('*/summary.json'))} rows")
+    return EXIT_OK
 
 
 if __name__ == "__main__":

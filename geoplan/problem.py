@@ -70,6 +70,7 @@ class Problem:
     multistart: bool = True           # also try the via-point guesses (see geoplan.guesses)
     obstacles: Obstacles | None = None  # spheres and floor every link sphere must clear
     source: str | None = field(default=None, compare=False)  # the problem file, if any
+    source_sha256: str | None = field(default=None, compare=False)  # of its bytes (resume)
     start_position: np.ndarray | None = None  # (3,) Cartesian start [m]: start is then a guess
     goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
 
@@ -91,8 +92,12 @@ def default_regularization(robot: Robot, metric, active: tuple[int, ...]) -> flo
 
 def load_problem(path) -> Problem:
     """Read and validate the YAML problem file at ``path``; raises ProblemError."""
+    import hashlib
+    from dataclasses import replace
+
     file = str(path)
-    return problem_from_dict(read_yaml(file), file=file)
+    problem = problem_from_dict(read_yaml(file), file=file)
+    return replace(problem, source_sha256=hashlib.sha256(Path(file).read_bytes()).hexdigest())
 
 
 def problem_from_dict(data, file: str | None = None) -> Problem:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import __version__
 from .kinematics import kinematics
 
 if TYPE_CHECKING:
@@ -252,6 +253,9 @@ class Result:
             "robot_file": p.robot.notes.get("file"),  # as resolved from the problem file
             **({"urdf": p.robot.notes["urdf"]} if "urdf" in p.robot.notes else {}),  # base, tip links
             "joint_names": list(p.robot.names),
+            "problem_sha256": p.source_sha256,  # of the problem file's bytes: --resume compares it
+            "robot_sha256": p.robot.notes.get("sha256"),  # of its robot file or URDF (None: built in)
+            "geoplan_version": __version__,
             "dynamics_model": p.robot.dynamics_model,  # inertia tensors, uniform cylinders or None
             "metric": p.metric.name,
             "active": [j + 1 for j in p.active],

@@ -33,7 +33,12 @@ def load_robot(path) -> Robot:
 
 @lru_cache(maxsize=32)
 def _load(file: str, text: str) -> Robot:
-    return robot_from_dict(read_yaml(file), file=file)
+    import hashlib
+    from dataclasses import replace
+
+    robot = robot_from_dict(read_yaml(file), file=file)
+    digest = hashlib.sha256(text.encode("utf-8") + robot.notes.get("sha256", "").encode()).hexdigest()
+    return replace(robot, notes=dict(robot.notes, sha256=digest))  # a URDF's content included
 
 
 def robot_from_dict(data, file: str | None = None) -> Robot:

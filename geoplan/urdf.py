@@ -13,6 +13,7 @@ continuous joint: +-2 pi), velocity and effort.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from pathlib import Path
 
@@ -70,7 +71,8 @@ def load_urdf(path, tip: str | None = None, base: str | None = None) -> Robot:
         masses=masses, centers_of_mass=centres, inertias=inertias,
         joint_names=tuple(j.name for j in moving),
         notes={"source": f"URDF {Path(file).name}, {base} -> {tip}", "file": file,
-               "urdf": {"base": base, "tip": tip}},
+               "urdf": {"base": base, "tip": tip},
+               "sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest()},
     )
 
 

@@ -1,0 +1,100 @@
+"""Solving a sweep on a dask.distributed cluster (``geoplan run DIR --scheduler ADDRESS``).
+
+Each problem is one task: the worker plans it and writes its results into the folder the client
+names (workers must see the output folder, as on one machine or a shared file system), exactly
+as a local run does (geoplan.batch.solve). Before the tasks, every worker builds the functions
+that the sweep's distinct problem structures need, once (``Client.run``), so no task pays for
+them. A worker that dies costs only its tasks: the scheduler reruns them elsewhere, once
+(``distributed.scheduler.allowed-failures`` = 1 for a local cluster; give the same setting to a
+scheduler of your own), and a task that fails again is reported failed. Ctrl-C cancels the
+tasks not yet finished; results already written are complete.
+"""
+
+from __future__ import annotations
+
+from .batch import Outcome
+
+ALLOWED_FAILURES = 1  # reruns of a task whose worker died, before it is reported failed
+
+
+class ClusterError(Exception):
+    """The cluster cannot be used (dask missing, no scheduler at the address)."""
+
+
+def solve_on_cluster(tasks: list[tuple], address: str, jobs: int):
+    """Outcomes of ``tasks`` (problem, folder, report) as they finish on the cluster at
+    ``address`` (tcp://host:port), or on a local cluster of ``jobs`` single-threaded worker
+    processes (``address`` "local"). Raises ClusterError before solving anything."""
+    try:
+        import dask
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ClusterError("dask.distributed is not installed (pip install 'geoplan[cluster]')") from None
+    cluster = None
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+            if address == "local":
+                cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+            client = Client(cluster or address, timeout="10s")
+    except OSError as error:
+        raise ClusterError(f"no scheduler answers ({error})") from None
+    return _outcomes(client, cluster, tasks, as_completed)
+
+
+def _outcomes(client, cluster, tasks, as_completed):
+    """The generator behind solve_on_cluster: it owns the client (and the local cluster)."""
+    try:
+        if tasks:
+            client.run(warm, _structures(tasks))
+        futures = {client.submit(_solve, task, key=f"geoplan-{task[0].name}-{i}", pure=False): task
+                   for i, task in enumerate(tasks)}
+        try:
+            for future in as_completed(futures):
+                problem = futures[future][0]
+                try:
+                    yield future.result()
+                except Exception as error:  # the worker died twice under it (KilledWorker), or a bug
+                    yield Outcome(problem.name, solved=False, stderr=[
+                        f"geoplan: {problem.name}: failed on the cluster: {type(error).__name__}: {error}"])
+        except BaseException:  # Ctrl-C: cancel what has not finished
+            client.cancel(list(futures))
+            raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _structures(tasks: list[tuple]) -> list:
+    """One problem per distinct NLP structure (robot, metric, active joints, mesh, ends,
+    obstacles) among the tasks: what :func:`warm` builds."""
+    seen = {}
+    for problem, _, _ in tasks:
+        obstacles = None if problem.obstacles is None else (len(problem.obstacles.radii),
+                                                            problem.obstacles.floor is not None)
+        key = (problem.robot, problem.metric, problem.active, problem.intervals, problem.degree,
+               problem.free_ends, obstacles)
+        seen.setdefault(key, problem)
+    return list(seen.values())
+
+
+def warm(problems: list) -> int:
+    """In a worker: build (or load from the compile cache) the NLP and kinematics of each
+    problem's structure, so that its tasks find them ready. Returns how many it built."""
+    from .collocation import build_nlp
+    from .kinematics import kinematics
+    from .planner import moves_inactive
+
+    for p in problems:
+        kinematics(p.robot)
+        structure = (0, False) if p.obstacles is None else (len(p.obstacles.radii), p.obstacles.floor is not None)
+        build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends, structure,
+                  moves_inactive(p)).solver
+    return len(problems)
+
+
+def _solve(task: tuple) -> Outcome:
+    from .batch import solve
+
+    return solve(*task)

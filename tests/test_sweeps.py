@@ -1,0 +1,148 @@
+"""Sweeps: the summary table, resuming, and a real dask.distributed cluster on loopback that
+loses a worker."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import PAPER_FILE
+from geoplan.cli import main
+from geoplan.robot import YOUBOT
+
+
+def random_problem_files(folder, count, seed=0, **changes):
+    """``count`` paper-like problem files (joints 1-3 uniform within 95 % of their ranges, joint
+    4 at pi/2, joint 5 at 0) in ``folder``."""
+    template = yaml.safe_load(PAPER_FILE.read_text())
+    template.update(changes)
+    template = {key: value for key, value in template.items() if value is not None}
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    for i in range(count):
+        start, goal = (rng.uniform(YOUBOT.lower * 0.95, YOUBOT.upper * 0.95) for _ in range(2))
+        start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
+        doc = dict(template, name=f"random_{i:03d}", start=start.tolist(), goal=goal.tolist())
+        (folder / f"random_{i:03d}.yaml").write_text(yaml.safe_dump(doc))
+    return folder
+
+
+PLANNING_ONLY = {"compare": [], "timing": None, "multistart": False}
+
+
+def table_rows(folder):
+    with open(folder / "summary.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_summary_table_has_a_row_per_problem_from_its_summary(tmp_path, capsys):
+    """A run of a folder writes summary.csv: one row per problem with the issue's columns, each
+    cell the summary's value (15 digits), the problem file's hash its sha256; `geoplan table`
+    rebuilds the same file from the summaries."""
+    import hashlib
+
+    problems = random_problem_files(tmp_path / "problems", 6, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    assert main(["run", str(problems), "--out", str(out), "--jobs", "1"]) in (0, 3)
+    rows = table_rows(out)
+    assert [r["name"] for r in rows] == [f"random_{i:03d}" for i in range(6)]
+    assert list(rows[0]) == ["name", "robot", "metric", "status", "straight_line_m", "path_length_m",
+                             "length_ratio", "sqrt_energy", "max_limit_violation_rad", "duration_s",
+                             "solve_time_s", "starts_tried", "starts_converged", "shooting_status",
+                             "problem_sha256"]
+    for row in rows:
+        summary = json.loads((out / row["name"] / "summary.json").read_text())
+        assert float(row["path_length_m"]) == pytest.approx(summary["path_length_m"], rel=1e-14)
+        assert row["status"] == summary["status"] and int(row["starts_tried"]) == summary["starts_tried"]
+        assert row["duration_s"] == "" and row["shooting_status"] == ""  # no timing, no shooting
+        digest = hashlib.sha256((problems / f"{row['name']}.yaml").read_bytes()).hexdigest()
+        assert row["problem_sha256"] == digest == summary["problem_sha256"]
+    written = (out / "summary.csv").read_text()
+    (out / "summary.csv").unlink()
+    assert main(["table", str(out)]) == 0
+    assert (out / "summary.csv").read_text() == written
+
+
+def test_resume_skips_current_results_and_plans_the_rest(tmp_path, capsys):
+    """--resume on a finished folder plans nothing (no file is rewritten) and says it skipped all;
+    after deleting 5 result folders, and editing one problem file, it plans exactly those 6."""
+    problems = random_problem_files(tmp_path / "problems", 12, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    first = main(["run", str(problems), "--out", str(out), "--jobs", "1"])
+    capsys.readouterr()
+    written = {p: p.stat().st_mtime_ns for p in out.glob("*/*")}
+    assert main(["run", str(problems), "--out", str(out), "--jobs", "1", "--resume"]) == first
+    said = capsys.readouterr().out
+    assert "skipped 12 of 12" in said and "solved, end-effector" not in said
+    assert {p: p.stat().st_mtime_ns for p in out.glob("*/*")} == written
+    import shutil
+
+    for i in range(5):
+        shutil.rmtree(out / f"random_{i:03d}")
+    edited = problems / "random_011.yaml"
+    edited.write_text(edited.read_text() + "# edited\n")
+    main(["run", str(problems), "--out", str(out), "--jobs", "1", "--resume"])
+    said = capsys.readouterr().out
+    assert "skipped 6 of 12" in said
+    planned = sorted(line.split(":")[0] for line in said.splitlines() if ": solved," in line)
+    failed_lines = [line for line in said.splitlines() if ": failed" in line]
+    assert len(planned) + len(failed_lines) <= 6
+    assert set(planned) <= {f"random_{i:03d}" for i in (0, 1, 2, 3, 4, 11)}
+    assert len(table_rows(out)) == 12
+
+
+distributed = pytest.importorskip("distributed", reason="dask.distributed (the [cluster] extra) runs sweeps on clusters")
+
+
+def _start(args, env):
+    return subprocess.Popen([sys.executable, "-m", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=env, start_new_session=True)
+
+
+def test_a_loopback_cluster_that_loses_a_worker_completes_the_sweep(tmp_path):
+    """50 problems through a dask scheduler and 2 workers on loopback, started here: one worker is
+    killed (SIGKILL) once 5 problems are done; its problems run again on the other, and the run
+    ends with 50 complete result folders, a 50-row summary.csv and exit 0 or 3 (some random
+    problems may fail to solve: a result, not a loss)."""
+    problems = random_problem_files(tmp_path / "problems", 50, seed=5)  # the paper's settings: ~0.2 s each
+    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="1", PYTHONUNBUFFERED="1")
+    scheduler_file = tmp_path / "scheduler.json"
+    processes = [_start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+                         "--no-dashboard", "--scheduler-file", str(scheduler_file)], env)]
+    try:
+        for _ in range(300):
+            if scheduler_file.exists() and json.loads(scheduler_file.read_text() or "{}").get("address"):
+                break
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        workers = [_start(["distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
+                           "--no-dashboard", "--host", "127.0.0.1"], env) for _ in range(2)]
+        processes += workers
+        out = tmp_path / "out"
+        run = subprocess.Popen([sys.executable, "-m", "geoplan.cli", "run", str(problems), "--out", str(out),
+                                "--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=env)
+        deadline = time.time() + 300
+        while len(list(out.glob("*/summary.json"))) < 5 and run.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+        assert run.poll() is None, run.communicate()
+        os.killpg(workers[0].pid, signal.SIGKILL)
+        stdout, stderr = run.communicate(timeout=300)
+        assert run.returncode in (0, 3), stderr
+        assert "failed on the cluster" not in stderr
+        folders = sorted(p.parent.name for p in out.glob("*/summary.json"))
+        assert folders == [f"random_{i:03d}" for i in range(50)]
+        assert all((out / name / "path.csv").is_file() for name in folders)
+        assert len(table_rows(out)) == 50
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
