@@ -149,7 +149,7 @@ def _too_long(spline, grid, path_speed, duration: float, sample_period: float) -
 
 def path_spline(path, waypoints: np.ndarray | None = None,
                 tolerance: float = SPLINE_TOLERANCE) -> tuple[object, np.ndarray, float]:
-    """(toppra's C2 cubic spline through samples of ``path``, its knots, its largest deviation
+    """(the C2 cubic :class:`Spline` through samples of ``path``, its knots, its largest deviation
     from the path [rad]): SPLINE_KNOTS knots evenly spaced (their samples the
     ``waypoints``, if given), then knot intervals quartered, with their neighbours, where the
     spline strays more than ``tolerance`` [rad] at 4 points between two knots (SPLINE_ROUNDS
@@ -159,12 +159,10 @@ def path_spline(path, waypoints: np.ndarray | None = None,
     the joint-1 axis; its C0 mesh nodes, where q' jumps), an evenly spaced spline strays by
     hundredths to tenths of a radian; the added knots keep it within the tolerance there. A larger tolerance
     cuts those turns, for shorter durations."""
-    import toppra
-
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
     q = path(s) if waypoints is None else waypoints
     for round_ in range(SPLINE_ROUNDS + 1):
-        spline = toppra.SplineInterpolator(s, q)
+        spline = Spline(s, q)
         check = (s[:-1, None] + np.diff(s)[:, None] * CHECK_FRACTIONS).ravel()
         strays = np.abs(spline(check) - path(check)).max(axis=1).reshape(len(s) - 1, -1).max(axis=1)
         far = np.flatnonzero(strays > tolerance)
@@ -174,6 +172,31 @@ def path_spline(path, waypoints: np.ndarray | None = None,
         s = _quartered(s, far)
         q = path(s)
     return spline, s, float(strays.max())
+
+
+class Spline:
+    """The C2 cubic spline through (s, q) with not-a-knot ends, called as spline(s, order): what
+    toppra's SplineInterpolator computes (scipy's CubicSpline, its derivatives), without
+    importing toppra and the matplotlib it pulls in (0.4 s of a run's start)."""
+
+    def __init__(self, s: np.ndarray, q: np.ndarray):
+        from scipy.interpolate import CubicSpline
+
+        self.ss_waypoints = np.asarray(s)
+        self._orders = [CubicSpline(s, q)]
+        self._orders += [self._orders[0].derivative()]
+        self._orders += [self._orders[1].derivative()]  # as toppra does: the same numbers
+
+    def __call__(self, s, order: int = 0) -> np.ndarray:
+        return self._orders[order](s)
+
+    @property
+    def dof(self) -> int:
+        return self._orders[0].c.shape[-1]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.ss_waypoints[0], self.ss_waypoints[-1]])
 
 
 def _curvature_refined(spline, grid: np.ndarray) -> np.ndarray:
