@@ -14,8 +14,11 @@ from geoplan.cli import main
 
 
 def png_size(path):
-    """(width, height) of a PNG from its IHDR chunk; fails on anything that is not a PNG."""
+    """(width, height) of a PNG from its IHDR chunk, or of a GIF from its header; fails on
+    anything else."""
     data = path.read_bytes()[:24]
+    if data[:6] == b"GIF89a":
+        return struct.unpack("<HH", data[6:10])
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR"
     return struct.unpack(">II", data[16:24])
 
@@ -34,7 +37,8 @@ def reported(tmp_path_factory):
 
 
 def test_every_page_and_image_exists(reported):
-    """README.md and each report.md exist; every image they link is a PNG of >= 800 x 500 px."""
+    """README.md and each report.md exist; every image they link (the figures, the animation) is
+    a PNG or GIF of >= 800 x 500 px, and each page links its view.html, which exists."""
     index = (reported / "README.md").read_text()
     pages = re.findall(r"\]\(([^)]+/report\.md)\)", index)
     assert sorted(pages) == ["weak/report.md", "youbot_paper/report.md"]
@@ -45,6 +49,9 @@ def test_every_page_and_image_exists(reported):
         for image in images:
             width, height = png_size(reported / page.split("/")[0] / image)
             assert width >= 800 and height >= 500
+        assert "(arm.gif)" in text and "(view.html)" in text
+        assert (reported / page.split("/")[0] / "view.html").exists()
+    assert (reported / "plotly.min.js").stat().st_size > 1e6
 
 
 def test_paper_page_has_all_four_figures(reported):

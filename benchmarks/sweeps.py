@@ -1,0 +1,159 @@
+"""The sweep and waiting-time targets: medians of repeated runs, into benchmarks/results.md.
+
+    python benchmarks/sweeps.py           # about 15 minutes on 2 cores
+    python benchmarks/sweeps.py --quick   # 100-problem sweeps, fewer repeats and first runs
+
+Random problems: paper-like youBot problems (joints 1-3 uniform within 95 % of their ranges,
+seed 1; joint 4 at pi/2, joint 5 at 0) with a problem file's defaults (multistart, shooting and
+joint-linear comparisons, no timing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import geoplan  # noqa: E402
+from run import write_section  # noqa: E402
+
+PAPER = ROOT / "problems" / "youbot_paper.yaml"
+OBSTACLE = ROOT / "problems" / "youbot_obstacle.yaml"
+
+
+def random_files(folder: Path, count: int, seed: int = 1) -> Path:
+    template = yaml.safe_load(PAPER.read_text())
+    template.pop("timing")
+    robot, rng = geoplan.YOUBOT, np.random.default_rng(seed)
+    folder.mkdir(parents=True)
+    for i in range(count):
+        start, goal = (rng.uniform(robot.lower * 0.95, robot.upper * 0.95) for _ in range(2))
+        start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
+        doc = dict(template, name=f"random_{i:04d}", start=start.tolist(), goal=goal.tolist())
+        (folder / f"random_{i:04d}.yaml").write_text(yaml.safe_dump(doc))
+    return folder
+
+
+def wall(args: list[str], env: dict | None = None) -> float:
+    clock = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "geoplan.cli", *args], capture_output=True, cwd=ROOT,
+                   env=dict(os.environ, **(env or {})))
+    return time.perf_counter() - clock
+
+
+def median_of(fn, repeats: int) -> float:
+    values = []
+    for _ in range(repeats):
+        clock = time.perf_counter()
+        fn()
+        values.append(time.perf_counter() - clock)
+    return statistics.median(values)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quick", action="store_true")
+    quick = parser.parse_args().quick
+    count, sweeps, repeats = (100, 1, 5) if quick else (1000, 3, 20)
+    rows = []
+
+    def row(name, value, unit, target):
+        met = "yes" if value <= target else f"no, {value / target:.2g} x the target"
+        rows.append(f"| {name} | {value:.4g} {unit} | <= {target:g} {unit} | {met} |")
+        print(rows[-1], flush=True)
+
+    work = Path(tempfile.mkdtemp(prefix="geoplan-sweeps-"))
+    problems = random_files(work / "problems", count)
+    firsts, resumes = [], []
+    for i in range(sweeps):
+        out = work / f"out{i}"
+        firsts.append(wall(["run", str(problems), "--out", str(out), "--jobs", "2"]))
+        resumes.append(wall(["run", str(problems), "--out", str(out), "--jobs", "2", "--resume"]))
+    row(f"geoplan run DIR, {count} random problems, a problem file's defaults, --jobs 2 (median of "
+        f"{sweeps}: {', '.join(f'{t:.1f}' for t in firsts)} s)", statistics.median(firsts), "s",
+        20 if count == 1000 else 2)
+    row("the same with --resume on the finished folder (skips all), share of the first run",
+        100 * statistics.median(resumes) / statistics.median(firsts), "%", 10)
+    local = wall(["run", str(problems), "--out", str(work / "dask"), "--scheduler", "local", "--jobs", "2"])
+    row("the same on a local dask cluster, --scheduler local --jobs 2 (one run)", local, "s",
+        20 if count == 1000 else 2)
+
+    paper = geoplan.load_problem(PAPER)
+    geoplan.plan(paper)
+    row("geoplan.plan() of the paper example (collocation, shooting, torque retiming)",
+        1e3 * median_of(lambda: geoplan.plan(paper), repeats), "ms", 20)
+    doc = yaml.safe_load(PAPER.read_text())
+    doc.pop("timing")
+    bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
+    geoplan.plan(bare)
+    row("geoplan.plan() of the paper example with compare [] and no timing",
+        1e3 * median_of(lambda: geoplan.plan(bare), repeats), "ms", 5)
+    row("warm-cache geoplan run problems/youbot_paper.yaml, a fresh process (median of 5)",
+        statistics.median(wall(["run", str(PAPER), "--out", str(work / "warm")]) for _ in range(5)), "s", 0.5)
+
+    obstacle_rows(row, work)
+    first_run_rows(row, work, quick)
+    shutil.rmtree(work)
+    header = ("## Sweeps and waits (targets of the sweeps issue; "
+              f"{platform.processor() or platform.machine()}, {platform.system()}, {os.cpu_count()} cores; "
+              "`python benchmarks/sweeps.py`)")
+    write_section("\n".join([header, "", "| measure | median | target | met |", "|---|---|---|---|", *rows]))
+
+
+def obstacle_rows(row, work: Path) -> None:
+    """One obstacle start at 50 intervals, and youbot_obstacle with multistart on."""
+    from geoplan.avoidance import solve_clear
+    from geoplan.collocation import build_nlp
+    from geoplan.planner import initial_guesses
+
+    doc = yaml.safe_load(OBSTACLE.read_text())
+    doc.update(collocation={"intervals": 50}, compare=[])
+    p = geoplan.problem_from_dict(doc, file=str(OBSTACLE))
+    structure = (len(p.obstacles.radii), p.obstacles.floor is not None)
+    nlp = build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends, structure)
+    guess = initial_guesses(p, nlp)["straight_line_ik"]
+    solve_clear(nlp, p, guess, p.regularization, None)
+    row("one obstacle start (youbot_obstacle at 50 intervals, from the straight line's IK; median of 5)",
+        1e3 * median_of(lambda: solve_clear(nlp, p, guess, p.regularization, None), 5), "ms", 50)
+    multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
+                                      file=str(OBSTACLE))
+    geoplan.plan_path(multi)
+    row("youbot_obstacle with multistart on (plan_path; median of 3)",
+        median_of(lambda: geoplan.plan_path(multi), 3), "s", 1)
+
+
+def first_run_rows(row, work: Path, quick: bool) -> None:
+    """Each shipped problem's first run on an empty compile cache, and how long it waits for the
+    compiler (that time less a warm run's)."""
+    names = ["youbot_paper"] if quick else sorted(p.stem for p in (ROOT / "problems").glob("*.yaml"))
+    waits = {}
+    for name in names:
+        cache = work / f"cache-{name}"
+        file = ROOT / "problems" / f"{name}.yaml"
+        first = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
+        warm = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
+        shutil.rmtree(cache, ignore_errors=True)
+        waits[name] = first - warm
+        if name == "youbot_paper":
+            row("first geoplan run of problems/youbot_paper.yaml on an empty compile cache", first, "s", 3)
+    worst = max(waits, key=waits.get)
+    row(f"longest wait for the compiler in a shipped problem's first run ({worst}; first run less a "
+        f"warm one; all: {', '.join(f'{n} {w:.1f}' for n, w in sorted(waits.items()))} s)", waits[worst], "s", 5)
+
+
+if __name__ == "__main__":
+    main()
