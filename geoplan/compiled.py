@@ -12,7 +12,11 @@ result of many columns into numpy about 40 ns per number: more than the compiled
 numpy arrays in and out, one point or many (a C loop over the points).
 
 Without a C compiler, with an unwritable cache, or with ``GEOPLAN_JIT=0``, the functions stay
-interpreted and those calls go through CasADi: slower, never different.
+interpreted and those calls go through CasADi: slower, never different. A library not yet in the
+cache is built by a detached background process, and the run that asked for it stays
+interpreted, so no run waits for the compiler (the paper example's first run: about 2 s instead
+of 7; the full-pose metric's waited 26 s for it); ``GEOPLAN_COMPILE=wait`` compiles it first, as
+the tests do.
 """
 
 from __future__ import annotations
@@ -77,25 +81,18 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     functions = tuple(_dense_outputs(f) for f in functions)
     if _compiler() is None:
         return functions
-
-    def source() -> str:
-        generator = ca.CodeGenerator("geoplan_jit.c", {"with_header": False})
-        for function in functions:
-            generator.add(function)
-            if function.name() in differentiable:
-                generator.add(function.reverse(1))  # found by ca.external as adj1_<name>
-        loops = [_BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions]
-        return generator.dump() + "".join(loops) + extra_source
-
     # The key: what determines the C source. Serialising the functions is cheaper than
-    # generating their source.
+    # generating their source, and a background build makes the source from them.
     settings = [",".join(differentiable), extra_source, _BATCH_LOOP, repr((FLAGS, LARGE_FLAGS, LARGE_SOURCE))]
     try:
-        what, make = "\0".join([f.serialize() for f in functions] + settings), source
+        serialized = [f.serialize() for f in functions]
+        what = "\0".join(serialized + settings)
+        job = {"functions": serialized, "differentiable": list(differentiable), "extra_source": extra_source}
+        make = lambda: _source(functions, differentiable, extra_source)  # noqa: E731
     except RuntimeError:  # a function CasADi cannot serialise: key it by its source, made once
-        what = source()
-        make = lambda: what
-    library = _built(functions[0].name(), make, what)
+        what = _source(functions, differentiable, extra_source)
+        job, make = {"source": what}, lambda: what
+    library = _built(functions[0].name(), make, what, job)
     try:
         externals = tuple(ca.external(f.name(), str(library)) for f in functions) if library else None
     except RuntimeError:
@@ -107,10 +104,22 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     return externals
 
 
+def _source(functions, differentiable, extra_source: str) -> str:
+    """The C source of a library of ``functions``: CasADi's code, the batch loops, the extra C."""
+    generator = ca.CodeGenerator("geoplan_jit.c", {"with_header": False})
+    for function in functions:
+        generator.add(function)
+        if function.name() in differentiable:
+            generator.add(function.reverse(1))  # found by ca.external as adj1_<name>
+    loops = [_BATCH_LOOP.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()) for f in functions]
+    return generator.dump() + "".join(loops) + extra_source
+
+
 def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     """A hand-written C ``source`` compiled and loaded (cached like the rest), or None without
-    a compiler, with an unwritable cache or with GEOPLAN_JIT=0."""
-    library = _built(name, lambda: source, source)
+    a compiler, with an unwritable cache, with GEOPLAN_JIT=0 or while it is built in the
+    background."""
+    library = _built(name, lambda: source, source, {"source": source})
     try:
         return ctypes.CDLL(str(library)) if library else None
     except OSError:
@@ -124,21 +133,96 @@ def _compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc")
 
 
-def _built(name: str, source, what: str) -> Path | None:
+def _built(name: str, source, what: str, job: dict) -> Path | None:
     """The cached shared library of the C ``source()``, keyed by ``what`` (text that determines
-    it), compiled on first use; None when it cannot be."""
+    it); None when it cannot be, or is not yet. A missing library is compiled here and now with
+    GEOPLAN_COMPILE=wait; by default it is built by a background process from ``job`` (the
+    serialised functions, or the source) for the next run, and this one stays interpreted."""
     compiler = _compiler()
     if compiler is None:
         return None
     library = cache_dir() / f"{name}_{_key(what)}.so"
+    if library.exists():
+        return library
     try:
-        if not library.exists():
-            with _compiling(library):  # another process compiling it: wait for its library
-                if not library.exists():
-                    _compile(compiler, source(), library)
+        if os.environ.get("GEOPLAN_COMPILE", "background") != "wait":
+            _build_later(compiler, library, job)
+            return None
+        with _compiling(library):  # another process compiling it: wait for its library
+            if not library.exists():
+                _compile(compiler, source(), library)
     except (OSError, subprocess.SubprocessError):
         return None
     return library
+
+
+def _build_later(compiler: str, library: Path, job: dict) -> None:
+    """Queue ``library``'s ``job`` in the cache (a .job file, once) and start the builder unless
+    one runs: a single detached process that builds the queued jobs one at a time, so that it
+    takes one core from the run that queued them, not one per library."""
+    import json
+    import sys
+
+    library.parent.mkdir(parents=True, exist_ok=True)
+    marker = library.with_suffix(".job")
+    if not marker.exists():
+        tmp = marker.with_name(f".{marker.name}.{os.getpid()}")
+        tmp.write_text(json.dumps(dict(job, compiler=compiler, library=str(library))))
+        os.replace(tmp, marker)
+    if _builder_running(library.parent):
+        return
+    subprocess.Popen([sys.executable, "-m", "geoplan.compiled", str(library.parent)],
+                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     start_new_session=True, env=dict(os.environ, GEOPLAN_COMPILE="wait"))
+
+
+def _builder_running(cache: Path) -> bool:
+    """Whether a builder holds the cache's builder lock (where fcntl exists; else: assume not)."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    with open(cache / "builder.lock", "a") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        return False
+
+
+def _build_queue(cache: Path) -> None:
+    """The builder: holding the builder lock, build every queued job until none is left (jobs
+    queued meanwhile included); another builder already at it: leave."""
+    import json
+
+    try:
+        import fcntl
+    except ImportError:
+        fcntl = None
+    with open(cache / "builder.lock", "a") as lock:
+        if fcntl is not None:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return
+        while jobs := sorted(cache.glob("*.job")):
+            for marker in jobs:
+                try:
+                    job = json.loads(marker.read_text())
+                    if "source" in job:
+                        source = job["source"]
+                    else:
+                        functions = [ca.Function.deserialize(text) for text in job["functions"]]
+                        source = _source(functions, tuple(job["differentiable"]), job["extra_source"])
+                    library = Path(job["library"])
+                    with _compiling(library):
+                        if not library.exists():
+                            _compile(job["compiler"], source, library)
+                except (OSError, ValueError, KeyError, RuntimeError, subprocess.SubprocessError):
+                    pass  # a broken job: dropped (its library stays interpreted)
+                finally:
+                    marker.unlink(missing_ok=True)
 
 
 @contextmanager
@@ -305,3 +389,9 @@ def _compile(compiler: str, source: str, library: Path) -> None:
         subprocess.run([compiler, *_flags(source), "-o", str(so_file), str(c_file)], check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
         os.replace(so_file, library)
+
+
+if __name__ == "__main__":  # python -m geoplan.compiled CACHE: the background builder
+    import sys
+
+    _build_queue(Path(sys.argv[1]))

@@ -18,6 +18,8 @@ sys.path.insert(0, str(Path(__file__).parent))  # the oracle module
 
 os.environ["GEOPLAN_CACHE"] = os.environ.get("GEOPLAN_TEST_CACHE") or os.path.join(
     tempfile.gettempdir(), "geoplan-test-cache")
+# compile before use (not in the background): a test that needs compiled code gets it
+os.environ.setdefault("GEOPLAN_COMPILE", "wait")
 
 import geoplan  # noqa: E402
 from geoplan.compiled import _compiler  # noqa: E402

@@ -181,3 +181,32 @@ def test_the_paper_example_interpreted_gives_the_compiled_answers(paper_result, 
             assert b[key] == pytest.approx(a[key], rel=1e-9, abs=1e-15), key
         else:
             assert a[key] == b[key], key
+
+
+@needs_compiler
+def test_a_missing_library_is_built_in_the_background(monkeypatch, tmp_path):
+    """By default (GEOPLAN_COMPILE unset) a library missing from the cache is queued and built by
+    one detached builder while the caller goes on interpreted: the first call returns CasADi's
+    own function at once, the library appears (within 60 s), the next call loads it, and both
+    give the numbers of numpy's evaluation; the queue is empty afterwards."""
+    import time
+
+    monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
+    monkeypatch.delenv("GEOPLAN_COMPILE")
+    functions = [_function(f"probe_background_{i}") for i in range(3)]
+    first = [jit.compiled(f)[0] for f in functions]
+    assert all(id(f) not in jit._LIBRARY_OF for f in first)  # interpreted, not waited for
+    assert len(list(tmp_path.glob("*.job"))) >= 1
+    deadline = time.time() + 60
+    while len(list(tmp_path.glob("probe_background_*.so"))) < 3 and time.time() < deadline:
+        time.sleep(0.1)
+    while list(tmp_path.glob("*.job")) and time.time() < deadline:
+        time.sleep(0.1)
+    assert len(list(tmp_path.glob("probe_background_*.so"))) == 3 and not list(tmp_path.glob("*.job"))
+    point, ones = np.array([0.3, -1.2, 2.0]), np.ones((2, 3))
+    for function, interpreted in zip(functions, first):
+        (loaded,) = jit.compiled(function)
+        assert id(loaded) in jit._LIBRARY_OF
+        for out, expected in zip(jit.point_function(loaded)(point, ones), _by_numpy(point, ones)):
+            assert np.array_equal(out, expected)
+        assert np.array_equal(np.asarray(interpreted(point, ones)[1]), _by_numpy(point, ones)[1])
