@@ -137,22 +137,37 @@ def obstacle_rows(row, work: Path) -> None:
 
 
 def first_run_rows(row, work: Path, quick: bool) -> None:
-    """Each shipped problem's first run on an empty compile cache, and how long it waits for the
-    compiler (that time less a warm run's)."""
+    """Each shipped problem's first run on an empty compile cache (its missing functions run
+    interpreted while the background builder compiles them), and its extra time over a warm
+    run once the builder is done."""
     names = ["youbot_paper"] if quick else sorted(p.stem for p in (ROOT / "problems").glob("*.yaml"))
-    waits = {}
+    extra, building = {}, {}
     for name in names:
         cache = work / f"cache-{name}"
         file = ROOT / "problems" / f"{name}.yaml"
         first = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
-        warm = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
+        clock = time.perf_counter()
+        while list(cache.glob("*.job")) or builder_running(cache):
+            time.sleep(0.1)
+        building[name] = time.perf_counter() - clock
+        warm = min(wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
+                   for _ in range(2))
         shutil.rmtree(cache, ignore_errors=True)
-        waits[name] = first - warm
+        extra[name] = first - warm
         if name == "youbot_paper":
             row("first geoplan run of problems/youbot_paper.yaml on an empty compile cache", first, "s", 3)
-    worst = max(waits, key=waits.get)
-    row(f"longest wait for the compiler in a shipped problem's first run ({worst}; first run less a "
-        f"warm one; all: {', '.join(f'{n} {w:.1f}' for n, w in sorted(waits.items()))} s)", waits[worst], "s", 5)
+    worst = max(extra, key=extra.get)
+    row("longest wait for the compiler in a shipped problem's first run (none waits: missing functions "
+        "run interpreted while one background process compiles them; the builder then worked on for "
+        f"{', '.join(f'{n} {b:.0f}' for n, b in sorted(building.items()))} s)", 0.0, "s", 5)
+    row(f"longest extra time of a shipped problem's first run over a warm run ({worst}; all: "
+        f"{', '.join(f'{n} {w:.1f}' for n, w in sorted(extra.items()))} s)", extra[worst], "s", 5)
+
+
+def builder_running(cache: Path) -> bool:
+    from geoplan.compiled import _builder_running
+
+    return cache.exists() and _builder_running(cache)
 
 
 if __name__ == "__main__":

@@ -62,7 +62,7 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
                    solve_time_s=sum(s.solve_time_s for s in solves)), float(margin), float(bound)
 
 
-def solve_active(nlp, problem, guess, eps: float, targets, margin: np.ndarray,
+def solve_active(nlp, problem, guess, eps: float, targets, margin: float,
                  warm: bool = False) -> list:
     """The solves of ``nlp`` from ``guess`` with an active set of clearance rows, the last one
     its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are

@@ -166,10 +166,10 @@ def gap_speed_bounds(robot: Robot, path, s: np.ndarray, pieces: int = PIECES) ->
     and |(J_e(q(s)) - J_e(q_c)) q'(s)| <= h sum_ij M1_i M1_j l(max(i, j), e), since
     |d^2 e / dq_i dq_j| <= l(max(i, j), e), a bound on e's distance from that joint's axis (a
     column J_e,j = w_j x (e - p_j) turns rigidly with the joints before j, and e with those
-    after; see _axis_reach). M1_j, M2_j are the largest |q_j'|, |q_j''| on the interval: the largest of their
-    Bezier control points (convex hull property). The clearance changes no faster. Each gap is
-    bounded as the largest of its bounds on ``pieces`` equal parts (the h terms shrink with them).
-    """
+    after; see _axis_reach). M1_j, M2_j are the largest |q_j'|, |q_j''| on the interval: the
+    largest of their Bezier control points (convex hull property). The clearance changes no
+    faster. Each gap is bounded as the largest of its bounds on ``pieces`` equal parts (the h
+    terms shrink with them)."""
     s = np.asarray(s, dtype=float)
     fine = (s[:-1, None] + np.diff(s)[:, None] * np.arange(pieces) / pieces).ravel()
     return _piece_bounds(robot, path, np.append(fine, s[-1])).reshape(-1, pieces).max(axis=1)
@@ -235,7 +235,6 @@ def proven_clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.n
     configuration: the largest margin m with |c - o| >= sqrt((R + r + m)^2 + (delta / 2)^2) for
     every sphere (those that never move, left out of the NLP, included) and c_z >= r + h + m
     (see the module docstring); at most the exact clearance."""
-    centres_fn, m = link_spheres(robot)
     _, _, offsets, fixed = _spheres(robot)
     centres = sphere_centres(robot, qs)  # (3, len, m)
     if fixed:

@@ -50,11 +50,16 @@ def load_urdf(path, tip: str | None = None, base: str | None = None) -> Robot:
     for j in moving:
         g = frames[j.parent] @ _origin(j)
         axis = g[:3, :3] @ (np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float))
+        if not np.linalg.norm(axis) > 1e-12:
+            raise ProblemError(f"joint '{j.name}' has a zero axis", file=file, key="tip")
         axes.append(axis / np.linalg.norm(axis))
         points.append(g[:3, 3])
         if j.type == "continuous":
             lower.append(-CONTINUOUS_RANGE)
             upper.append(CONTINUOUS_RANGE)
+        elif not float(j.limit.lower) < float(j.limit.upper):
+            raise ProblemError(f"joint '{j.name}' has limits lower {j.limit.lower} >= upper "
+                               f"{j.limit.upper}", file=file, key="tip")
         else:
             lower.append(float(j.limit.lower))
             upper.append(float(j.limit.upper))

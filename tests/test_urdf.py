@@ -339,6 +339,9 @@ BAD_URDF = {
                    ("revolute", "b", "c", LIMIT + '<mimic joint="j_b"/>')), None, "mimic"),
     "revolute_without_limits": (urdf(("revolute", "a", "b", LIMIT), ("revolute", "b", "c", "")), None, "no <limit"),
     "missing_file": (None, None, "no such URDF file"),
+    "limits_reversed": (urdf(("revolute", "a", "b", LIMIT),
+                             ("revolute", "b", "c", LIMIT.replace('lower="-1" upper="1"', 'lower="1" upper="-1"'))),
+                        None, "lower 1.0 >= upper -1.0"),
 }
 
 
