@@ -1,6 +1,9 @@
 # The straight line between these poses passes through the joint-1 axis, where the arc-length
-# metric is singular (g11 = H^2 = 0) and joint 1 would have to turn by pi in no time. The paper's
-# ODE shooting cannot follow it and reports its failure; collocation still returns a path.
+# metric is singular (g11 = H^2 = 0) and joint 1 would have to turn by pi in no time. On the
+# start's inverse-kinematics branch it also needs joint 2 at -2.0 rad on the axis, below its
+# limit of -1.13 rad: no straight-line motion exists here, and the geodesic rides joint 2's limit
+# and stays 7.7 cm from the axis (1.175 times the line). The paper's ODE shooting cannot follow
+# it and reports its failure.
 name: youbot_through_axis
 description: Straight line through the joint-1 axis (singular metric); shooting fails cleanly
 robot: youbot
