@@ -6,9 +6,9 @@ because it brings WebGL 3-D with orbit, pan and zoom, animation frames, a slider
 what MeshCat-style viewers offer, with nothing to write in JavaScript but a few lines (its
 Python package is used for that file only: the figure is plain JSON written here).
 
-The arm is drawn from the robot's forward kinematics (links as thick segments, joints as
-spheres) at each frame: along the retimed trajectory in real time (30 frames a second, 40 to
-150 frames), or along s when there is no timing. The ghost is the joint-linear motion at the same
+The arm is drawn from the robot's forward kinematics at each frame as the planner sees it: its
+links' capsules of ``collision_radius`` (cylinders and joint spheres, a mesh), along the retimed
+trajectory in real time (30 frames a second, 40 to 90 frames), or along s without timing. The ghost is the joint-linear motion at the same
 fraction of the motion, off until switched on. ``view.html#t=0.5`` opens at half the motion.
 """
 
@@ -24,7 +24,8 @@ import numpy as np
 from .outputs import write_atomic
 
 BUNDLE = "plotly.min.js"
-FPS, MIN_FRAMES, MAX_FRAMES = 30, 40, 150
+FPS, MIN_FRAMES, MAX_FRAMES = 30, 40, 90
+SIDES = 10  # of the arm's cylinders and spheres
 
 
 def plotly_bundle() -> Path:
@@ -78,7 +79,8 @@ def write_view(folder: Path) -> Path | None:
         if (table := _read_csv(folder / f"{name}.csv")) is not None:
             shot = name, table
             break
-    figure = _figure(summary, frames, arm, ghost, shot, kin.position_many(frames["ghost"]))
+    figure = _figure(summary, frames, arm, ghost, shot, kin.position_many(frames["ghost"]),
+                     robot.collision_radius)
     bundle = folder.parent / BUNDLE
     source = plotly_bundle()
     if not bundle.exists() or bundle.stat().st_size != source.stat().st_size:
@@ -105,7 +107,44 @@ def _label(summary: dict, frames: dict, k: int) -> str:
     return f"t = {time}   s = {frames['s'][k]:.3f}   q = [{angles}] rad"
 
 
-def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xyz: np.ndarray) -> dict:
+def capsules(chain: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3) [m], triangles (F, 3)) of the arm as the planner sees it: a cylinder of
+    ``radius`` round every link, a sphere at every joint (together, the links' capsules), SIDES
+    around. The triangles depend only on the number of points, so frames move the vertices."""
+    angles = np.linspace(0.0, 2 * np.pi, SIDES, endpoint=False)
+    vertices, triangles = [], []
+    for a, b in zip(chain[:-1], chain[1:]):
+        axis = b - a
+        length = np.linalg.norm(axis)
+        w = axis / length if length > 1e-12 else np.array([0.0, 0.0, 1.0])
+        u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        ring = radius * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * np.cross(w, u))
+        base = sum(len(v) for v in vertices)
+        vertices.append(np.vstack([a + ring, b + ring]))
+        for k in range(SIDES):
+            k1 = (k + 1) % SIDES
+            triangles += [(base + k, base + k1, base + SIDES + k), (base + k1, base + SIDES + k1, base + SIDES + k)]
+    lat, lon = np.linspace(0, np.pi, SIDES // 2 + 1), angles
+    unit = np.array([[np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)] for t in lat for p in lon])
+    for c in chain:
+        base = sum(len(v) for v in vertices)
+        vertices.append(c + 1.15 * radius * unit)
+        for i in range(len(lat) - 1):
+            for k in range(SIDES):
+                k1 = (k + 1) % SIDES
+                p, q = base + i * SIDES, base + (i + 1) * SIDES
+                triangles += [(p + k, p + k1, q + k), (p + k1, q + k1, q + k)]
+    return np.vstack(vertices), np.array(triangles)
+
+
+def _mesh(chain: np.ndarray, radius: float) -> dict:
+    vertices = capsules(chain, radius)[0].round(5)
+    return {"x": vertices[:, 0].tolist(), "y": vertices[:, 1].tolist(), "z": vertices[:, 2].tolist()}
+
+
+def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xyz: np.ndarray,
+            radius: float) -> dict:
     """The plotly figure (data, layout, frames) as plain JSON-able dicts."""
     from .report import COLORS, LABELS
 
@@ -113,9 +152,13 @@ def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xy
     xyz = np.column_stack([path["x"], path["y"], path["z"]])
     p0, p1 = np.array(summary["start_position_m"]), np.array(summary["goal_position_m"])
     arm_style = {"type": "scatter3d", "mode": "lines+markers", "hoverinfo": "skip"}
+    triangles = capsules(arm[0], radius)[1]
     data = [
-        dict(arm_style, name="arm", line={"color": "#444444", "width": 12},
-             marker={"size": 6, "color": "#222222"}, **_points(arm[0])),
+        {"type": "mesh3d", "name": f"arm (capsules of radius {radius:g} m)", "showlegend": True,
+         "color": "#8a8a8a", "flatshading": False, "hoverinfo": "skip",
+         "lighting": {"ambient": 0.55, "diffuse": 0.8, "specular": 0.3},
+         "i": triangles[:, 0].tolist(), "j": triangles[:, 1].tolist(), "k": triangles[:, 2].tolist(),
+         **_mesh(arm[0], radius)},
         dict(arm_style, name="joint-linear ghost", visible="legendonly", opacity=0.5,
              line={"color": COLORS["joint_linear"], "width": 10}, marker={"size": 5, "color": COLORS["joint_linear"]},
              **_points(ghost[0])),
@@ -163,7 +206,7 @@ def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xy
                                 "method": "animate", "args": [[names[k]], dict(animation, frame={"duration": 0, "redraw": True})]}
                                for k in range(count)]}],
     }
-    figure_frames = [{"name": names[k], "traces": [0, 1], "data": [_points(arm[k]), _points(ghost[k])],
+    figure_frames = [{"name": names[k], "traces": [0, 1], "data": [_mesh(arm[k], radius), _points(ghost[k])],
                       "layout": {"annotations": [_annotation(_label(summary, frames, k))]}}
                      for k in range(count)]
     return {"data": data, "layout": layout, "frames": figure_frames}
