@@ -21,7 +21,7 @@ def write_animation(folder: Path) -> Path | None:
     from PIL import Image
 
     from .kinematics import kinematics
-    from .report import COLORS, LABELS, _figure, _robot
+    from .report import COLORS, LABELS, _figure, _robot, equal_axes, sphere_surface
     from .view import motion, pedestal
 
     summary = json.loads((folder / "summary.json").read_text())
@@ -39,24 +39,15 @@ def write_animation(folder: Path) -> Path | None:
     p0, p1 = np.array(summary["start_position_m"]), np.array(summary["goal_position_m"])
     ax.plot(*np.stack([p0, p1]).T, color=COLORS["straight_line"], ls=":", lw=2, label=LABELS["straight_line"])
     ax.plot(*xyz.T, color=COLORS["collocation"], lw=1, alpha=0.35)
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
     for sphere in summary.get("obstacles", {}).get("spheres", []):
-        c, r = np.array(sphere["center_m"]), sphere["radius_m"]
-        ax.plot_surface(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
-                        c[2] + r * np.cos(v), color="#d62728", alpha=0.4, linewidth=0)
+        ax.plot_surface(*sphere_surface(sphere["center_m"], sphere["radius_m"]), color="#d62728",
+                        alpha=0.4, linewidth=0)
     # the moving artists are drawn over a saved background (blitting): 5 ms a frame, not 100
     (arm,) = ax.plot([], [], [], color="0.25", lw=5, marker="o", ms=6, label="arm", animated=True)
     (trace,) = ax.plot([], [], [], color=COLORS["collocation"], lw=3, animated=True,
                        label=f"{LABELS['collocation']}: end effector")
     ax.scatter(0, 0, 0, color="black", marker="s", s=50)
-    points = np.vstack([xyz, *chains])
-    centre, half = (points.max(0) + points.min(0)) / 2, (points.max(0) - points.min(0)).max() / 2 * 1.05
-    for i, set_limits in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
-        set_limits(centre[i] - half, centre[i] + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    equal_axes(ax, np.vstack([xyz, *chains]))
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
     title = ax.set_title(" ", animated=True)
     fig.canvas.draw()

@@ -69,6 +69,40 @@ def _robot(summary: dict):
     return BUILTIN_ROBOTS.get(summary["robot"])
 
 
+def shown_shooting(folder: Path):
+    """(method name, its path table) of the shooting the figures and the view show: the paper's
+    where it solved, else the check seeded by collocation; None when neither solved."""
+    for name in ("shooting", "shooting_from_collocation"):
+        if (table := _read_csv(folder / f"{name}.csv")) is not None:
+            return name, table
+    return None
+
+
+def sphere_surface(centre, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, y, z) grids [m] of a sphere's surface, 24 x 12, for drawing an obstacle."""
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    c = np.asarray(centre, dtype=float)
+    return c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v), c[2] + radius * np.cos(v)
+
+
+def cube(points: np.ndarray, pad: float) -> tuple[np.ndarray, float]:
+    """(centre, half side) [m] of the cube round ``points`` (m, 3), its side ``pad`` times theirs:
+    equal axis scales."""
+    centre = (points.max(0) + points.min(0)) / 2
+    return centre, float((points.max(0) - points.min(0)).max() / 2 * pad)
+
+
+def equal_axes(ax, points: np.ndarray) -> None:
+    """Axes3D limits of one scale round ``points``, a cubic box, labelled in metres."""
+    centre, half = cube(points, 1.05)
+    for i, set_limits in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+        set_limits(centre[i] - half, centre[i] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+
+
 def joints_figure(summary, path_t, shot, out: Path) -> None:
     """Joint angles against s for every method (the paper's Fig. 3, extended)."""
     q = _columns(path_t, "q")
@@ -124,11 +158,9 @@ def end_effector_figure(summary, path_t, shot, out: Path) -> None:
             ax.plot(*chain.T, color=shade, lw=4, marker="o", ms=5, alpha=0.8, label=name)
             everything.append(chain)
     ax.scatter(0, 0, 0, color="black", marker="s", s=60, label="base (joint 1)")
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
     for i, sphere in enumerate(summary.get("obstacles", {}).get("spheres", [])):
         c, r = np.array(sphere["center_m"]), sphere["radius_m"]
-        ax.plot_surface(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
-                        c[2] + r * np.cos(v), color="#d62728", alpha=0.35, linewidth=0,
+        ax.plot_surface(*sphere_surface(c, r), color="#d62728", alpha=0.35, linewidth=0,
                         label="obstacle" if i == 0 else None)
         everything.append(c[None] + r)
     ax.plot(*np.stack([p0, p1]).T, color=COLORS["straight_line"], ls=":", lw=2,
@@ -137,16 +169,7 @@ def end_effector_figure(summary, path_t, shot, out: Path) -> None:
     if shot is not None:
         ax.plot(shot[1]["x"], shot[1]["y"], shot[1]["z"], color=COLORS[shot[0]],
                 ls="--", lw=1.5, label=LABELS[shot[0]])
-    points = np.vstack(everything)
-    centre = (points.max(0) + points.min(0)) / 2
-    half = (points.max(0) - points.min(0)).max() / 2 * 1.05
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    equal_axes(ax, np.vstack(everything))
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
     ax.set_title(f"{summary['name']}: end-effector path (equal axis scales)")
     _save(fig, out)
@@ -258,9 +281,7 @@ def problem_report(folder: Path) -> Path:
     """Write ``folder``/report.md and its figures from the files ``geoplan run`` wrote there."""
     summary = json.loads((folder / "summary.json").read_text())
     path_t = _read_csv(folder / "path.csv")
-    # The figures show the paper's shooting where it solved, else the check seeded by collocation.
-    shot = next(((name, table) for name in ("shooting", "shooting_from_collocation")
-                 if (table := _read_csv(folder / f"{name}.csv")) is not None), None)
+    shot = shown_shooting(folder)
     traj_t = _read_csv(folder / "trajectory.csv")
     for name in FIGURES:  # figures of an earlier report that this one may not make
         (folder / name).unlink(missing_ok=True)

@@ -65,7 +65,7 @@ def write_view(folder: Path) -> Path | None:
     """Write ``folder``/view.html (and plotly.min.js next to ``folder``, once); None when the
     robot or the path cannot be read."""
     from .kinematics import kinematics
-    from .report import _read_csv, _robot
+    from .report import _robot, shown_shooting
 
     summary = json.loads((folder / "summary.json").read_text())
     robot, frames = _robot(summary), motion(folder, summary)
@@ -74,12 +74,7 @@ def write_view(folder: Path) -> Path | None:
     kin = kinematics(robot)
     arm = [pedestal(kin.chain_points(q)) for q in frames["q"]]
     ghost = [pedestal(kin.chain_points(q)) for q in frames["ghost"]]
-    shot = None  # the paper's shooting where it solved, else the check: as the report's figures
-    for name in ("shooting", "shooting_from_collocation"):
-        if (table := _read_csv(folder / f"{name}.csv")) is not None:
-            shot = name, table
-            break
-    figure = _figure(summary, frames, arm, ghost, shot, kin.position_many(frames["ghost"]),
+    figure = _figure(summary, frames, arm, ghost, shown_shooting(folder), kin.position_many(frames["ghost"]),
                      robot.collision_radius)
     bundle = folder.parent / BUNDLE
     source = plotly_bundle()
@@ -146,7 +141,7 @@ def _mesh(chain: np.ndarray, radius: float) -> dict:
 def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xyz: np.ndarray,
             radius: float) -> dict:
     """The plotly figure (data, layout, frames) as plain JSON-able dicts."""
-    from .report import COLORS, LABELS
+    from .report import COLORS, LABELS, cube
 
     path = frames["path"]
     xyz = np.column_stack([path["x"], path["y"], path["z"]])
@@ -179,8 +174,7 @@ def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xy
     if floor is not None:  # in view
         everything = np.vstack([everything, [everything[0, 0], everything[0, 1], floor]])
     data += _world(summary, everything)
-    centre = (everything.max(0) + everything.min(0)) / 2
-    half = (everything.max(0) - everything.min(0)).max() / 2 * 1.1
+    centre, half = cube(everything, 1.1)
     axis = lambda i, label: {"range": [centre[i] - half, centre[i] + half], "title": {"text": label}}  # noqa: E731
     count = len(arm)
     real_time = frames["t"] is not None
@@ -226,17 +220,16 @@ def _annotation(text: str) -> dict:
 
 def _world(summary: dict, everything: np.ndarray) -> list[dict]:
     """The base, the obstacle spheres and the floor."""
+    from .report import sphere_surface
+
     data = [{"type": "scatter3d", "mode": "markers", "name": "base", "x": [0], "y": [0], "z": [0],
              "marker": {"size": 6, "symbol": "square", "color": "black"}}]
     block = summary.get("obstacles", {})
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
     for i, sphere in enumerate(block.get("spheres", [])):
-        c, r = np.array(sphere["center_m"]), sphere["radius_m"]
+        x, y, z = sphere_surface(sphere["center_m"], sphere["radius_m"])
         data.append({"type": "surface", "name": "obstacle" if i == 0 else f"obstacle {i + 1}",
                      "showscale": False, "opacity": 0.5, "colorscale": [[0, "#d62728"], [1, "#d62728"]],
-                     "x": (c[0] + r * np.cos(u) * np.sin(v)).tolist(),
-                     "y": (c[1] + r * np.sin(u) * np.sin(v)).tolist(),
-                     "z": (c[2] + r * np.cos(v)).tolist(), "showlegend": True})
+                     "x": x.tolist(), "y": y.tolist(), "z": z.tolist(), "showlegend": True})
     if block.get("floor_m") is not None:
         lo, hi = everything.min(0) - 0.1, everything.max(0) + 0.1
         data.append({"type": "surface", "name": "floor", "showscale": False, "opacity": 0.25,
