@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import shutil
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -102,12 +103,12 @@ def _label(summary: dict, frames: dict, k: int) -> str:
     return f"t = {time}   s = {frames['s'][k]:.3f}   q = [{angles}] rad"
 
 
-def capsules(chain: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (V, 3) [m], triangles (F, 3)) of the arm as the planner sees it: a cylinder of
-    ``radius`` round every link, a sphere at every joint (together, the links' capsules), SIDES
-    around. The triangles depend only on the number of points, so frames move the vertices."""
+def capsule_vertices(chain: np.ndarray, radius: float) -> np.ndarray:
+    """(V, 3) vertices [m] of the arm as the planner sees it: a cylinder of ``radius`` round every
+    link, a sphere at every joint (together, the links' capsules), SIDES around; their triangles
+    are :func:`capsule_triangles` of the number of points, so frames move the vertices only."""
     angles = np.linspace(0.0, 2 * np.pi, SIDES, endpoint=False)
-    vertices, triangles = [], []
+    vertices = []
     for a, b in zip(chain[:-1], chain[1:]):
         axis = b - a
         length = np.linalg.norm(axis)
@@ -115,26 +116,40 @@ def capsules(chain: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
         u /= np.linalg.norm(u)
         ring = radius * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * np.cross(w, u))
-        base = sum(len(v) for v in vertices)
-        vertices.append(np.vstack([a + ring, b + ring]))
+        vertices += [a + ring, b + ring]
+    vertices += [c + 1.15 * radius * _unit_sphere() for c in chain]
+    return np.vstack(vertices)
+
+
+@cache
+def _unit_sphere() -> np.ndarray:
+    """(SIDES (SIDES / 2 + 1), 3) points of the unit sphere, latitude by latitude."""
+    lat, lon = np.linspace(0, np.pi, SIDES // 2 + 1), np.linspace(0.0, 2 * np.pi, SIDES, endpoint=False)
+    return np.array([[np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)] for t in lat for p in lon])
+
+
+@cache
+def capsule_triangles(points: int) -> np.ndarray:
+    """(F, 3) vertex indices of :func:`capsule_vertices`' triangles for a chain of ``points``."""
+    triangles, base = [], 0
+    for _ in range(points - 1):  # a cylinder: two rings
         for k in range(SIDES):
             k1 = (k + 1) % SIDES
             triangles += [(base + k, base + k1, base + SIDES + k), (base + k1, base + SIDES + k1, base + SIDES + k)]
-    lat, lon = np.linspace(0, np.pi, SIDES // 2 + 1), angles
-    unit = np.array([[np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)] for t in lat for p in lon])
-    for c in chain:
-        base = sum(len(v) for v in vertices)
-        vertices.append(c + 1.15 * radius * unit)
-        for i in range(len(lat) - 1):
+        base += 2 * SIDES
+    rings = SIDES // 2 + 1
+    for _ in range(points):  # a sphere: latitude rings
+        for i in range(rings - 1):
             for k in range(SIDES):
                 k1 = (k + 1) % SIDES
                 p, q = base + i * SIDES, base + (i + 1) * SIDES
                 triangles += [(p + k, p + k1, q + k), (p + k1, q + k1, q + k)]
-    return np.vstack(vertices), np.array(triangles)
+        base += rings * SIDES
+    return np.array(triangles)
 
 
 def _mesh(chain: np.ndarray, radius: float) -> dict:
-    vertices = capsules(chain, radius)[0].round(5)
+    vertices = capsule_vertices(chain, radius).round(5)
     return {"x": vertices[:, 0].tolist(), "y": vertices[:, 1].tolist(), "z": vertices[:, 2].tolist()}
 
 
@@ -147,7 +162,7 @@ def _figure(summary: dict, frames: dict, arm: list, ghost: list, shot, linear_xy
     xyz = np.column_stack([path["x"], path["y"], path["z"]])
     p0, p1 = np.array(summary["start_position_m"]), np.array(summary["goal_position_m"])
     arm_style = {"type": "scatter3d", "mode": "lines+markers", "hoverinfo": "skip"}
-    triangles = capsules(arm[0], radius)[1]
+    triangles = capsule_triangles(len(arm[0]))
     data = [
         {"type": "mesh3d", "name": f"arm (capsules of radius {radius:g} m)", "showlegend": True,
          "color": "#8a8a8a", "flatshading": False, "hoverinfo": "skip",
