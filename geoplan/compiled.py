@@ -178,17 +178,8 @@ def _build_later(compiler: str, library: Path, job: dict) -> None:
 
 def _builder_running(cache: Path) -> bool:
     """Whether a builder holds the cache's builder lock (where fcntl exists; else: assume not)."""
-    try:
-        import fcntl
-    except ImportError:
-        return False
-    with open(cache / "builder.lock", "a") as lock:
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            return True
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        return False
+    with _locked(cache / "builder.lock", wait=False) as held:
+        return not held
 
 
 def _build_queue(cache: Path) -> None:
@@ -196,16 +187,9 @@ def _build_queue(cache: Path) -> None:
     queued meanwhile included); another builder already at it: leave."""
     import json
 
-    try:
-        import fcntl
-    except ImportError:
-        fcntl = None
-    with open(cache / "builder.lock", "a") as lock:
-        if fcntl is not None:
-            try:
-                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                return
+    with _locked(cache / "builder.lock", wait=False) as held:
+        if not held:
+            return
         while jobs := sorted(cache.glob("*.job")):
             for marker in jobs:
                 try:
@@ -225,19 +209,30 @@ def _build_queue(cache: Path) -> None:
                     marker.unlink(missing_ok=True)
 
 
-@contextmanager
 def _compiling(library: Path):
     """An exclusive lock on compiling ``library`` among processes (where fcntl exists)."""
     library.parent.mkdir(parents=True, exist_ok=True)
+    return _locked(library.with_suffix(".lock"), wait=True)
+
+
+@contextmanager
+def _locked(path: Path, wait: bool):
+    """Hold an exclusive lock on ``path`` among processes, waiting for it or (``wait`` false)
+    not; yields whether it is held. Without fcntl (not on this platform) it is always held:
+    processes may then compile the same library twice."""
     try:
         import fcntl
-    except ImportError:  # not on this platform: processes may compile the same library twice
-        yield
+    except ImportError:
+        yield True
         return
-    with open(library.with_suffix(".lock"), "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with open(path, "a") as lock:
         try:
-            yield
+            fcntl.flock(lock, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            yield False
+            return
+        try:
+            yield True
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
