@@ -217,15 +217,13 @@ def _run(args) -> int:
 def _resume(tasks: list[tuple], report: bool) -> tuple[list[tuple], int]:
     """(the tasks whose results are not current, how many of the skipped ones failed); says how
     many it skipped."""
-    import json
-
-    from .outputs import is_current
+    from .outputs import current_summary
 
     todo, failed = [], 0
     for task in tasks:
         problem, folder, _ = task
-        if is_current(folder, problem, report):
-            failed += json.loads((folder / "summary.json").read_text())["status"] != "solved"
+        if (summary := current_summary(folder, problem, report)) is not None:
+            failed += summary["status"] != "solved"
         else:
             todo.append(task)
     print(f"resume: skipped {len(tasks) - len(todo)} of {len(tasks)} problems (complete results of the "

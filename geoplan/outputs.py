@@ -106,23 +106,23 @@ def write_results(result, folder) -> Path:
     return folder
 
 
-def is_current(folder, problem, report: bool = False) -> bool:
-    """Whether ``folder`` holds complete results of ``problem`` from this geoplan: a summary.json
-    (written last) with the problem file's and robot file's hashes and the version of this run,
-    and the files it implies (path.csv; trajectory.csv and .yaml when retimed; with ``report``,
-    report.md)."""
+def current_summary(folder, problem, report: bool = False) -> dict | None:
+    """The summary of ``folder``'s results when they are complete results of ``problem`` from
+    this geoplan, else None: a summary.json (written last) with the problem file's and robot
+    file's hashes and the version of this run, and the files it implies (path.csv;
+    trajectory.csv and .yaml when retimed; with ``report``, report.md)."""
     from . import __version__
 
     folder = Path(folder)
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return False
+        return None
     if problem.source_sha256 is None or (summary.get("problem_sha256"), summary.get("robot_sha256"),
                                          summary.get("geoplan_version")) != (
             problem.source_sha256, problem.robot.notes.get("sha256"), __version__):
-        return False
+        return None
     needed = ["path.csv"] + (["report.md"] if report else [])
     if summary.get("timing", {}).get("status") == "solved":
         needed += ["trajectory.csv", "trajectory.yaml"]
-    return all((folder / name).is_file() for name in needed)
+    return summary if all((folder / name).is_file() for name in needed) else None
