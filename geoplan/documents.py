@@ -121,6 +121,10 @@ class Reader:
             self.fail(key, value, "expected a string")
         return value
 
+    def path(self, value, key: str) -> Path:
+        """A file named by a string, relative to this document's folder (or the working one)."""
+        return (Path(self.file).parent if self.file else Path(".")) / self.text(value, key)
+
     def boolean(self, value, key: str) -> bool:
         if not isinstance(value, bool):
             self.fail(key, value, "expected true or false")

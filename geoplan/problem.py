@@ -192,15 +192,14 @@ def _robot(r: "Reader", value, file: str | None) -> Robot:
     ``{urdf: FILE, tip: LINK, base: LINK}``), relative to the problem file's folder."""
     if isinstance(value, str) and value in BUILTIN_ROBOTS:
         return BUILTIN_ROBOTS[value]
-    base = Path(file).parent if file else Path(".")
     if isinstance(value, str) and value.endswith((".yaml", ".yml")):
         from .robot_file import load_robot
 
-        return load_robot(base / value)
+        return load_robot(r.path(value, "robot"))
     if isinstance(value, str) and value.endswith(".urdf") or isinstance(value, dict):
         from .robot_file import urdf_robot
 
-        return urdf_robot(r, {"urdf": value} if isinstance(value, str) else value, "robot", file)
+        return urdf_robot(r, {"urdf": value} if isinstance(value, str) else value, "robot")
     r.fail("robot", value, f"expected a built-in robot ({', '.join(BUILTIN_ROBOTS)}), a robot "
            "file (*.yaml) or a URDF (*.urdf, or {urdf: FILE, tip: LINK, base: LINK}), relative to "
            "the problem file")
@@ -249,7 +248,7 @@ def _moveit_limits(r: "Reader", value, robot: Robot, velocity, acceleration):
     default scaling factors are not applied (MoveIt scales requests by them; geoplan plans at
     the limits)."""
     key = "timing.limits_file"
-    path = (Path(r.file).parent if r.file else Path(".")) / r.text(value, key)
+    path = r.path(value, key)
     if not path.is_file():
         r.fail(key, value, f"no such file {path}")
     moveit = Reader(str(path))

@@ -46,7 +46,7 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
     raises ProblemError."""
     r = Reader(file)
     if isinstance(data, dict) and "urdf" in data:
-        return urdf_robot(r, data, "", file)
+        return urdf_robot(r, data, "")
     r.mapping(data, "", required=("name", "joints", "home"),
               optional=("source", "link_radius", "collision_radius"))
     name = r.text(data["name"], "name")
@@ -169,9 +169,9 @@ URDF_KEYS = ("tip", "base", "name", "source", "link_radius", "collision_radius",
 URDF_JOINT_KEYS = ("limits", "velocity_limit", "acceleration_limit", "torque_limit")
 
 
-def urdf_robot(r: Reader, data: dict, key: str, file: str | None) -> Robot:
-    """The Robot of a mapping ``{urdf: FILE, tip, base, ...}`` at ``key`` of ``file`` (FILE
-    relative to it): the URDF's chain (geoplan.urdf) with the mapping's overrides: ``name``,
+def urdf_robot(r: Reader, data: dict, key: str) -> Robot:
+    """The Robot of a mapping ``{urdf: FILE, tip, base, ...}`` at ``key`` of the document ``r``
+    reads (FILE relative to it): the URDF's chain (geoplan.urdf) with the mapping's overrides: ``name``,
     ``link_radius``, ``collision_radius``, ``acceleration_limit`` (one for every joint, or a list
     [rad/s^2]) and
     ``joints: {NAME: {limits, velocity_limit, acceleration_limit, torque_limit}}`` by joint name."""
@@ -182,14 +182,14 @@ def urdf_robot(r: Reader, data: dict, key: str, file: str | None) -> Robot:
 
     r.mapping(data, key, required=("urdf",), optional=URDF_KEYS)
     k = lambda name: join_key(key, name)  # noqa: E731
-    path = (Path(file).parent if file else Path(".")) / r.text(data["urdf"], k("urdf"))
+    path = r.path(data["urdf"], k("urdf"))
     ends = {end: r.text(data[end], k(end)) for end in ("tip", "base") if end in data}
     try:
         robot = load_urdf(path, **ends)
     except ProblemError as error:  # name the file that names the URDF, and the URDF
-        if file is None:
+        if r.file is None:
             raise
-        raise ProblemError(f"{error.file}: {error.what}", file=file,
+        raise ProblemError(f"{error.file}: {error.what}", file=r.file,
                            key=k(error.key or "urdf")) from None
     n, names = robot.dof, robot.names
     limits = {"lower": robot.lower.copy(), "upper": robot.upper.copy()}
@@ -226,4 +226,4 @@ def urdf_robot(r: Reader, data: dict, key: str, file: str | None) -> Robot:
                    link_radius=number("link_radius", robot.link_radius),
                    collision_radius=number("collision_radius", robot.collision_radius),
                    notes=dict(robot.notes, source=data.get("source", robot.notes["source"]),
-                              file=str(path) if key else file))  # a robot file: itself
+                              file=str(path) if key else r.file))  # a robot file: itself
