@@ -171,10 +171,10 @@ URDF_JOINT_KEYS = ("limits", "velocity_limit", "acceleration_limit", "torque_lim
 
 def urdf_robot(r: Reader, data: dict, key: str) -> Robot:
     """The Robot of a mapping ``{urdf: FILE, tip, base, ...}`` at ``key`` of the document ``r``
-    reads (FILE relative to it): the URDF's chain (geoplan.urdf) with the mapping's overrides: ``name``,
-    ``link_radius``, ``collision_radius``, ``acceleration_limit`` (one for every joint, or a list
-    [rad/s^2]) and
-    ``joints: {NAME: {limits, velocity_limit, acceleration_limit, torque_limit}}`` by joint name."""
+    reads (FILE relative to it): the URDF's chain (geoplan.urdf) with the mapping's overrides:
+    ``name``, ``link_radius``, ``collision_radius``, ``acceleration_limit`` (one for every joint,
+    or a list [rad/s^2]) and ``joints: {NAME: {limits, velocity_limit, acceleration_limit,
+    torque_limit}}`` by joint name."""
     from dataclasses import replace
 
     from .documents import join_key
