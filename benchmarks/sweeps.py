@@ -118,13 +118,12 @@ def obstacle_rows(row, work: Path) -> None:
     """One obstacle start at 50 intervals, and youbot_obstacle with multistart on."""
     from geoplan.avoidance import solve_clear
     from geoplan.collocation import build_nlp
-    from geoplan.planner import initial_guesses
+    from geoplan.planner import initial_guesses, nlp_structure
 
     doc = yaml.safe_load(OBSTACLE.read_text())
     doc.update(collocation={"intervals": 50}, compare=[])
     p = geoplan.problem_from_dict(doc, file=str(OBSTACLE))
-    structure = (len(p.obstacles.radii), p.obstacles.floor is not None)
-    nlp = build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends, structure)
+    nlp = build_nlp(*nlp_structure(p))
     guess = initial_guesses(p, nlp)["straight_line_ik"]
     solve_clear(nlp, p, guess, p.regularization, None)
     row("one obstacle start (youbot_obstacle at 50 intervals, from the straight line's IK; median of 5)",

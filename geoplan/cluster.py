@@ -67,15 +67,13 @@ def _outcomes(client, cluster, tasks, as_completed):
 
 
 def _structures(tasks: list[tuple]) -> list:
-    """One problem per distinct NLP structure (robot, metric, active joints, mesh, ends,
-    obstacles) among the tasks: what :func:`warm` builds."""
+    """One problem per distinct NLP structure (planner.nlp_structure) among the tasks: what
+    :func:`warm` builds."""
+    from .planner import nlp_structure
+
     seen = {}
     for problem, _, _ in tasks:
-        obstacles = None if problem.obstacles is None else (len(problem.obstacles.radii),
-                                                            problem.obstacles.floor is not None)
-        key = (problem.robot, problem.metric, problem.active, problem.intervals, problem.degree,
-               problem.free_ends, obstacles)
-        seen.setdefault(key, problem)
+        seen.setdefault(nlp_structure(problem), problem)
     return list(seen.values())
 
 
@@ -84,13 +82,11 @@ def warm(problems: list) -> int:
     problem's structure, so that its tasks find them ready. Returns how many it built."""
     from .collocation import build_nlp
     from .kinematics import kinematics
-    from .planner import moves_inactive
+    from .planner import nlp_structure
 
     for p in problems:
         kinematics(p.robot)
-        structure = (0, False) if p.obstacles is None else (len(p.obstacles.radii), p.obstacles.floor is not None)
-        build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends, structure,
-                  moves_inactive(p)).solver
+        build_nlp(*nlp_structure(p)).solver
     return len(problems)
 
 

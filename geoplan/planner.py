@@ -35,10 +35,7 @@ def plan_path(problem: Problem) -> PathPlan:
     """The geodesic of ``problem`` by collocation: a PathPlan with status "solved" or "failed"
     (never an exception for numerical failure). Compares nothing and retimes nothing."""
     robot, kin = problem.robot, kinematics(problem.robot)
-    structure = ((0, False) if problem.obstacles is None
-                 else (len(problem.obstacles.radii), problem.obstacles.floor is not None))
-    nlp = build_nlp(robot, problem.metric, problem.active, problem.intervals, problem.degree,
-                    problem.free_ends, structure, moves_inactive(problem))
+    nlp = build_nlp(*nlp_structure(problem))
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
     guesses = initial_guesses(p, nlp)
     bound = getattr(p.metric, "energy_lower_bound", None)
@@ -82,6 +79,16 @@ def plan_path(problem: Problem) -> PathPlan:
         max_limit_violation_rad=limit_violation(robot, path),
         regularization=p.regularization, final_regularization=final_eps,
         intervals=p.intervals, degree=p.degree, clearance=clearance)
+
+
+def nlp_structure(problem: Problem) -> tuple:
+    """The arguments of collocation.build_nlp for ``problem``: robot, metric, active joints,
+    mesh, free ends, (obstacles, floor) and whether inactive joints move. Problems that share
+    them share one built NLP."""
+    obstacles = ((0, False) if problem.obstacles is None
+                 else (len(problem.obstacles.radii), problem.obstacles.floor is not None))
+    return (problem.robot, problem.metric, problem.active, problem.intervals, problem.degree,
+            problem.free_ends, obstacles, moves_inactive(problem))
 
 
 def _seeded_ends(problem: Problem, kin) -> tuple[Problem, np.ndarray]:
