@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -28,9 +29,19 @@ CONTINUOUS_RANGE = 2 * np.pi  # [rad] a continuous joint's range, +-, unless the
 
 def load_urdf(path, tip: str | None = None, base: str | None = None) -> Robot:
     """The Robot of the chain from ``base`` (default: the URDF's root) to ``tip`` (default: the
-    single leaf below the base) of the URDF file at ``path``; raises ProblemError naming the file."""
+    single leaf below the base) of the URDF file at ``path``; raises ProblemError naming the file.
+    One Robot per file content and chain, as robot files: a sweep parses its URDF once."""
     file = str(path)
-    urdf = _parse(file)
+    try:
+        data = Path(file).read_bytes()
+    except OSError:
+        raise ProblemError("no such URDF file", file=file) from None
+    return _load(file, data, tip, base)
+
+
+@lru_cache(maxsize=32)
+def _load(file: str, data: bytes, tip: str | None, base: str | None) -> Robot:
+    urdf = _parse(file, data)
     joints = {j.child: j for j in urdf.robot.joints}  # each link's parent joint
     children: dict[str, list] = {}
     for j in urdf.robot.joints:
@@ -77,25 +88,25 @@ def load_urdf(path, tip: str | None = None, base: str | None = None) -> Robot:
         joint_names=tuple(j.name for j in moving),
         notes={"source": f"URDF {Path(file).name}, {base} -> {tip}", "file": file,
                "urdf": {"base": base, "tip": tip},
-               "sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest()},
+               "sha256": hashlib.sha256(data).hexdigest()},
     )
 
 
-def _parse(file: str):
-    """The yourdfpy URDF of ``file``, meshes not loaded; ProblemError for a missing file or bad XML."""
+def _parse(file: str, data: bytes):
+    """The yourdfpy URDF of ``file``'s content ``data``, meshes not loaded; ProblemError for bad XML."""
+    import io
+
     from lxml import etree
     import yourdfpy
 
-    if not Path(file).is_file():
-        raise ProblemError("no such URDF file", file=file)
     try:
-        etree.parse(file)
+        etree.fromstring(data)
     except etree.XMLSyntaxError as error:
         raise ProblemError(f"not well-formed XML: {error}", file=file) from None
     quiet = logging.getLogger("yourdfpy")
     level, quiet.level = quiet.level, logging.CRITICAL
     try:
-        urdf = yourdfpy.URDF.load(file, load_meshes=False, build_scene_graph=False,
+        urdf = yourdfpy.URDF.load(io.BytesIO(data), load_meshes=False, build_scene_graph=False,
                                   load_collision_meshes=False, build_collision_scene_graph=False)
     except Exception as error:  # yourdfpy reports a malformed robot in many ways
         raise ProblemError(f"not a valid URDF ({type(error).__name__}: {error})", file=file) from None
