@@ -254,7 +254,8 @@ class Result:
             **({"urdf": p.robot.notes["urdf"]} if "urdf" in p.robot.notes else {}),  # base, tip links
             "joint_names": list(p.robot.names),
             "problem_sha256": p.source_sha256,  # of the problem file's bytes: --resume compares it
-            "robot_sha256": p.robot.notes.get("sha256"),  # sha256 of the URDF, or of the robot file with the URDF it names (None: built in)
+            # of the URDF, or of the robot file's text with the URDF it names (None: built in)
+            "robot_sha256": p.robot.notes.get("sha256"),
             "geoplan_version": __version__,
             "dynamics_model": p.robot.dynamics_model,  # inertia tensors, uniform cylinders or None
             "metric": p.metric.name,
