@@ -17,6 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from .measures import SAMPLES_PER_INTERVAL, dense_samples, end_effector_length, limit_violation
+from .path import mesh_samples
 from .result import CollocationMethod, Comparison, JointLinearMethod, ShootingMethod
 
 
@@ -45,7 +46,7 @@ def _shooting(problem, plan, seed: str, guess) -> ShootingMethod:
                          shot.iterations, shot.solve_time_s, seed=seed, seed_velocity=shot.seed_velocity)
     if not shot.solved:
         return row
-    s = dense_samples(plan.intervals)
+    s = dense_samples(plan.path)
     return replace(row, max_deviation_rad=float(np.abs(shot.path(s) - plan.path(s)).max()),
                    path_length_m=end_effector_length(kinematics(p.robot), shot.path),
                    # shooting knows nothing of joint limits: say whether its geodesic keeps to them
@@ -76,12 +77,6 @@ def compare_methods(problem, plan) -> Comparison:
     return Comparison(rows)
 
 
-def interior_samples(intervals: int, per_interval: int = SAMPLES_PER_INTERVAL) -> np.ndarray:
-    """s inside every interval (none on the mesh, where q'' jumps)."""
-    tau = (np.arange(per_interval) + 0.5) / per_interval
-    return ((np.arange(intervals)[:, None] + tau[None, :]) / intervals).ravel()
-
-
 def geodesic_residual(problem, plan) -> float:
     """The scaled geodesic-equation residual of a PathPlan's path (see the module docstring), in
     the metric it minimised, G + eps I with eps its final regularisation."""
@@ -90,7 +85,7 @@ def geodesic_residual(problem, plan) -> float:
 
     p, path = problem, plan.path
     eq = equation_for(p.robot, Regularized(p.metric, plan.final_regularization), p.active, plan.start, plan.goal)
-    s = interior_samples(plan.intervals)
+    s = mesh_samples(path.mesh, SAMPLES_PER_INTERVAL, interior=True)  # none on a node, where q'' jumps
     residual = eq.residual(path, s, plan.start, plan.goal)
     speed = np.abs(path(s, 1)[:, list(p.active)]).max()
     return float(np.abs(residual).max() / speed**2) if speed > 0 else 0.0

@@ -13,7 +13,7 @@ import numpy as np
 
 from .kinematics import Kinematics
 from .metrics import metric_batch
-from .path import BezierPath, gauss_legendre
+from .path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 
 QUADRATURE_POINTS = 8
 MIN_PIECES = 200
@@ -22,12 +22,15 @@ RATE_AT_REST = 1e-12       # [rad per unit s] an inactive joint slower than this
 
 
 def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndarray]:
-    """Points s and weights w with sum(w f(s)) ~ int_0^1 f ds, aligned with a Bezier path's intervals."""
-    if isinstance(path, BezierPath):
-        pieces = path.intervals * -(-pieces // path.intervals)
+    """Points s and weights w with sum(w f(s)) ~ int_0^1 f ds, aligned with a Bezier path's
+    intervals (each split into equal pieces, at least ``pieces`` in all)."""
+    mesh = path.mesh if isinstance(path, BezierPath) else uniform_mesh(1)
+    per_interval = -(-pieces // (len(mesh) - 1))
+    ends = mesh_samples(mesh, per_interval)
     tau, w = gauss_legendre(QUADRATURE_POINTS)
-    s = ((np.arange(pieces)[:, None] + tau[None, :]) / pieces).ravel()
-    return s, np.tile(w / pieces, pieces)
+    width = np.diff(ends)
+    s = (ends[:-1, None] + width[:, None] * tau[None, :]).ravel()
+    return s, (width[:, None] * w[None, :]).ravel()
 
 
 def tool_speeds(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -83,15 +86,18 @@ def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> Pat
                         float(w @ np.sqrt(np.maximum(squared, 0.0))))
 
 
-def dense_samples(intervals: int) -> np.ndarray:
-    """s of the dense checks: SAMPLES_PER_INTERVAL per mesh interval, both ends included."""
+def dense_samples(intervals) -> np.ndarray:
+    """s of the dense checks: SAMPLES_PER_INTERVAL per mesh interval, both ends included; of a
+    uniform mesh of ``intervals``, or of a path's own mesh (a BezierPath)."""
+    if isinstance(intervals, BezierPath):
+        return mesh_samples(intervals.mesh, SAMPLES_PER_INTERVAL)
     return np.linspace(0.0, 1.0, intervals * SAMPLES_PER_INTERVAL + 1)
 
 
 def limit_violation(robot, path, per_interval: int = SAMPLES_PER_INTERVAL) -> float:
     """Largest excursion beyond a joint limit on a dense resample [rad]; 0 inside."""
-    count = getattr(path, "intervals", 100) * per_interval + 1
-    return limit_excess(robot, path(np.linspace(0.0, 1.0, count)))
+    mesh = path.mesh if isinstance(path, BezierPath) else uniform_mesh(100)
+    return limit_excess(robot, path(mesh_samples(mesh, per_interval)))
 
 
 def limit_excess(robot, q: np.ndarray) -> float:

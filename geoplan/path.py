@@ -1,8 +1,9 @@
 """Joint paths q(s), s in [0, 1]: callables ``path(s, order)`` returning (len(s), n) arrays.
 
-:class:`BezierPath` is the piecewise polynomial that collocation optimises: N uniform intervals,
-each a Bezier curve of degree d whose control points lie inside the joint limits, so by the convex
-hull property the whole path does too, not only its nodes. The quadrature rules that integrate
+:class:`BezierPath` is the piecewise polynomial that collocation optimises: N intervals (uniform,
+or between given breakpoints after mesh refinement), each a Bezier curve of degree d whose control
+points lie inside the joint limits, so by the convex hull property the whole path does too, not
+only its nodes. The quadrature rules that integrate
 along such paths (:func:`gauss_legendre`) live here too.
 """
 
@@ -34,10 +35,12 @@ def bezier_basis(degree: int, tau: np.ndarray, order: int = 0) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BezierPath:
-    """C0 piecewise Bezier path: ``control`` (n, N d + 1), interval k uses columns kd..kd+d."""
+    """C0 piecewise Bezier path: ``control`` (n, N d + 1), interval k uses columns kd..kd+d and
+    spans [breaks[k], breaks[k + 1]] (``breaks`` None: the uniform mesh k / N)."""
 
     control: np.ndarray
     degree: int
+    breaks: np.ndarray | None = None
 
     @property
     def intervals(self) -> int:
@@ -47,15 +50,22 @@ class BezierPath:
     def dof(self) -> int:
         return self.control.shape[0]
 
+    @property
+    def mesh(self) -> np.ndarray:
+        """The breakpoints (N + 1,), 0 to 1."""
+        return uniform_mesh(self.intervals) if self.breaks is None else self.breaks
+
     def __call__(self, s, order: int = 0) -> np.ndarray:
         """d^order q / ds^order at s (scalar or array in [0, 1]), shape (len(s), n)."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
-        basis, columns = _evaluation(s.tobytes(), self.intervals, self.degree, order)
+        mesh = None if self.breaks is None else self.breaks.tobytes()
+        basis, columns = _evaluation(s.tobytes(), self.intervals, self.degree, order, mesh)
         return np.einsum("mr,nmr->mn", basis, self.control[:, columns])
 
     @classmethod
-    def from_samples(cls, samples: np.ndarray, degree: int) -> "BezierPath":
-        """The path through samples (N d + 1, n) taken at s = m / (N d), interpolating on each interval."""
+    def from_samples(cls, samples: np.ndarray, degree: int, breaks=None) -> "BezierPath":
+        """The path through samples (N d + 1, n) taken at :func:`column_points` of the mesh
+        (``breaks``; None: uniform, s = m / (N d)), interpolating on each interval."""
         samples = np.asarray(samples, dtype=float)
         n_int = (len(samples) - 1) // degree
         blocks = samples[np.arange(n_int)[:, None] * degree + np.arange(degree + 1)]  # (N, d + 1, n)
@@ -64,7 +74,53 @@ class BezierPath:
         # end point is the next one's start).
         control = np.vstack([per_interval[:, :degree].reshape(-1, samples.shape[1]),
                              per_interval[-1, degree]])
-        return cls(control.T.copy(), degree)
+        return cls(control.T.copy(), degree, None if breaks is None else read_only(np.asarray(breaks, float)))
+
+    def split(self, intervals: np.ndarray) -> "BezierPath":
+        """The same path with each of ``intervals`` (indices) halved, exactly (de Casteljau)."""
+        d, mesh, marked = self.degree, self.mesh, set(np.asarray(intervals, dtype=int).tolist())
+        columns, breaks = [self.control[:, :1]], [mesh[:1]]
+        for k in range(self.intervals):
+            block = self.control[:, k * d: k * d + d + 1]
+            if k in marked:
+                left, right = _halves(block)
+                columns += [left[:, 1:], right[:, 1:]]
+                breaks.append([(mesh[k] + mesh[k + 1]) / 2, mesh[k + 1]])
+            else:
+                columns.append(block[:, 1:])
+                breaks.append(mesh[k + 1:k + 2])
+        return BezierPath(np.hstack(columns), d, read_only(np.concatenate(breaks).astype(float)))
+
+
+def _halves(block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The control points (n, d + 1) of a Bezier curve's two halves (de Casteljau at 1/2)."""
+    left, right, points = [block[:, 0]], [block[:, -1]], block
+    while points.shape[1] > 1:
+        points = (points[:, :-1] + points[:, 1:]) / 2
+        left.append(points[:, 0])
+        right.append(points[:, -1])
+    return np.column_stack(left), np.column_stack(right[::-1])
+
+
+@cache
+def uniform_mesh(intervals: int) -> np.ndarray:
+    """The breakpoints k / N, k = 0..N (read-only)."""
+    return read_only(np.linspace(0.0, 1.0, intervals + 1))
+
+
+def column_points(mesh: np.ndarray, degree: int) -> np.ndarray:
+    """s of a mesh's N d + 1 interpolation points: d + 1 evenly spaced on each interval."""
+    local = np.arange(degree) / degree
+    inner = (mesh[:-1, None] + np.diff(mesh)[:, None] * local[None, :]).ravel()
+    return np.append(inner, mesh[-1])
+
+
+def mesh_samples(mesh: np.ndarray, per_interval: int, interior: bool = False) -> np.ndarray:
+    """``per_interval`` evenly spaced s in every interval of ``mesh``: with its nodes (and 1), or
+    only inside (midpoints of per_interval equal parts: none on a node, where q' may jump)."""
+    local = (np.arange(per_interval) + 0.5 * interior) / per_interval
+    s = (mesh[:-1, None] + np.diff(mesh)[:, None] * local[None, :]).ravel()
+    return s if interior else np.append(s, mesh[-1])
 
 
 @cache
@@ -75,13 +131,21 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=64)
-def _evaluation(s: bytes, intervals: int, degree: int, order: int) -> tuple[np.ndarray, np.ndarray]:
-    """For the samples s (float64 bytes) of a path of ``intervals`` Bezier pieces of ``degree``:
-    the basis (m, d + 1) of d^order/ds^order at each and the control columns (m, d + 1) it
-    weights. Kept for the grids every path is evaluated on (quadrature, dense checks, the mesh)."""
+def _evaluation(s: bytes, intervals: int, degree: int, order: int,
+                mesh: bytes | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """For the samples s (float64 bytes) of a path of ``intervals`` Bezier pieces of ``degree``
+    (between the breakpoints ``mesh``, float64 bytes; None: uniform): the basis (m, d + 1) of
+    d^order/ds^order at each and the control columns (m, d + 1) it weights. Kept for the grids
+    every path is evaluated on (quadrature, dense checks, the mesh)."""
     s = np.frombuffer(s)
-    k = np.minimum((s * intervals).astype(int), intervals - 1)
-    basis = bezier_basis(degree, s * intervals - k, order) * intervals**order
+    if mesh is None:
+        k = np.minimum((s * intervals).astype(int), intervals - 1)
+        basis = bezier_basis(degree, s * intervals - k, order) * intervals**order
+    else:
+        breaks = np.frombuffer(mesh)
+        k = np.clip(np.searchsorted(breaks, s, side="right") - 1, 0, intervals - 1)
+        width = breaks[k + 1] - breaks[k]
+        basis = bezier_basis(degree, (s - breaks[k]) / width, order) / width[:, None] ** order
     return read_only(basis), read_only(k[:, None] * degree + np.arange(degree + 1))
 
 

@@ -13,12 +13,18 @@ from .kinematics import kinematics
 from .measures import limit_violation, path_measures
 from .path import BezierPath, joint_linear
 from .problem import Problem
+from .refinement import refine
 from .result import Clearance, PathPlan, Start
 
 # Relative slack on the energy's lower bound that still counts as reaching it: the collocation's
 # discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
 BOUND_SLACK = 1e-9
 TIE_SLACK = 1e-9  # relative: lengths this close are one minimum found twice
+# A start whose energy is this close to the bound (relative) is refined before it is compared
+# with it: near a singularity the problem's mesh leaves the line's path 1e-9 to 1e-5 above it,
+# and refined it reaches the bound to within 4 collocation.tolerance (the energy's error is about
+# twice the length's), so no other start need be tried.
+NEAR_BOUND = 1e-4
 # A larger regularisation is continued down to this one (see _polish). It lengthens a path by
 # about 40 eps^2 relative; going on to smaller eps costs hundreds of iterations a step.
 POLISHED_REGULARIZATION = 1e-6
@@ -42,7 +48,7 @@ def plan_path(problem: Problem) -> PathPlan:
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    starts, paths, margins, measures = _run_starts(p, nlp, guesses, targets, bound)
+    starts, paths, margins, measures, rounds = _run_starts(p, nlp, guesses, targets, bound)
 
     # The shortest in the metric, measured on a dense quadrature: the NLP's own objective sees
     # the path only at the Gauss points and can underrate one that swings between them.
@@ -59,6 +65,13 @@ def plan_path(problem: Problem) -> PathPlan:
         path, final_eps, polished = _polish(nlp, p, path, targets)
         measured = path_measures(kin, p.metric, p.active, path)
         margin = polished or margin
+    mesh = None
+    if converged and p.obstacles is None:
+        path, mesh = refine(nlp, path, p.start, p.goal, final_eps, targets, p.tolerance, p.max_intervals,
+                            solve=p.refine)
+        if mesh.refinements:
+            measured = path_measures(kin, p.metric, p.active, path)
+        mesh = replace(mesh, refinements=mesh.refinements + rounds[best])
     start = path(0.0)[0] if p.free_ends[0] else p.start  # a Cartesian end: as the planner chose it
     goal = path(1.0)[0] if p.free_ends[1] else p.goal
     if converged:
@@ -78,7 +91,7 @@ def plan_path(problem: Problem) -> PathPlan:
         sqrt_energy=float(np.sqrt(max(measured.energy, 0.0))),
         max_limit_violation_rad=limit_violation(robot, path),
         regularization=p.regularization, final_regularization=final_eps,
-        intervals=p.intervals, degree=p.degree, clearance=clearance)
+        intervals=p.intervals, degree=p.degree, clearance=clearance, mesh=mesh)
 
 
 def nlp_structure(problem: Problem) -> tuple:
@@ -104,8 +117,9 @@ def _seeded_ends(problem: Problem, kin) -> tuple[Problem, np.ndarray]:
     return p, targets
 
 
-def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, list, list, list]:
-    """Solve from every guess in turn: (starts, paths, clearance margins, path measures).
+def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, ...]:
+    """Solve from every guess in turn: (starts, paths, clearance margins, path measures, mesh
+    refinements already made).
 
     The straight line's IK is solved on the problem's mesh directly: where the metric's bound is
     the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
@@ -116,7 +130,7 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
     Stops once a start reaches the metric's lower ``bound`` on the energy (None: no bound
     applies): no other start can do better."""
     kin = kinematics(p.robot)
-    starts, paths, margins, measures, seen, firsts = [], [], [], [], [], {}
+    starts, paths, margins, measures, rounds, seen, firsts = [], [], [], [], [], [], {}
     for name, guess in guesses.items():
         first, twin = None, None
         coarse = _coarse_nlp(p) if name != "straight_line_ik" else None  # built once, when needed
@@ -141,6 +155,7 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
             paths.append(paths[twin])
             margins.append(margins[twin])
             measures.append(measures[twin])
+            rounds.append(rounds[twin])
             continue
         # The straight line's IK is the geodesic itself where the metric's bound is the line's.
         solution, margin, clearance_bound = solve_clear(nlp, p, guess, p.regularization, targets,
@@ -151,10 +166,19 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, l
                             measures[-1].end_effector_length, coarse_iterations))
         paths.append(solution.path)
         margins.append((margin, clearance_bound))
-        if (solution.success and bound is not None
-                and measures[-1].energy <= bound * (1 + BOUND_SLACK)):
+        rounds.append(0)
+        if (solution.success and bound is not None and p.refine and p.obstacles is None
+                and p.regularization <= POLISHED_REGULARIZATION  # no polish on the problem's mesh follows
+                and bound * (1 + BOUND_SLACK) < measures[-1].energy <= bound * (1 + NEAR_BOUND)):
+            # Near the bound: refined, a path on the line's IK may reach it (see NEAR_BOUND).
+            paths[-1], mesh = refine(nlp, solution.path, p.start, p.goal, p.regularization, targets,
+                                     p.tolerance, p.max_intervals)
+            rounds[-1] = mesh.refinements
+            measures[-1] = path_measures(kin, p.metric, p.active, paths[-1])
+        slack = max(BOUND_SLACK, 4 * p.tolerance) if p.refine and p.obstacles is None else BOUND_SLACK
+        if solution.success and bound is not None and measures[-1].energy <= bound * (1 + slack):
             break  # the lower bound is reached: no other start can do better
-    return starts, paths, margins, measures
+    return starts, paths, margins, measures, rounds
 
 
 def _refine_start(p: Problem, nlp, coarse: BezierPath) -> BezierPath:

@@ -63,6 +63,9 @@ class Problem:
     description: str = ""
     intervals: int = 50               # collocation intervals N
     degree: int = 5                   # polynomial degree d of each interval
+    refine: bool = True               # refine the mesh until the error estimate meets tolerance
+    tolerance: float = 1e-9           # estimated relative error of the length at which refining stops
+    max_intervals: int = 2000         # refining stops at this many intervals
     regularization: float = 1e-10     # joint-space term eps |q'|^2 added to the metric
     samples: int = 201                # rows of path.csv
     compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation (compare.METHODS)
@@ -133,7 +136,8 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
                        f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
     active = r.joints(data["active"], "active", n)
     collocation = data.get("collocation", {})
-    r.mapping(collocation, "collocation", optional=("intervals", "degree"))
+    r.mapping(collocation, "collocation", optional=("intervals", "degree", "refine", "tolerance", "max_intervals"))
+    intervals = r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS)
     output = data.get("output", {})
     r.mapping(output, "output", optional=("samples",))
     obstacles = _obstacles(r, data.get("obstacles", []), data.get("floor"))
@@ -154,8 +158,12 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         start=start,
         goal=goal,
         active=active,
-        intervals=r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS),
+        intervals=intervals,
         degree=r.integer(collocation.get("degree", 5), "collocation.degree", *DEGREES),
+        refine=r.boolean(collocation.get("refine", True), "collocation.refine"),
+        tolerance=r.number(collocation.get("tolerance", 1e-9), "collocation.tolerance", low=0.0, low_open=True),
+        max_intervals=r.integer(collocation.get("max_intervals", max(2000, intervals)), "collocation.max_intervals",
+                                intervals, MAX_INTERVALS),
         regularization=r.number(data.get("regularization", default_regularization(robot, metric, active)),
                                 "regularization", low=0.0),
         samples=r.integer(output.get("samples", 201), "output.samples", 2, MAX_SAMPLES),

@@ -83,9 +83,11 @@ class PathPlan:
     max_limit_violation_rad: float    # on a dense resample [rad]
     regularization: float             # eps the solves started from
     final_regularization: float       # eps of the returned path (smaller after polishing)
-    intervals: int                    # the mesh: intervals and polynomial degree
+    intervals: int                    # the initial mesh (collocation.intervals) and polynomial degree
     degree: int
     clearance: Clearance | None = None  # with obstacles
+    mesh: object = None               # refinement.Mesh: the final mesh and its error estimate
+    passages: tuple = ()              # singular.Passage: where the path turns in place
 
     @property
     def solved(self) -> bool:
@@ -280,6 +282,9 @@ class Result:
                             "regularization": plan.regularization,
                             "final_regularization": plan.final_regularization},
         }
+        if plan.mesh is not None:
+            out["mesh"] = vars(plan.mesh).copy()
+        out["passages"] = [passage.summary() for passage in plan.passages]
         for key, target in (("start_target_m", p.start_position), ("goal_target_m", p.goal_position)):
             if target is not None:
                 out[key] = target.tolist()

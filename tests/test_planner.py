@@ -213,7 +213,7 @@ def test_free_ends_are_solved_one_by_one(monkeypatch):
 
 
 def test_the_nlps_energy_is_the_paths_where_the_tool_passes_the_joint_1_axis():
-    """An elbow flip whose tool passes 0.5 mm from the joint-1 axis, where G changes within
+    """On a fixed mesh (refine false), an elbow flip whose tool passes 0.5 mm from the joint-1 axis, where G changes within
     millimetres. The NLP's energy is the planned path's, int |dp/ds|^2 ds on a 32000 x 8-point
     Gauss grid, to 1e-5 (the 8-point rule's error here is about 1e-6), and the shortest path
     hardly depends on the mesh: 50, 100 and 200 intervals agree to 3e-4 in length (they are
@@ -226,7 +226,7 @@ def test_the_nlps_energy_is_the_paths_where_the_tool_passes_the_joint_1_axis():
     start, goal = [-1.8924, 0.0598, 1.2967, np.pi / 2, 0], [-2.467, -0.1436, -1.6144, np.pi / 2, 0]
     kin, lengths = kinematics(YOUBOT), []
     for intervals in (50, 100, 200):
-        result = geoplan.plan(problem(start, goal, compare=[], collocation={"intervals": intervals}))
+        result = geoplan.plan(problem(start, goal, compare=[], collocation={"intervals": intervals, "refine": False}))
         s, w = quadrature_grid(result.path, 32000)
         energy = w @ end_effector_speeds(kin, result.path, s) ** 2
         assert result.solved and abs(result.chosen.objective / energy - 1) <= 1e-5

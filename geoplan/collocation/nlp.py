@@ -1,7 +1,7 @@
 """The collocation NLP of one robot, metric, set of active joints and mesh, and its IPOPT solves.
 
 The transcription: minimise the path energy E = int_0^1 q_a'^T (G(q) + eps I) q_a' ds over C0
-piecewise polynomials of degree d on N uniform intervals, with q_a(0) = start and q_a(1) = goal.
+piecewise polynomials of degree d on N intervals (uniform, or a refined mesh), with q_a(0) = start and q_a(1) = goal.
 The energy is integrated by Gauss-Legendre quadrature with d + QUADRATURE_EXTRA points per
 interval (see .energy). The polynomials are written in the Bernstein (Bezier) basis and their
 control points carry the joint limits as plain bounds: by the convex hull property the path then
@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from ..collision import link_spheres
-from ..path import BezierPath, gauss_legendre
+from ..path import BezierPath, column_points, gauss_legendre, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
@@ -64,6 +64,7 @@ IPOPT_OPTIONS = {
 # solution at a larger regularisation (solve's ``warm``), where the adaptive barrier stalled.
 OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
+REFINED_OPTIONS = {"ipopt.mu_init": 1e-9, "ipopt.bound_push": 1e-10, "ipopt.bound_frac": 1e-10}
 
 
 @dataclass(frozen=True)
@@ -96,8 +97,13 @@ class CollocationNLP:
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
                  free_ends: tuple[bool, bool] = (False, False), obstacles: tuple[int, bool] = (0, False),
-                 rows: tuple[int, ...] | None = None, moving: bool = False):
+                 rows: tuple[int, ...] | None = None, moving: bool = False,
+                 mesh: tuple[float, ...] | None = None):
         self.robot, self.metric, self.active = robot, metric, tuple(active)
+        # The breakpoints (N + 1,) from 0 to 1; None: uniform. Obstacles' proofs need a uniform mesh.
+        self.mesh_breaks = mesh
+        if mesh is not None and (len(mesh) != intervals + 1 or obstacles != (0, False)):
+            raise ValueError("a refined mesh needs intervals + 1 breakpoints and no obstacles")
         self.moving = moving  # inactive joints move (start != goal there): the metric sees their rates
         self.free_ends = tuple(free_ends)
         self.obstacle_structure = tuple(obstacles)
@@ -149,13 +155,14 @@ class CollocationNLP:
         """(energy, its gradient in x, its Hessian's upper triangle) from the compiled interval functions."""
         k, d, intervals = len(self.active), self.degree, self.intervals
         tau = gauss_legendre(d + QUADRATURE_EXTRA)[0]
-        h = 1.0 / intervals
-        s_points = ((np.arange(intervals)[:, None] + tau[None, :]) * h).ravel()
+        mesh = self.mesh
+        h = np.diff(mesh)
+        s_points = (mesh[:-1, None] + h[:, None] * tau[None, :]).ravel()
         value_of, gradient_of, hessian_of = interval_functions(self.robot, self.metric, self.active, d,
                                                                self.moving)
         blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
         args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points),
-                ca.repmat(sym.eps, 1, intervals), ca.DM.ones(1, intervals) * h)
+                ca.repmat(sym.eps, 1, intervals), ca.DM(h[None, :]))
         if self.moving:
             rest = list(self.inactive)
             args += (ca.repmat(sym.goal[rest] - sym.start[rest], 1, intervals),)
@@ -215,7 +222,7 @@ class CollocationNLP:
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
               regularization: float, targets: np.ndarray | None = None,
               obstacles=None, margin: float = 0.0, exact_guess: bool = False,
-              warm: bool = False) -> CollocationSolution:
+              warm: bool = False, refined: bool = False) -> CollocationSolution:
         """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
 
         A free end (see ``free_ends``) ignores the active joints of its configuration and puts
@@ -225,10 +232,11 @@ class CollocationNLP:
         the problem up to rounding (the straight line's IK, for arc length), so IPOPT's barrier
         starts at EXACT_GUESS_MU instead of 1e-6 (fewer iterations).
         ``warm``: the guess is the solution of a nearby problem (a larger regularisation), so the
-        monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS).
+        monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS). ``refined``: the guess
+        is a solution on a coarser mesh, split (see REFINED_OPTIONS).
         """
-        solver = (self._exact_guess_solver if exact_guess else self._warm_solver if warm
-                  else self.solver)
+        solver = (self._exact_guess_solver if exact_guess else self._refined_solver if refined
+                  else self._warm_solver if warm else self.solver)
         a = list(self.active)
         lbx, ubx = self._bounds(start, goal)
         x0 = np.clip(guess.control[a], lbx, ubx)
@@ -299,7 +307,7 @@ class CollocationNLP:
         if not np.all(np.isfinite(control)):  # a diverged iterate: keep a finite path
             control = guess.control.copy()
         return CollocationSolution(
-            path=BezierPath(control, self.degree),
+            path=BezierPath(control, self.degree, None if self.mesh_breaks is None else self.mesh),
             success=bool(stats["success"]),
             status=str(stats["return_status"]),
             iterations=int(stats["iter_count"]),
@@ -342,6 +350,14 @@ class CollocationNLP:
         return ca.nlpsol("geodesic_warm", "ipopt", self.problem_definition, options)
 
     @cached_property
+    def _refined_solver(self):
+        """For a guess that is the solution on a coarser mesh, split: the barrier starts small
+        and the guess is kept where it is, at its limits too (IPOPT's default pushes it 1 %
+        into the box, which undoes the warm start)."""
+        options = dict(self.options, **REFINED_OPTIONS)
+        return ca.nlpsol("geodesic_refined", "ipopt", self.problem_definition, options)
+
+    @cached_property
     def _exact_guess_solver(self):
         options = dict(self.options, **{"ipopt.mu_init": EXACT_GUESS_MU})
         return ca.nlpsol("geodesic_exact_guess", "ipopt", self.problem_definition, options)
@@ -366,20 +382,27 @@ class CollocationNLP:
         params = self._parameters(start, goal, 0.0, None, obstacles, margin)
         return np.asarray(self._clearances(x, params)).ravel()
 
+    @property
+    def mesh(self) -> np.ndarray:
+        """The breakpoints (N + 1,) [unit s]."""
+        return uniform_mesh(self.intervals) if self.mesh_breaks is None else np.asarray(self.mesh_breaks)
+
     def resample(self, path) -> BezierPath:
         """``path`` (any callable path) as a Bezier path on this mesh, interpolating it."""
-        s = np.linspace(0.0, 1.0, self.columns)
-        return BezierPath.from_samples(path(s), self.degree)
+        return BezierPath.from_samples(path(column_points(self.mesh, self.degree)), self.degree,
+                                       self.mesh_breaks)
 
 
 @cache
 def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
               free_ends: tuple[bool, bool] = (False, False),
-              obstacles: tuple[int, bool] = (0, False), moving: bool = False) -> CollocationNLP:
-    """The NLP for this robot, metric, active joints, mesh, Cartesian ends, number of obstacles
-    (and floor) and whether inactive joints move, built once and then reused for every start,
-    goal and obstacle place."""
-    return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles, moving=moving)
+              obstacles: tuple[int, bool] = (0, False), moving: bool = False,
+              mesh: tuple[float, ...] | None = None) -> CollocationNLP:
+    """The NLP for this robot, metric, active joints, mesh (``intervals``, uniform, or the
+    breakpoints ``mesh``), Cartesian ends, number of obstacles (and floor) and whether inactive
+    joints move, built once and then reused for every start, goal and obstacle place."""
+    return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles, moving=moving,
+                          mesh=mesh)
 
 
 @lru_cache(maxsize=16)

@@ -1,0 +1,210 @@
+"""Error-controlled mesh refinement of a collocation solution.
+
+The collocation is a Ritz method: it minimises the energy E over piecewise polynomials. Its error
+estimate is hierarchical, as in finite elements (Bank & Smith, "A posteriori error estimates
+based on hierarchical bases", 1993; Deuflhard's Newton decrease): for each interval, the energy
+that halving it would save, its two halves' interior control points free and every other one
+held, by one Newton step from the current solution, eta_k = g^T H^-1 g / 2 (g, H the energy's
+gradient and Hessian in those points; the halves hold the solution exactly). Where the path
+rides a joint limit the control points there that the gradient pushes outward are held, and the
+step is cut short at the first limit it would cross. Degree-d paths converge as
+E_h - E* ~ h^(2d), so E_h - E* ~ sum eta_k / (1 - 4^-d), and since E >= L^2 with equality at
+constant speed, the relative error of the length in the metric is at most about half the
+relative error of the energy:
+
+    error_estimate = sum eta_k / ((1 - 4^-d) 2 E_h).
+
+Refining splits the intervals that hold half of the estimate (Doerfler marking), grades them
+towards the worst (GRADING_PASSES) and re-solves from the split solution, which is the same path
+(so IPOPT starts at it), until the estimate is within the tolerance, the mesh has
+``max_intervals``, MAX_ROUNDS re-solves are done or a re-solve stagnates (STAGNATION). Where the
+worst intervals meet a joint limit it is not tried (see _at_limits): the estimate is reported. Meshes with obstacles are left uniform:
+the clearance proofs (geoplan.collision) are written for uniform gaps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from math import comb
+
+import numpy as np
+
+from .collocation.energy import QUADRATURE_EXTRA, interval_functions
+from .path import BezierPath, gauss_legendre
+
+MARKED_SHARE = 0.5    # Doerfler's theta: split the fewest intervals holding this share of the estimate
+AT_LIMIT = 1e-9       # [rad] a control point this close to a joint limit is held there
+MAX_ROUNDS = 12       # re-solves at most
+# A re-solve that cut the estimate by less than this factor stops refining: the error sits where
+# the path meets a joint limit (q'' jumps there), and halving converges too slowly to pay.
+STAGNATION = 1 / 4
+GRADING_PASSES = 2    # further halvings of the marked intervals' halves before each re-solve
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """The mesh a plan ended on and how it got there (summary.json's ``mesh``)."""
+
+    intervals: int
+    refinements: int                # re-solves on a refined mesh that converged
+    error_estimate: float | None    # estimated relative error of the metric length; None: not estimated
+    tolerance_met: bool | None = None  # error_estimate <= collocation.tolerance
+
+
+def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray,
+                    eps: float) -> tuple[np.ndarray, float]:
+    """(eta_k (N,): the energy halving each interval would save, the path's discrete energy E_h),
+    in the NLP's regularised metric, for ``path`` on the NLP's mesh."""
+    robot, active, d = nlp.robot, list(nlp.active), nlp.degree
+    value_of, gradient_of, hessian_of = interval_functions(robot, nlp.metric, nlp.active, d, nlp.moving)
+    k, n_int, mesh = len(active), path.intervals, path.mesh
+    blocks = path.control[active][:, np.arange(n_int)[:, None] * d + np.arange(d + 1)]  # (k, N, d + 1)
+    left, right = _halving(d)
+    halves = np.stack([blocks @ left.T, blocks @ right.T], axis=2)  # (k, N, 2, d + 1)
+    width = np.repeat(np.diff(mesh) / 2, 2)
+    lower = np.repeat(mesh[:-1], 2) + np.tile([0.0, 0.5], n_int) * np.repeat(np.diff(mesh), 2)
+    tau = gauss_legendre(d + QUADRATURE_EXTRA)[0]
+    args = _arguments(nlp, start, goal, halves.reshape(k, -1, order="C"), lower, width, tau, eps)
+    upper_blocks = np.asarray(_mapped(hessian_of, 2 * n_int)(*args))
+    gradients = np.asarray(_mapped(gradient_of, 2 * n_int)(*args))
+    energy = float(np.sum(np.asarray(_mapped(value_of, n_int)(*_arguments(
+        nlp, start, goal, blocks.reshape(k, -1), mesh[:-1], np.diff(mesh), tau, eps)))))
+
+    size = k * (d + 1)
+    hess = upper_blocks.reshape(size, 2 * n_int, size).transpose(1, 0, 2)  # (2N, size, size)
+    hess = hess + np.transpose(np.triu(hess, 1), (0, 2, 1))
+    grad = gradients.reshape(k, 2 * n_int, d + 1).transpose(1, 2, 0).reshape(2 * n_int, size)
+    full = k * (2 * d + 1)  # both halves' control points, joint fastest
+    h_split = np.zeros((n_int, full, full))
+    g_split = np.zeros((n_int, full))
+    h_split[:, :size, :size] += hess[0::2]
+    h_split[:, k * d:, k * d:] += hess[1::2]
+    g_split[:, :size] += grad[0::2]
+    g_split[:, k * d:] += grad[1::2]
+    interior = np.arange(k, full - k)
+    h_in, g_in = h_split[:, interior][:, :, interior], g_split[:, interior]
+    points = halves.transpose(1, 2, 3, 0)  # (N, 2, d + 1, k)
+    values = np.concatenate([points[:, 0, :], points[:, 1, 1:]], axis=1).reshape(n_int, full)[:, interior]
+    lo = np.tile(robot.lower[active], 2 * d + 1)[interior]
+    hi = np.tile(robot.upper[active], 2 * d + 1)[interior]
+    # A point at a limit that the gradient pushes outward stays where it is.
+    held = ((values - lo <= AT_LIMIT) & (g_in > 0)) | ((hi - values <= AT_LIMIT) & (g_in < 0))
+    g_in = np.where(held, 0.0, g_in)
+    h_in = np.where(held[:, :, None] | held[:, None, :], 0.0, h_in) + np.einsum(
+        "ij,ni->nij", np.eye(len(interior)), held.astype(float))
+    try:
+        step = np.linalg.solve(h_in, g_in[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:
+        step = np.einsum("nij,nj->ni", np.linalg.pinv(h_in), g_in)
+    # The Newton step (values - step) cut short at the first limit it would cross: the
+    # decrease (a - a^2 / 2) g^T step of that shorter step, none of it outside the limits.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(step > 0, (values - lo) / step, np.where(step < 0, (values - hi) / step, np.inf))
+    a = np.clip(room.min(axis=1), 0.0, 1.0)
+    return np.maximum((a - a**2 / 2) * np.einsum("ni,ni->n", g_in, step), 0.0), energy
+
+
+def error_estimate(errors: np.ndarray, energy: float, degree: int) -> float:
+    """The estimated relative error of the metric length (see the module docstring)."""
+    if not energy > 0:
+        return 0.0
+    return float(errors.sum() / ((1 - 4.0**-degree) * 2 * energy))
+
+
+def marked(errors: np.ndarray, room: int) -> np.ndarray:
+    """The intervals to halve: the fewest holding MARKED_SHARE of the estimate, at most ``room``."""
+    order = np.argsort(errors)[::-1]
+    count = int(np.searchsorted(np.cumsum(errors[order]), MARKED_SHARE * errors.sum()) + 1)
+    return np.sort(order[:max(1, min(count, room))])
+
+
+def refine(nlp, path: BezierPath, start, goal, eps: float, targets, tolerance: float,
+           max_intervals: int, solve: bool = True) -> tuple[BezierPath, Mesh]:
+    """Refine ``path`` (a solution on ``nlp``'s mesh) until its error estimate is within
+    ``tolerance`` or the mesh has ``max_intervals``: (the last converged path, its Mesh).
+    ``solve`` False only estimates."""
+    from .collocation import CollocationNLP
+
+    refinements, previous = 0, np.inf
+    for _ in range(MAX_ROUNDS + 1):
+        errors, energy = interval_errors(nlp, path, start, goal, eps)
+        estimate = error_estimate(errors, energy, nlp.degree)
+        if (not solve or estimate <= tolerance or path.intervals >= max_intervals
+                or refinements == MAX_ROUNDS or estimate > STAGNATION * previous
+                or _at_limits(nlp, path, marked(errors, path.intervals))):
+            break
+        split = _graded_split(nlp, path, errors, start, goal, eps, max_intervals)
+        finer = CollocationNLP(nlp.robot, nlp.metric, nlp.active, split.intervals, nlp.degree,
+                               nlp.free_ends, moving=nlp.moving, mesh=tuple(split.mesh.tolist()))
+        solution = finer.solve(start, goal, split, eps, targets, refined=True)
+        if not solution.success:
+            break
+        nlp, path, refinements, previous = finer, solution.path, refinements + 1, estimate
+    return path, Mesh(path.intervals, refinements, estimate, bool(estimate <= tolerance))
+
+
+def _at_limits(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
+    """Whether a control point of ``intervals`` or of their neighbours is at a joint limit:
+    there the error sits where the path meets the limit (q'' jumps), halving gains about a
+    factor 2 a time (measured: 1e-4 to 1e-7 took 12 re-solves), and refining is not tried."""
+    d, active = path.degree, list(nlp.active)
+    near = np.unique(np.clip(np.concatenate([intervals - 1, intervals, intervals + 1]), 0, path.intervals - 1))
+    columns = (near[:, None] * d + np.arange(d + 1)).ravel()
+    points = path.control[active][:, columns]
+    lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
+    return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
+
+
+def _graded_split(nlp, path: BezierPath, errors: np.ndarray, start, goal, eps: float,
+                  max_intervals: int) -> BezierPath:
+    """``path`` with the marked intervals halved, then (GRADING_PASSES times) the marked ones of
+    those halves again, by the estimate of the split path: where the error sits at a point (the
+    path passing near a singularity, where q' grows like a root), each pass puts a finer piece
+    next to it, so one re-solve gains several halvings."""
+    candidates = np.arange(path.intervals)
+    for grading in range(GRADING_PASSES + 1):
+        room = max_intervals - path.intervals
+        if room <= 0:
+            break
+        chosen = candidates[marked(errors[candidates], room)]
+        path = path.split(chosen)
+        halves = chosen + np.arange(len(chosen))  # the first half of each, in the split mesh
+        candidates = np.sort(np.concatenate([halves, halves + 1]))
+        if grading < GRADING_PASSES:
+            errors = interval_errors(nlp_for(nlp, path), path, start, goal, eps)[0]
+    return path
+
+
+def nlp_for(nlp, path: BezierPath):
+    """A stand-in for ``nlp`` on ``path``'s mesh, enough for :func:`interval_errors`."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(robot=nlp.robot, metric=nlp.metric, active=nlp.active, degree=nlp.degree,
+                           moving=nlp.moving, inactive=nlp.inactive)
+
+
+def _arguments(nlp, start, goal, control, lower, width, tau, eps) -> tuple:
+    """The interval functions' inputs for intervals [lower, lower + width] with ``control``
+    (k, intervals (d + 1)): the inactive joints (moving linearly) at their Gauss points."""
+    inactive = list(nlp.inactive)
+    s = (lower[:, None] + width[:, None] * tau[None, :]).ravel()
+    rest = start[inactive, None] + (goal - start)[inactive, None] * s[None, :]
+    count = len(width)
+    args = [control, rest, np.full((1, count), eps), width[None, :]]
+    if nlp.moving:
+        args.append(np.repeat((goal - start)[inactive, None], count, axis=1))
+    return tuple(args)
+
+
+@cache
+def _mapped(function, count: int):
+    return function.map(count)
+
+
+@cache
+def _halving(degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Matrices (d + 1, d + 1) from a Bezier curve's control points to its halves' (de Casteljau)."""
+    left = np.array([[comb(r, i) / 2**r if i <= r else 0.0 for i in range(degree + 1)]
+                     for r in range(degree + 1)])
+    return left, left[::-1, ::-1].copy()
