@@ -1,0 +1,115 @@
+"""Mesh refinement and its error estimate, against the exact answer of line-feasible problems:
+the straight line's length (notes/math.md), and its closed-form inverse kinematics (oracle)."""
+
+import numpy as np
+import pytest
+
+import geoplan
+import oracle
+from conftest import paper_document
+from geoplan.path import BezierPath
+
+
+def line_feasible(count, seed, margin=1e-3):
+    """Seeded random start/goal pairs (joints 1-3 uniform in 95 % of their ranges) whose straight
+    line's closed-form IK stays inside the limits and ends at the goal, at least ``margin`` from
+    both singularities: the joint-1 axis (|H| [m]) and the stretched or folded elbow (|sin gamma|)."""
+    rng = np.random.default_rng(seed)
+    pairs = []
+    while len(pairs) < count:
+        start, goal = (rng.uniform(oracle.LOWER * 0.95, oracle.UPPER * 0.95) for _ in range(2))
+        start[3:], goal[3:] = (np.pi / 2, 0.0), (np.pi / 2, 0.0)
+        inside, closest, ends = oracle.line_margin(start, goal, samples=201)
+        if inside and ends and closest > margin:
+            pairs.append((start, goal))
+    return pairs
+
+
+def planned(start, goal, regularization=1e-10, **collocation):
+    doc = paper_document(start=[float(x) for x in start], goal=[float(x) for x in goal], compare=[],
+                         regularization=regularization, collocation={"intervals": 50, **collocation})
+    return geoplan.plan(geoplan.problem_from_dict(doc))
+
+
+def exact_error(result, start, goal) -> float:
+    """The path's true relative length error: over the straight line from eq. 14."""
+    return result.path_length_m / np.linalg.norm(oracle.position(goal) - oracle.position(start)) - 1
+
+
+def test_halving_intervals_keeps_the_path():
+    """BezierPath.split (de Casteljau) is the same path: values and derivatives to rounding."""
+    rng = np.random.default_rng(3)
+    path = BezierPath(rng.normal(size=(3, 5 * 6 + 1)), 5)
+    split = path.split([0, 2, 5]).split([1, 7])
+    s = rng.uniform(0, 1, 2000)
+    assert split.intervals == 11 and np.all(np.diff(split.mesh) > 0)
+    for order, tolerance in ((0, 1e-14), (1, 1e-12), (2, 1e-10)):
+        assert np.abs(split(s, order) - path(s, order)).max() <= tolerance * np.abs(path(s, order)).max()
+
+
+PAIRS = line_feasible(200, seed=23)
+
+
+def test_line_feasible_problems_reach_the_line():
+    """200 seeded line-feasible problems, near-singular ones included (margin 1e-3): at the
+    defaults every one is the straight line to ratio - 1 <= 1e-9. The tool within 1e-7 m of the
+    line at every path.csv sample asks more: a wiggle of amplitude a on a mesh interval of length
+    l lengthens the path by about (a / l)^2, so collocation.tolerance 1e-10; and the default
+    regularisation 1e-10 itself moves the tool by up to 2e-6 m where the line passes 2 mm from
+    the joint-1 axis (joint 1 turns fast there, and eps |q'|^2 resists it), so 1e-12."""
+    worst = {"ratio": 0.0, "distance": 0.0, "default": 0.0}
+    for start, goal in PAIRS:
+        result = planned(start, goal, regularization=1e-12, tolerance=1e-10)
+        assert result.solved
+        ratio = exact_error(result, start, goal)
+        _, _, xyz = result.samples()
+        distance = oracle.distance_to_line(xyz, oracle.position(start), oracle.position(goal)).max()
+        worst = {"ratio": max(worst["ratio"], ratio), "distance": max(worst["distance"], distance),
+                 "default": max(worst["default"], exact_error(planned(start, goal), start, goal))}
+        assert ratio >= -1e-12  # no path is shorter than the line
+    assert worst["ratio"] <= 1e-9 and worst["distance"] <= 1e-7 and worst["default"] <= 1e-9, worst
+
+
+def test_the_error_estimate_is_the_true_error():
+    """On fixed meshes of 4, 8, 16 and 50 intervals, where the true error (over the line) is
+    above rounding (1e-12), the reported estimate is within a factor 10 of it, both ways (seen
+    here: 0.28 to 2.1)."""
+    ratios = []
+    for start, goal in line_feasible(12, seed=5):
+        for intervals in (4, 8, 16, 50):
+            result = planned(start, goal, intervals=intervals, refine=False)
+            true, estimate = exact_error(result, start, goal), result.planned.mesh.error_estimate
+            if true > 1e-12:
+                ratios.append(true / estimate)
+    assert len(ratios) >= 25
+    assert 0.1 <= min(ratios) and max(ratios) <= 10, (min(ratios), max(ratios))
+
+
+NEAR_ELBOW = (np.array([0.084, 0.4432, 0.6745, np.pi / 2, 0]), np.array([1.3681, 0.2898, -0.9537, np.pi / 2, 0]))
+
+
+def test_refinement_resolves_a_near_singular_line():
+    """A line that passes near the elbow singularity (|sin gamma| = 0.063; joints 2 and 3 speed up
+    to 32 and 52 rad per unit s on its closed-form IK): the fixed 50-interval mesh misses the line
+    by 5e-6; refinement grades the mesh where the joints speed up and reaches 1e-9, with fewer
+    than 2 x 50 intervals (56 seen); path.csv stays at uniform s."""
+    start, goal = NEAR_ELBOW
+    assert 0.05 < oracle.line_margin(start, goal, samples=2001)[1] < 0.07
+    fixed, refined = planned(start, goal, refine=False), planned(start, goal)
+    assert exact_error(fixed, start, goal) > 1e-6
+    mesh = refined.planned.mesh
+    assert exact_error(refined, start, goal) <= 1e-9 and mesh.tolerance_met and mesh.error_estimate <= 1e-9
+    assert mesh.refinements >= 1 and 50 < mesh.intervals < 100
+    widths = np.diff(refined.planned.path.mesh)
+    assert widths.max() / widths.min() >= 8  # graded, not uniform
+    s, _, _ = refined.samples()
+    assert np.allclose(np.diff(s), 1 / (len(s) - 1))
+    assert refined.summary()["mesh"]["intervals"] == mesh.intervals
+
+
+def test_refine_false_keeps_the_mesh():
+    start, goal = NEAR_ELBOW
+    result = planned(start, goal, refine=False)
+    assert result.summary()["mesh"] == {"intervals": 50, "refinements": 0, "tolerance_met": False,
+                                        "error_estimate": pytest.approx(result.planned.mesh.error_estimate)}
+    assert result.planned.path.breaks is None
