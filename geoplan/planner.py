@@ -13,7 +13,7 @@ from .kinematics import kinematics
 from .measures import limit_violation, path_measures
 from .path import BezierPath, joint_linear
 from .problem import Problem
-from .refinement import refine
+from .refinement import Mesh, refine
 from .result import Clearance, PathPlan, Start
 
 # Relative slack on the energy's lower bound that still counts as reaching it: the collocation's
@@ -65,7 +65,7 @@ def plan_path(problem: Problem) -> PathPlan:
         path, final_eps, polished = _polish(nlp, p, path, targets)
         measured = path_measures(kin, p.metric, p.active, path)
         margin = polished or margin
-    mesh = None
+    mesh = Mesh(p.intervals, 0, None)  # not estimated: a failed solve, or obstacles
     if converged and p.obstacles is None:
         path, mesh = refine(nlp, path, p.start, p.goal, final_eps, targets, p.tolerance, p.max_intervals,
                             solve=p.refine)

@@ -309,6 +309,12 @@ def problem_report(folder: Path) -> Path:
              "when the path runs at constant speed in the metric (as a minimiser of the energy does)",
              f"- largest joint-limit violation on a dense resample: "
              f"{_fmt(summary['max_limit_violation_rad'], 3, ' rad')}"]
+    mesh = summary.get("mesh")
+    if mesh and mesh.get("error_estimate") is not None:
+        facts.append(f"- mesh: {mesh['intervals']} intervals after {mesh['refinements']} refinements "
+                     f"(from {summary['collocation']['intervals']}); estimated relative error of the "
+                     f"length {mesh['error_estimate']:.1e}, "
+                     + ("within" if mesh["tolerance_met"] else "**not within**") + " the tolerance")
     if "collocation" in methods:
         facts.append(f"- geodesic-equation residual of the collocation path: "
                      f"{_fmt(methods['collocation']['geodesic_residual'], 3)} (0 for a free geodesic; "

@@ -87,7 +87,6 @@ class PathPlan:
     degree: int
     clearance: Clearance | None = None  # with obstacles
     mesh: object = None               # refinement.Mesh: the final mesh and its error estimate
-    passages: tuple = ()              # singular.Passage: where the path turns in place
 
     @property
     def solved(self) -> bool:
@@ -280,11 +279,11 @@ class Result:
             "starts": [vars(start) for start in plan.starts],
             "collocation": {"intervals": plan.intervals, "degree": plan.degree,
                             "regularization": plan.regularization,
-                            "final_regularization": plan.final_regularization},
+                            "final_regularization": plan.final_regularization,
+                            "refine": p.refine, "tolerance": p.tolerance, "max_intervals": p.max_intervals},
         }
         if plan.mesh is not None:
             out["mesh"] = vars(plan.mesh).copy()
-        out["passages"] = [passage.summary() for passage in plan.passages]
         for key, target in (("start_target_m", p.start_position), ("goal_target_m", p.goal_position)):
             if target is not None:
                 out[key] = target.tolist()

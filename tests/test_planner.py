@@ -213,8 +213,8 @@ def test_free_ends_are_solved_one_by_one(monkeypatch):
 
 
 def test_the_nlps_energy_is_the_paths_where_the_tool_passes_the_joint_1_axis():
-    """On a fixed mesh (refine false), an elbow flip whose tool passes 0.5 mm from the joint-1 axis, where G changes within
-    millimetres. The NLP's energy is the planned path's, int |dp/ds|^2 ds on a 32000 x 8-point
+    """On fixed meshes (refine false), an elbow flip whose tool passes 0.5 mm from the joint-1
+    axis, where G changes within millimetres. The NLP's energy is the planned path's, int |dp/ds|^2 ds on a 32000 x 8-point
     Gauss grid, to 1e-5 (the 8-point rule's error here is about 1e-6), and the shortest path
     hardly depends on the mesh: 50, 100 and 200 intervals agree to 3e-4 in length (they are
     0.59900, 0.59894 and 0.59901 m: the 200-interval refine stops in a local minimum 4e-4 above
