@@ -55,7 +55,8 @@ class Mesh:
 def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray,
                     eps: float) -> tuple[np.ndarray, float]:
     """(eta_k (N,): the energy halving each interval would save, the path's discrete energy E_h),
-    in the NLP's regularised metric, for ``path`` on the NLP's mesh."""
+    in the NLP's regularised metric, for ``path`` on its own mesh (the NLP's robot, metric,
+    active joints and degree are used, not its mesh)."""
     robot, active, d = nlp.robot, list(nlp.active), nlp.degree
     value_of, gradient_of, hessian_of = interval_functions(robot, nlp.metric, nlp.active, d, nlp.moving)
     k, n_int, mesh = len(active), path.intervals, path.mesh
@@ -172,16 +173,8 @@ def _graded_split(nlp, path: BezierPath, errors: np.ndarray, start, goal, eps: f
         halves = chosen + np.arange(len(chosen))  # the first half of each, in the split mesh
         candidates = np.sort(np.concatenate([halves, halves + 1]))
         if grading < GRADING_PASSES:
-            errors = interval_errors(nlp_for(nlp, path), path, start, goal, eps)[0]
+            errors = interval_errors(nlp, path, start, goal, eps)[0]  # nlp: only its robot and metric
     return path
-
-
-def nlp_for(nlp, path: BezierPath):
-    """A stand-in for ``nlp`` on ``path``'s mesh, enough for :func:`interval_errors`."""
-    from types import SimpleNamespace
-
-    return SimpleNamespace(robot=nlp.robot, metric=nlp.metric, active=nlp.active, degree=nlp.degree,
-                           moving=nlp.moving, inactive=nlp.inactive)
 
 
 def _arguments(nlp, start, goal, control, lower, width, tau, eps) -> tuple:
