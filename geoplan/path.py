@@ -83,8 +83,8 @@ class BezierPath:
         for k in range(self.intervals):
             block = self.control[:, k * d: k * d + d + 1]
             if k in marked:
-                left, right = _halves(block)
-                columns += [left[:, 1:], right[:, 1:]]
+                left, right = halving(d)
+                columns += [(block @ left.T)[:, 1:], (block @ right.T)[:, 1:]]
                 breaks.append([(mesh[k] + mesh[k + 1]) / 2, mesh[k + 1]])
             else:
                 columns.append(block[:, 1:])
@@ -92,14 +92,13 @@ class BezierPath:
         return BezierPath(np.hstack(columns), d, read_only(np.concatenate(breaks).astype(float)))
 
 
-def _halves(block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The control points (n, d + 1) of a Bezier curve's two halves (de Casteljau at 1/2)."""
-    left, right, points = [block[:, 0]], [block[:, -1]], block
-    while points.shape[1] > 1:
-        points = (points[:, :-1] + points[:, 1:]) / 2
-        left.append(points[:, 0])
-        right.append(points[:, -1])
-    return np.column_stack(left), np.column_stack(right[::-1])
+@cache
+def halving(degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Matrices (d + 1, d + 1) from a Bezier curve's control points to its two halves' (de
+    Casteljau at 1/2): left_r = sum_i C(r, i) / 2^r b_i, the right half the mirror image."""
+    left = np.array([[comb(r, i) / 2**r if i <= r else 0.0 for i in range(degree + 1)]
+                     for r in range(degree + 1)])
+    return read_only(left), read_only(left[::-1, ::-1].copy())
 
 
 @cache

@@ -26,12 +26,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from math import comb
-
 import numpy as np
 
 from .collocation.energy import QUADRATURE_EXTRA, interval_functions
-from .path import BezierPath, gauss_legendre
+from .path import BezierPath, gauss_legendre, halving
 
 MARKED_SHARE = 0.5    # Doerfler's theta: split the fewest intervals holding this share of the estimate
 AT_LIMIT = 1e-9       # [rad] a control point this close to a joint limit is held there
@@ -61,7 +59,7 @@ def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray,
     value_of, gradient_of, hessian_of = interval_functions(robot, nlp.metric, nlp.active, d, nlp.moving)
     k, n_int, mesh = len(active), path.intervals, path.mesh
     blocks = path.control[active][:, np.arange(n_int)[:, None] * d + np.arange(d + 1)]  # (k, N, d + 1)
-    left, right = _halving(d)
+    left, right = halving(d)
     halves = np.stack([blocks @ left.T, blocks @ right.T], axis=2)  # (k, N, 2, d + 1)
     width = np.repeat(np.diff(mesh) / 2, 2)
     lower = np.repeat(mesh[:-1], 2) + np.tile([0.0, 0.5], n_int) * np.repeat(np.diff(mesh), 2)
@@ -193,11 +191,3 @@ def _arguments(nlp, start, goal, control, lower, width, tau, eps) -> tuple:
 @cache
 def _mapped(function, count: int):
     return function.map(count)
-
-
-@cache
-def _halving(degree: int) -> tuple[np.ndarray, np.ndarray]:
-    """Matrices (d + 1, d + 1) from a Bezier curve's control points to its halves' (de Casteljau)."""
-    left = np.array([[comb(r, i) / 2**r if i <= r else 0.0 for i in range(degree + 1)]
-                     for r in range(degree + 1)])
-    return left, left[::-1, ::-1].copy()
