@@ -26,17 +26,36 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
                      active: tuple[int, ...], s: np.ndarray) -> np.ndarray | None:
     """Configurations (len(s), n) that put the end-effector on the line at s, or None if there are none.
 
+    :func:`line_ik` from the start to the goal's end-effector position. None also when the line
+    ends on another inverse kinematics branch than the goal's. With redundant joints the end's
+    self-motion to the goal is blended in linearly (a guess, no longer exactly on the line).
+    """
+    s = np.asarray(s, dtype=float)
+    out = line_ik(kin, start, kin.position_many(goal[None, :])[0], active, s, goal)
+    if out is None:
+        return None
+    miss = goal - out[-1]
+    if len(active) <= 3 and np.abs(miss).max() > 1e-6:
+        return None  # the line leads to another inverse-kinematics branch than the goal's
+    # Redundant joints: the line's end differs from the goal by a self-motion; blend it in.
+    return out + s[:, None] * miss
+
+
+def line_ik(kin: Kinematics, start: np.ndarray, target: np.ndarray, active: tuple[int, ...],
+            s: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray | None:
+    """Configurations (len(s), n) putting the end-effector at p(start) + s (target - p(start)),
+    continued from the start; the inactive joints move linearly to ``goal``'s (None: they stay).
+
     Newton's method on the active joints, continued from the start along every CONTINUATION-th
     sample in turn (least-squares steps, so redundant joints move as little as possible); the
     samples between are then solved all at once from the interpolated configurations. None
-    when a sample does not converge, leaves the joint limits, comes near a singularity or ends on
-    another inverse kinematics branch than the goal's. With redundant joints the end's
-    self-motion to the goal is blended in linearly (a guess, no longer exactly on the line).
+    when a sample does not converge, leaves the joint limits or comes near a singularity.
     """
     robot = kin.robot
     step, steps = _newton_step(robot, tuple(active))
     s = np.asarray(s, dtype=float)
-    p0, p1 = kin.position_many(np.stack([start, goal]))
+    goal = start if goal is None else goal
+    p0, p1 = kin.position_many(start[None, :])[0], np.asarray(target, dtype=float)
     inactive = [j for j in range(robot.dof) if j not in active]
     knots = np.unique(np.append(np.arange(0, len(s), CONTINUATION), len(s) - 1))
     q = np.asarray(start, dtype=float).copy()
@@ -61,11 +80,7 @@ def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
         return None
     if np.any(out < robot.lower) or np.any(out > robot.upper):
         return None
-    miss = goal - out[-1]
-    if len(active) <= 3 and np.abs(miss).max() > 1e-6:
-        return None  # the line leads to another inverse-kinematics branch than the goal's
-    # Redundant joints: the line's end differs from the goal by a self-motion; blend it in.
-    return out + s[:, None] * miss
+    return out
 
 
 def _newton(step, q: np.ndarray, target: np.ndarray, iterations: int = 30) -> np.ndarray | None:

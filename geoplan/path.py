@@ -92,6 +92,40 @@ class BezierPath:
         return BezierPath(np.hstack(columns), d, read_only(np.concatenate(breaks).astype(float)))
 
 
+def joined(pieces: list[BezierPath], widths) -> BezierPath:
+    """One path running through ``pieces`` (BezierPaths of one degree, each on [0, 1], each
+    starting where the one before ends) in turn, piece k on a share widths[k] of s (the shares
+    sum to 1): its mesh is theirs, scaled, and q' may jump where two pieces meet."""
+    degree = pieces[0].degree
+    ends = np.concatenate([[0.0], np.cumsum(widths)])
+    ends[-1] = 1.0
+    breaks = [np.zeros(1)] + [ends[k] + (ends[k + 1] - ends[k]) * piece.mesh[1:] for k, piece in enumerate(pieces)]
+    breaks[-1][-1] = 1.0
+    control = [pieces[0].control[:, :1]] + [piece.control[:, 1:] for piece in pieces]
+    return BezierPath(np.hstack(control), degree, read_only(np.concatenate(breaks)))
+
+
+def linear_piece(start: np.ndarray, goal: np.ndarray, degree: int) -> BezierPath:
+    """The joint-space straight line from start to goal as one Bezier interval of ``degree``
+    (evenly spaced control points)."""
+    weights = np.linspace(0.0, 1.0, degree + 1)[None, :]
+    start, goal = np.asarray(start, float)[:, None], np.asarray(goal, float)[:, None]
+    return BezierPath(start + weights * (goal - start), degree)
+
+
+def sections(path: BezierPath, stops) -> list[BezierPath]:
+    """``path`` cut at ``stops`` (breakpoints of its mesh): the pieces between, each a
+    BezierPath on [0, 1] of its own."""
+    mesh, d = path.mesh, path.degree
+    cuts = [0, *(int(np.argmin(np.abs(mesh - stop))) for stop in stops), path.intervals]
+    pieces = []
+    for first, last in zip(cuts[:-1], cuts[1:]):
+        breaks = (mesh[first:last + 1] - mesh[first]) / (mesh[last] - mesh[first])
+        breaks[-1] = 1.0
+        pieces.append(BezierPath(path.control[:, first * d:last * d + 1], d, read_only(breaks)))
+    return pieces
+
+
 @cache
 def halving(degree: int) -> tuple[np.ndarray, np.ndarray]:
     """Matrices (d + 1, d + 1) from a Bezier curve's control points to its two halves' (de

@@ -30,7 +30,7 @@ def plan(problem: Problem) -> Result:
     if problem.timing is not None:
         from .timing import retime_for, time_path
 
-        timing = time_path(problem, planned.path)
+        timing = time_path(problem, planned.path, planned.stops)
         trajectory = timing.trajectory
         durations = {name: retime_for(problem, path).duration_s for name, path in comparison.paths.items()}
         comparison = comparison.with_durations({**durations, "collocation": trajectory.duration_s})

@@ -11,6 +11,7 @@ from .collocation import build_nlp
 from .guesses import at_constant_speed, point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
 from .measures import limit_violation, path_measures
+from .passages import axis_crossing, plan_through
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .refinement import Mesh, refine
@@ -39,11 +40,33 @@ SAME_COARSE = 1e-4
 
 def plan_path(problem: Problem) -> PathPlan:
     """The geodesic of ``problem`` by collocation: a PathPlan with status "solved" or "failed"
-    (never an exception for numerical failure). Compares nothing and retimes nothing."""
-    robot, kin = problem.robot, kinematics(problem.robot)
+    (never an exception for numerical failure). Compares nothing and retimes nothing.
+
+    Where the arc-length problem's straight line crosses the axis of its first moving joint, the
+    passage turning in place there (geoplan.passages) is planned first; the other starts are
+    tried only if it does not reach the line's length."""
     nlp = build_nlp(*nlp_structure(problem))
+    crossing = axis_crossing(problem, nlp.columns)
+    through = None
+    if crossing is not None:
+        through = plan_through(problem, crossing, lambda half, line: _plan_on(half, nlp, {"straight_line_ik": line}))
+        slack = max(BOUND_SLACK, 4 * problem.tolerance) if problem.refine else BOUND_SLACK
+        if through is not None and through.path_length_m <= through.straight_line_m * (1 + slack):
+            return through
+    regular = _plan_on(problem, nlp)
+    if through is None:
+        return regular
+    starts = through.starts + regular.starts
+    if not regular.solved or through.path_length_m < regular.path_length_m:
+        return replace(through, starts=starts)
+    return replace(regular, starts=starts)
+
+
+def _plan_on(problem: Problem, nlp, guesses: dict | None = None) -> PathPlan:
+    """:func:`plan_path` on ``nlp`` from ``guesses`` (paths by name; None: initial_guesses)."""
+    robot, kin = problem.robot, kinematics(problem.robot)
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
-    guesses = initial_guesses(p, nlp)
+    guesses = initial_guesses(p, nlp) if guesses is None else guesses
     bound = getattr(p.metric, "energy_lower_bound", None)
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]

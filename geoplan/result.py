@@ -87,10 +87,16 @@ class PathPlan:
     degree: int
     clearance: Clearance | None = None  # with obstacles
     mesh: object = None               # refinement.Mesh: the final mesh and its error estimate
+    passages: tuple = ()              # passages.Passage: where the path turns in place on an axis
 
     @property
     def solved(self) -> bool:
         return self.status == "solved"
+
+    @property
+    def stops(self) -> tuple[float, ...]:
+        """The path parameters where the path is at rest: both ends of every turn in place."""
+        return tuple(s for passage in self.passages for s in passage.s)
 
     @property
     def solve_time_s(self) -> float:
@@ -284,6 +290,7 @@ class Result:
         }
         if plan.mesh is not None:
             out["mesh"] = vars(plan.mesh).copy()
+        out["passages"] = [passage.summary() for passage in plan.passages]
         for key, target in (("start_target_m", p.start_position), ("goal_target_m", p.goal_position)):
             if target is not None:
                 out[key] = target.tolist()

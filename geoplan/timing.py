@@ -51,17 +51,22 @@ MAX_ROWS = 1_000_000    # trajectory samples at most (2.8 h at 10 ms): longer is
 
 
 def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
-           tolerance: float = SPLINE_TOLERANCE) -> Trajectory:
+           tolerance: float = SPLINE_TOLERANCE, stops=()) -> Trajectory:
     """Time-optimal trajectory along ``path`` (callable q(s), s in [0, 1]) under ``limits``,
     within ``tolerance`` [rad] of the path (see path_spline).
 
     ``torques(q, qd, qdd) -> tau``, all (m, n) arrays [rad, rad/s, rad/s^2 -> N m], is the inverse
     dynamics, needed when ``limits.torque`` is given (for instance ``dynamics(robot).torques``).
+    ``stops``: breakpoints of a BezierPath's mesh where q' jumps (where the path turns in place on
+    an axis): no finite acceleration turns q' there, so the trajectory comes to rest at each, and
+    the pieces between are timed one by one, rest to rest.
     Never raises for an infeasible problem: the Trajectory's status is "failed" with the reason.
     """
     if limits.torque is not None and torques is None:
         raise ValueError("retime: torque limits need the inverse dynamics, torques(q, qd, qdd) -> tau "
                          "(for instance geoplan.dynamics.dynamics(robot).torques)")
+    if len(stops):
+        return _rest_to_rest(path, limits, sample_period, torques, tolerance, stops)
     clock = time.perf_counter()
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
     waypoints = path(s)
@@ -124,6 +129,64 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         spline=spline,
         knots=knots,
     )
+
+
+def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance: float,
+                  stops) -> Trajectory:
+    """:func:`retime` of ``path`` at rest at ``stops``: its sections timed one after another."""
+    from dataclasses import replace
+
+    from .path import sections
+
+    parts = [retime(section, limits, sample_period, torques, tolerance) for section in sections(path, stops)]
+    spent = sum(part.retime_time_s for part in parts)
+    failed = next((part for part in parts if not part.solved), None)
+    if failed is not None:
+        return replace(failed, retime_time_s=spent)
+    offsets = np.concatenate([[0.0], np.cumsum([part.duration_s for part in parts])])
+    ends = np.concatenate([[0.0], np.asarray(stops, float), [1.0]])
+    duration = float(offsets[-1])
+    times = np.append(np.arange(0.0, duration, sample_period), duration)
+    if len(times) > 1 and duration - times[-2] < 1e-9:
+        times = np.delete(times, -2)
+    evaluate = Sequence([part.evaluate for part in parts], offsets, scaled=False)
+    notes = sorted({note for part in parts for note in part.message.split("; ")[1:]})
+    ratio = (lambda name: None if getattr(parts[0], name) is None
+             else max(getattr(part, name) for part in parts))
+    return Trajectory(
+        "solved", "; ".join([f"TOPP-RA: time-optimal under the limits, at rest at s = "
+                             + ", ".join(f"{stop:.4f}" for stop in stops)] + notes),
+        duration, times, evaluate(times), evaluate(times, 1), evaluate(times, 2),
+        ratio("max_velocity_ratio"), ratio("max_acceleration_ratio"), ratio("max_torque_ratio"),
+        path_deviation_rad=max(part.path_deviation_rad for part in parts), path_tolerance_rad=tolerance,
+        retime_time_s=spent, evaluate=evaluate, limits=limits,
+        spline=Sequence([part.spline for part in parts], ends, scaled=True),
+        knots=np.unique(np.concatenate([a + (b - a) * part.knots for a, b, part in zip(ends, ends[1:], parts)])))
+
+
+class Sequence:
+    """Functions f_k(x, order) of consecutive ranges [ends[k], ends[k + 1]] as one: each called
+    at x - ends[k], or (``scaled``) at (x - ends[k]) / (ends[k + 1] - ends[k]), which divides
+    the order-th derivative by that width^order."""
+
+    def __init__(self, parts: list, ends: np.ndarray, scaled: bool):
+        self.parts, self.ends, self.scaled = parts, np.asarray(ends, float), scaled
+
+    def __call__(self, x, order: int = 0) -> np.ndarray:
+        x = np.clip(np.atleast_1d(np.asarray(x, dtype=float)), self.ends[0], self.ends[-1])
+        k = np.clip(np.searchsorted(self.ends, x, side="right") - 1, 0, len(self.parts) - 1)
+        out = None
+        for i, part in enumerate(self.parts):
+            rows = np.flatnonzero(k == i)
+            if not len(rows):
+                continue
+            width = self.ends[i + 1] - self.ends[i]
+            local = (x[rows] - self.ends[i]) / width if self.scaled else x[rows] - self.ends[i]
+            values = np.asarray(part(local, order)) / (width**order if self.scaled else 1.0)
+            if out is None:
+                out = np.empty((len(x), values.shape[1]))
+            out[rows] = values
+        return out
 
 
 def _still(q: np.ndarray, limits: Limits, tolerance: float, clock: float) -> Trajectory:
@@ -310,19 +373,19 @@ def _torque_constraint(torques, limit: np.ndarray):
     return VectorisedTorqueConstraint(None, np.column_stack([-limit, limit]), np.zeros(len(limit)))
 
 
-def time_path(problem, path):
-    """The timing stage: ``path`` retimed under the problem's ``timing`` section, as a
-    result.Timing with the checks of the spline the trajectory follows (joint limits, and
-    clearance with obstacles) when it is solved."""
+def time_path(problem, path, stops=()):
+    """The timing stage: ``path`` retimed under the problem's ``timing`` section (at rest at
+    ``stops``, see :func:`retime`), as a result.Timing with the checks of the spline the
+    trajectory follows (joint limits, and clearance with obstacles) when it is solved."""
     from .result import Timing
 
-    trajectory = retime_for(problem, path)
+    trajectory = retime_for(problem, path, stops)
     if not trajectory.solved:
         return Timing(trajectory)
     return Timing(trajectory, *trajectory_checks(problem, trajectory))
 
 
-def retime_for(problem, path) -> Trajectory:
+def retime_for(problem, path, stops=()) -> Trajectory:
     """:func:`retime` of ``path`` under the problem's ``timing`` section (torques by the robot's dynamics)."""
     settings = problem.timing
     if settings.torque:
@@ -330,7 +393,7 @@ def retime_for(problem, path) -> Trajectory:
         torques = dynamics(problem.robot).torques
     else:
         torques = None
-    return retime(path, settings.limits, settings.sample_period, torques, settings.path_tolerance)
+    return retime(path, settings.limits, settings.sample_period, torques, settings.path_tolerance, stops)
 
 
 def trajectory_checks(problem, trajectory: Trajectory) -> tuple[float, float | None]:
