@@ -306,7 +306,10 @@ def problem_report(folder: Path) -> Path:
     methods = summary.get("methods", {})
     facts = [f"- sqrt(energy) {_fmt(summary['sqrt_energy'], 7)}: the path's length in the "
              f"`{summary['metric']}` metric{METRIC_UNITS.get(summary['metric'], '')}, which it equals "
-             "when the path runs at constant speed in the metric (as a minimiser of the energy does)",
+             + ("when the path runs at constant speed in the metric (as a minimiser of the energy does)"
+                if not summary.get("passages") else
+                "when the path runs at constant speed in the metric; it exceeds it here, as the tool "
+                "rests while the path turns in place"),
              f"- largest joint-limit violation on a dense resample: "
              f"{_fmt(summary['max_limit_violation_rad'], 3, ' rad')}"]
     mesh = summary.get("mesh")
@@ -315,6 +318,11 @@ def problem_report(folder: Path) -> Path:
                      f"(from {summary['collocation']['intervals']}); estimated relative error of the "
                      f"length {mesh['error_estimate']:.1e}, "
                      + ("within" if mesh["tolerance_met"] else "**not within**") + " the tolerance")
+    for passage in summary.get("passages", []):
+        facts.append(f"- turns in place: joint {passage['joint']} by {passage['turn_rad']:.4f} rad at "
+                     f"({', '.join(f'{x:.4f}' for x in passage['point_m'])}) m on its axis, where the "
+                     f"metric is singular, for s from {passage['s'][0]:.3f} to {passage['s'][1]:.3f} (the "
+                     "trajectory comes to rest at both ends of the turn)")
     if "collocation" in methods:
         facts.append(f"- geodesic-equation residual of the collocation path: "
                      f"{_fmt(methods['collocation']['geodesic_residual'], 3)} (0 for a free geodesic; "

@@ -60,18 +60,18 @@ def test_limit_example_really_breaks_a_limit():
     assert (oracle.LOWER[1] - q[:, 1]).max() > 0.3
 
 
-def test_the_through_axis_line_leaves_joint_2s_limits():
-    """youbot_through_axis's straight line (closed-form IK on the start's branch) needs joint 2
+def test_the_axis_out_of_reach_line_leaves_joint_2s_limits():
+    """youbot_axis_out_of_reach's straight line (closed-form IK on the start's branch) needs joint 2
     below its lower limit near the axis (-2.0 rad at s = 0.5; limit -1.13), so no plan can be the
     line: the committed plan rides that limit (to 1e-9 rad) and is longer than the line."""
     import json
 
-    problem = geoplan.load_problem(ROOT / "problems" / "youbot_through_axis.yaml")
+    problem = geoplan.load_problem(ROOT / "problems" / "youbot_axis_out_of_reach.yaml")
     line = oracle.line_ik(problem.start, problem.goal, np.linspace(0, 1, 201))
     assert line[:, 1].min() < -1.9 < YOUBOT.lower[1] and abs(line[100, 1] + 2.0) < 0.01
-    rows = np.genfromtxt(ROOT / "results" / "youbot_through_axis" / "path.csv", delimiter=",", names=True)
+    rows = np.genfromtxt(ROOT / "results" / "youbot_axis_out_of_reach" / "path.csv", delimiter=",", names=True)
     assert abs(rows["q2"].min() - YOUBOT.lower[1]) <= 1e-9
-    summary = json.loads((ROOT / "results" / "youbot_through_axis" / "summary.json").read_text())
+    summary = json.loads((ROOT / "results" / "youbot_axis_out_of_reach" / "summary.json").read_text())
     assert summary["length_ratio"] > 1.1
 
 
