@@ -49,6 +49,12 @@ def main() -> None:
     nlp = build_nlp(*nlp_structure(fixed))
     estimate = median_time(lambda: interval_errors(nlp, result.path, fixed.start, fixed.goal, 1e-10), REPEATS)
     rows.append(("the error estimate of the paper example's 50-interval path", f"{1e3 * estimate:.1f} ms"))
+    axis = geoplan.load_problem(ROOT / "problems" / "youbot_through_axis.yaml")
+    geoplan.plan(axis)
+    rows.append(("plan_path() of youbot_through_axis (the line's halves and the turn in place)",
+                 f"{1e3 * median_time(lambda: geoplan.plan_path(axis), REPEATS):.1f} ms"))
+    rows.append(("plan() of youbot_through_axis (with shooting, and torque retiming rest to rest)",
+                 f"{1e3 * median_time(lambda: geoplan.plan(axis), REPEATS):.1f} ms"))
 
     totals = {}
     for refine in (True, False):

@@ -37,6 +37,7 @@ def clearance_functions(robot: Robot, active: tuple[int, ...], n_obstacles: int,
     return (*functions, entries)
 
 
+@cache
 def end_functions(robot: Robot, active: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
     """Tool position p(q_a, q_rest) [m] and the Hessian of lam^T p in q_a, for Cartesian ends."""
     from ..kinematics import tool_pose
