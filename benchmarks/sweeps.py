@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import geoplan  # noqa: E402
-from run import write_section  # noqa: E402
+from run import median_time, write_section  # noqa: E402
 
 PAPER = ROOT / "problems" / "youbot_paper.yaml"
 OBSTACLE = ROOT / "problems" / "youbot_obstacle.yaml"
@@ -53,15 +53,6 @@ def wall(args: list[str], env: dict | None = None) -> float:
     subprocess.run([sys.executable, "-m", "geoplan.cli", *args], capture_output=True, cwd=ROOT,
                    env=dict(os.environ, **(env or {})))
     return time.perf_counter() - clock
-
-
-def median_of(fn, repeats: int) -> float:
-    values = []
-    for _ in range(repeats):
-        clock = time.perf_counter()
-        fn()
-        values.append(time.perf_counter() - clock)
-    return statistics.median(values)
 
 
 def main() -> None:
@@ -95,13 +86,13 @@ def main() -> None:
     paper = geoplan.load_problem(PAPER)
     geoplan.plan(paper)
     row("geoplan.plan() of the paper example (collocation, shooting, torque retiming)",
-        1e3 * median_of(lambda: geoplan.plan(paper), repeats), "ms", 20)
+        1e3 * median_time(lambda: geoplan.plan(paper), repeats), "ms", 20)
     doc = yaml.safe_load(PAPER.read_text())
     doc.pop("timing")
     bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
     geoplan.plan(bare)
     row("geoplan.plan() of the paper example with compare [] and no timing",
-        1e3 * median_of(lambda: geoplan.plan(bare), repeats), "ms", 5)
+        1e3 * median_time(lambda: geoplan.plan(bare), repeats), "ms", 5)
     row("warm-cache geoplan run problems/youbot_paper.yaml, a fresh process (median of 5)",
         statistics.median(wall(["run", str(PAPER), "--out", str(work / "warm")]) for _ in range(5)), "s", 0.5)
 
@@ -127,12 +118,12 @@ def obstacle_rows(row, work: Path) -> None:
     guess = initial_guesses(p, nlp)["straight_line_ik"]
     solve_clear(nlp, p, guess, p.regularization, None)
     row("one obstacle start (youbot_obstacle at 50 intervals, from the straight line's IK; median of 5)",
-        1e3 * median_of(lambda: solve_clear(nlp, p, guess, p.regularization, None), 5), "ms", 50)
+        1e3 * median_time(lambda: solve_clear(nlp, p, guess, p.regularization, None), 5), "ms", 50)
     multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
                                       file=str(OBSTACLE))
     geoplan.plan_path(multi)
     row("youbot_obstacle with multistart on (plan_path; median of 3)",
-        median_of(lambda: geoplan.plan_path(multi), 3), "s", 1)
+        median_time(lambda: geoplan.plan_path(multi), 3), "s", 1)
 
 
 def first_run_rows(row, work: Path, quick: bool) -> None:
