@@ -26,8 +26,8 @@ import numpy as np
 from .guesses import line_ik, point_ik
 from .kinematics import joint_frames, kinematics
 from .metrics import ArcLength
-from .path import BezierPath, joined, linear_piece
-from .refinement import Mesh, refine
+from .path import BezierPath, joined, joint_linear
+from .refinement import Mesh
 
 END_MARGIN = 1e-3   # the crossing is this far (a share of the line) from both ends at least
 IN_PLACE = 1e-9     # [m] the turn keeps the tool this close to the axis point, or it is no passage
@@ -122,7 +122,7 @@ def plan_through(problem, crossing: Crossing, plan_half):
     widths = list((1 - share) * lengths / lengths.sum())
     passages = ()
     if turned:
-        pieces.insert(1, linear_piece(before, after, problem.degree))
+        pieces.insert(1, joint_linear(before, after, problem.degree))
         widths.insert(1, share)
         passages = (Passage(crossing.joint + 1, tuple(float(x) for x in crossing.point),
                             (float(widths[0]), float(widths[0] + share)), float(turn[crossing.joint]),

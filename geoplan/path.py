@@ -105,14 +105,6 @@ def joined(pieces: list[BezierPath], widths) -> BezierPath:
     return BezierPath(np.hstack(control), degree, read_only(np.concatenate(breaks)))
 
 
-def linear_piece(start: np.ndarray, goal: np.ndarray, degree: int) -> BezierPath:
-    """The joint-space straight line from start to goal as one Bezier interval of ``degree``
-    (evenly spaced control points)."""
-    weights = np.linspace(0.0, 1.0, degree + 1)[None, :]
-    start, goal = np.asarray(start, float)[:, None], np.asarray(goal, float)[:, None]
-    return BezierPath(start + weights * (goal - start), degree)
-
-
 def sections(path: BezierPath, stops) -> list[BezierPath]:
     """``path`` cut at ``stops`` (breakpoints of its mesh): the pieces between, each a
     BezierPath on [0, 1] of its own."""
@@ -194,6 +186,9 @@ def _to_control(degree: int) -> np.ndarray:
     return np.linalg.inv(bernstein(degree, np.linspace(0, 1, degree + 1)))
 
 
-def joint_linear(start: np.ndarray, goal: np.ndarray) -> BezierPath:
-    """The joint-space straight line from start to goal: the paper's traditional baseline."""
-    return BezierPath(np.stack([np.asarray(start, float), np.asarray(goal, float)], axis=1), 1)
+def joint_linear(start: np.ndarray, goal: np.ndarray, degree: int = 1) -> BezierPath:
+    """The joint-space straight line from start to goal, one Bezier interval of ``degree``
+    (evenly spaced control points): the paper's traditional baseline."""
+    weights = np.linspace(0.0, 1.0, degree + 1)[None, :]
+    start, goal = np.asarray(start, float)[:, None], np.asarray(goal, float)[:, None]
+    return BezierPath((1 - weights) * start + weights * goal, degree)  # both ends exact

@@ -12,7 +12,7 @@ import geoplan
 import oracle
 from conftest import ROOT
 from geoplan.kinematics import kinematics
-from geoplan.path import BezierPath, joined, linear_piece, sections
+from geoplan.path import BezierPath, joined, joint_linear, sections
 
 SHIPPED = ["youbot_through_axis", "youbot_through_axis_descending"]
 
@@ -128,7 +128,7 @@ def test_sections_undo_joined():
     first = BezierPath(rng.normal(size=(5, 3 * 4 + 1)), 3)
     last = BezierPath(np.hstack([first.control[:, -1:], rng.normal(size=(5, 3 * 2))]), 3,
                       np.array([0.0, 0.3, 1.0]))
-    turn = linear_piece(last.control[:, 0], rng.normal(size=5), 3)
+    turn = joint_linear(last.control[:, 0], rng.normal(size=5), 3)
     last = BezierPath(np.hstack([turn.control[:, -1:], last.control[:, 1:]]), 3, last.breaks)
     path = joined([first, turn, last], [0.5, 0.2, 0.3])
     assert np.allclose(path(np.array([0.5, 0.7])), np.stack([first(1.0)[0], last(0.0)[0]]), atol=1e-15)
