@@ -63,15 +63,13 @@ class Crossing:
     after: np.ndarray             # (n,) leaving it, continued back from the goal [rad]
 
 
-def axis_crossing(problem, columns: int) -> Crossing | None:
+def axis_crossing(problem, nlp) -> Crossing | None:
     """The crossing of the arc-length problem's straight line with the axis of its first active
-    joint, where the line's inverse kinematics reaches that axis from both ends (``columns``
-    samples each) and the turn between them keeps the tool in place; None where there is none
-    (other metrics, obstacles, Cartesian ends, moving inactive joints, or no such crossing)."""
+    joint, where the line's inverse kinematics reaches that axis from both ends (on ``nlp``'s
+    columns) and the turn between them keeps the tool in place; None where there is none (other
+    metrics, obstacles, Cartesian ends, moving inactive joints, or no such crossing)."""
     p = problem
-    if (not isinstance(p.metric, ArcLength) or p.obstacles is not None
-            or p.start_position is not None or p.goal_position is not None
-            or np.any((p.start != p.goal)[_inactive(p)])):
+    if not isinstance(p.metric, ArcLength) or p.obstacles is not None or any(p.free_ends) or nlp.moving:
         return None
     kin, j = kinematics(p.robot), min(p.active)  # no joint before j moves
     axis, through = _axis(p.robot, p.start, j)
@@ -86,7 +84,7 @@ def axis_crossing(problem, columns: int) -> Crossing | None:
     if not END_MARGIN <= t <= 1 - END_MARGIN or miss**2 > 2 * length**2 * t * (1 - t) * p.tolerance:
         return None
     point = through + ((p0 + t * d - through) @ axis) * axis
-    s = np.linspace(0.0, 1.0, columns)
+    s = np.linspace(0.0, 1.0, nlp.columns)
     before = _onto_axis(kin, p.start, point, p.active, j, s)
     after = _onto_axis(kin, p.goal, point, p.active, j, s)
     if before is None or after is None:
@@ -146,10 +144,6 @@ def plan_through(problem, crossing: Crossing, plan_half):
         starts=(chosen,), straight_line_m=float(np.linalg.norm(p1 - p0)),
         path_length_m=measured.end_effector_length, sqrt_energy=float(np.sqrt(max(measured.energy, 0.0))),
         max_limit_violation_rad=limit_violation(problem.robot, path), mesh=mesh, passages=passages)
-
-
-def _inactive(problem) -> list[int]:
-    return [j for j in range(problem.robot.dof) if j not in problem.active]
 
 
 def _axis(robot, q: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray]:

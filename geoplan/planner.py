@@ -46,12 +46,11 @@ def plan_path(problem: Problem) -> PathPlan:
     passage turning in place there (geoplan.passages) is planned first; the other starts are
     tried only if it does not reach the line's length."""
     nlp = build_nlp(*nlp_structure(problem))
-    crossing = axis_crossing(problem, nlp.columns)
+    crossing = axis_crossing(problem, nlp)
     through = None
     if crossing is not None:
         through = plan_through(problem, crossing, lambda half, line: _plan_on(half, nlp, {"straight_line_ik": line}))
-        slack = max(BOUND_SLACK, 4 * problem.tolerance) if problem.refine else BOUND_SLACK
-        if through is not None and through.path_length_m <= through.straight_line_m * (1 + slack):
+        if through is not None and through.path_length_m <= through.straight_line_m * (1 + _bound_slack(problem)):
             return through
     regular = _plan_on(problem, nlp)
     if through is None:
@@ -198,10 +197,15 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, .
                                      p.tolerance, p.max_intervals)
             rounds[-1] = mesh.refinements
             measures[-1] = path_measures(kin, p.metric, p.active, paths[-1])
-        slack = max(BOUND_SLACK, 4 * p.tolerance) if p.refine and p.obstacles is None else BOUND_SLACK
-        if solution.success and bound is not None and measures[-1].energy <= bound * (1 + slack):
+        if solution.success and bound is not None and measures[-1].energy <= bound * (1 + _bound_slack(p)):
             break  # the lower bound is reached: no other start can do better
     return starts, paths, margins, measures, rounds
+
+
+def _bound_slack(p: Problem) -> float:
+    """The relative slack on the lower bound that counts as reaching it: BOUND_SLACK, or, where
+    the mesh is refined (no obstacles), 4 collocation.tolerance when larger (see NEAR_BOUND)."""
+    return max(BOUND_SLACK, 4 * p.tolerance) if p.refine and p.obstacles is None else BOUND_SLACK
 
 
 def _refine_start(p: Problem, nlp, coarse: BezierPath) -> BezierPath:
