@@ -104,9 +104,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         if not _room(grid, over):
             break  # as fine as allowed: the message says by how much the limits are exceeded
         grid = _quartered(grid, over)  # the limits hold at the gridpoints only
-    times = np.append(np.arange(0.0, duration, sample_period), duration)
-    if len(times) > 1 and duration - times[-2] < 1e-9:
-        times = np.delete(times, -2)
+    times = sample_times(duration, sample_period)
     return Trajectory(
         status="solved",
         message="TOPP-RA: time-optimal under the limits" + (
@@ -146,15 +144,13 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
     offsets = np.concatenate([[0.0], np.cumsum([part.duration_s for part in parts])])
     ends = np.concatenate([[0.0], np.asarray(stops, float), [1.0]])
     duration = float(offsets[-1])
-    times = np.append(np.arange(0.0, duration, sample_period), duration)
-    if len(times) > 1 and duration - times[-2] < 1e-9:
-        times = np.delete(times, -2)
+    times = sample_times(duration, sample_period)
     evaluate = Sequence([part.evaluate for part in parts], offsets, scaled=False)
     notes = sorted({note for part in parts for note in part.message.split("; ")[1:]})
     ratio = (lambda name: None if getattr(parts[0], name) is None
              else max(getattr(part, name) for part in parts))
     return Trajectory(
-        "solved", "; ".join([f"TOPP-RA: time-optimal under the limits, at rest at s = "
+        "solved", "; ".join(["TOPP-RA: time-optimal under the limits, at rest at s = "
                              + ", ".join(f"{stop:.4f}" for stop in stops)] + notes),
         duration, times, evaluate(times), evaluate(times, 1), evaluate(times, 2),
         ratio("max_velocity_ratio"), ratio("max_acceleration_ratio"), ratio("max_torque_ratio"),
@@ -187,6 +183,15 @@ class Sequence:
                 out = np.empty((len(x), values.shape[1]))
             out[rows] = values
         return out
+
+
+def sample_times(duration: float, sample_period: float) -> np.ndarray:
+    """The rows of trajectory.csv: every sample period [s], and the last one at the duration
+    (a sample within 1e-9 s before it dropped)."""
+    times = np.append(np.arange(0.0, duration, sample_period), duration)
+    if len(times) > 1 and duration - times[-2] < 1e-9:
+        times = np.delete(times, -2)
+    return times
 
 
 def _still(q: np.ndarray, limits: Limits, tolerance: float, clock: float) -> Trajectory:
