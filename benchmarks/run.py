@@ -43,9 +43,12 @@ def median_time(fn, repeats: int) -> float:
 
 
 def paper(**changes):
+    """The paper example with ``changes`` to its top-level keys; a key changed to None is left
+    out (``timing=None``: no retiming; in a problem file ``timing:`` alone means the defaults)."""
     import yaml
     data = yaml.safe_load(PAPER.read_text())
     data.update(changes)
+    data = {key: value for key, value in data.items() if value is not None}
     return geoplan.problem_from_dict(data, file=str(PAPER))
 
 

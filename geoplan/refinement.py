@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from functools import cache
 import numpy as np
 
+from .compiled import batch_function
 from .collocation.energy import QUADRATURE_EXTRA, interval_functions
 from .path import BezierPath, gauss_legendre, halving
 
@@ -50,41 +51,39 @@ class Mesh:
     tolerance_met: bool | None = None  # error_estimate <= collocation.tolerance
 
 
-def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray,
-                    eps: float) -> tuple[np.ndarray, float]:
-    """(eta_k (N,): the energy halving each interval would save, the path's discrete energy E_h),
-    in the NLP's regularised metric, for ``path`` on its own mesh (the NLP's robot, metric,
-    active joints and degree are used, not its mesh)."""
+def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, eps: float,
+                    which: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """(eta_k: the energy halving each interval would save, for the intervals ``which`` (None:
+    all (N,)), the path's discrete energy E_h), in the NLP's regularised metric, for ``path`` on
+    its own mesh (the NLP's robot, metric, active joints and degree are used, not its mesh)."""
     robot, active, d = nlp.robot, list(nlp.active), nlp.degree
-    value_of, gradient_of, hessian_of = interval_functions(robot, nlp.metric, nlp.active, d, nlp.moving)
+    value_of, gradient_of, hessian_of = _batched(robot, nlp.metric, nlp.active, d, nlp.moving)
     k, n_int, mesh = len(active), path.intervals, path.mesh
+    which = np.arange(n_int) if which is None else np.asarray(which, dtype=int)
+    count, size, tau = len(which), k * (d + 1), gauss_legendre(d + QUADRATURE_EXTRA)[0]
     blocks = path.control[active][:, np.arange(n_int)[:, None] * d + np.arange(d + 1)]  # (k, N, d + 1)
-    left, right = halving(d)
-    halves = np.stack([blocks @ left.T, blocks @ right.T], axis=2)  # (k, N, 2, d + 1)
-    width = np.repeat(np.diff(mesh) / 2, 2)
-    lower = np.repeat(mesh[:-1], 2) + np.tile([0.0, 0.5], n_int) * np.repeat(np.diff(mesh), 2)
-    tau = gauss_legendre(d + QUADRATURE_EXTRA)[0]
-    args = _arguments(nlp, start, goal, halves.reshape(k, -1, order="C"), lower, width, tau, eps)
-    upper_blocks = np.asarray(_mapped(hessian_of, 2 * n_int)(*args))
-    gradients = np.asarray(_mapped(gradient_of, 2 * n_int)(*args))
-    energy = float(np.sum(np.asarray(_mapped(value_of, n_int)(*_arguments(
-        nlp, start, goal, blocks.reshape(k, -1), mesh[:-1], np.diff(mesh), tau, eps)))))
+    energy = float(np.sum(value_of(*_arguments(nlp, start, goal, blocks, mesh[:-1], np.diff(mesh), tau, eps))[0]))
 
-    size = k * (d + 1)
-    hess = upper_blocks.reshape(size, 2 * n_int, size).transpose(1, 0, 2)  # (2N, size, size)
+    left, right = halving(d)
+    halves = np.stack([blocks[:, which] @ left.T, blocks[:, which] @ right.T], axis=2)  # (k, n, 2, d + 1)
+    width = np.repeat(np.diff(mesh)[which] / 2, 2)
+    lower = np.repeat(mesh[which], 2) + np.tile([0.0, 1.0], count) * width
+    args = _arguments(nlp, start, goal, halves.reshape(k, 2 * count, d + 1), lower, width, tau, eps)
+    # Per half: the gradient and the Hessian's upper triangle in its control points, joint fastest.
+    grad = gradient_of(*args)[0]
+    hess = hessian_of(*args)[0].reshape(2 * count, size, size).transpose(0, 2, 1)
     hess = hess + np.transpose(np.triu(hess, 1), (0, 2, 1))
-    grad = gradients.reshape(k, 2 * n_int, d + 1).transpose(1, 2, 0).reshape(2 * n_int, size)
     full = k * (2 * d + 1)  # both halves' control points, joint fastest
-    h_split = np.zeros((n_int, full, full))
-    g_split = np.zeros((n_int, full))
+    h_split = np.zeros((count, full, full))
+    g_split = np.zeros((count, full))
     h_split[:, :size, :size] += hess[0::2]
     h_split[:, k * d:, k * d:] += hess[1::2]
     g_split[:, :size] += grad[0::2]
     g_split[:, k * d:] += grad[1::2]
     interior = np.arange(k, full - k)
     h_in, g_in = h_split[:, interior][:, :, interior], g_split[:, interior]
-    points = halves.transpose(1, 2, 3, 0)  # (N, 2, d + 1, k)
-    values = np.concatenate([points[:, 0, :], points[:, 1, 1:]], axis=1).reshape(n_int, full)[:, interior]
+    points = halves.transpose(1, 2, 3, 0)  # (n, 2, d + 1, k)
+    values = np.concatenate([points[:, 0, :], points[:, 1, 1:]], axis=1).reshape(count, full)[:, interior]
     lo = np.tile(robot.lower[active], 2 * d + 1)[interior]
     hi = np.tile(robot.upper[active], 2 * d + 1)[interior]
     # A point at a limit that the gradient pushes outward stays where it is.
@@ -166,28 +165,31 @@ def _graded_split(nlp, path: BezierPath, errors: np.ndarray, start, goal, eps: f
         room = max_intervals - path.intervals
         if room <= 0:
             break
-        chosen = candidates[marked(errors[candidates], room)]
+        chosen = candidates[marked(errors, room)]
         path = path.split(chosen)
         halves = chosen + np.arange(len(chosen))  # the first half of each, in the split mesh
         candidates = np.sort(np.concatenate([halves, halves + 1]))
-        if grading < GRADING_PASSES:
-            errors = interval_errors(nlp, path, start, goal, eps)[0]  # nlp: only its robot and metric
+        if grading < GRADING_PASSES:  # nlp: only its robot and metric are used
+            errors = interval_errors(nlp, path, start, goal, eps, which=candidates)[0]
     return path
 
 
-def _arguments(nlp, start, goal, control, lower, width, tau, eps) -> tuple:
-    """The interval functions' inputs for intervals [lower, lower + width] with ``control``
-    (k, intervals (d + 1)): the inactive joints (moving linearly) at their Gauss points."""
-    inactive = list(nlp.inactive)
-    s = (lower[:, None] + width[:, None] * tau[None, :]).ravel()
-    rest = start[inactive, None] + (goal - start)[inactive, None] * s[None, :]
-    count = len(width)
-    args = [control, rest, np.full((1, count), eps), width[None, :]]
-    if nlp.moving:
-        args.append(np.repeat((goal - start)[inactive, None], count, axis=1))
-    return tuple(args)
-
-
 @cache
-def _mapped(function, count: int):
-    return function.map(count)
+def _batched(robot, metric, active: tuple[int, ...], degree: int, moving: bool) -> tuple:
+    """The interval functions' batch calls (see compiled.batch_function)."""
+    return tuple(batch_function(f) for f in interval_functions(robot, metric, active, degree, moving))
+
+
+def _arguments(nlp, start, goal, control, lower, width, tau, eps) -> tuple:
+    """The interval functions' batch inputs (one row per interval, see compiled.batch_function)
+    for intervals [lower, lower + width] with ``control`` (k, intervals, d + 1): the inactive
+    joints (moving linearly) at their Gauss points."""
+    inactive = list(nlp.inactive)
+    s = lower[:, None] + width[:, None] * tau[None, :]  # (intervals, m)
+    rest = start[inactive, None, None] + (goal - start)[inactive, None, None] * s[None]  # (n - k, intervals, m)
+    count = len(width)
+    args = [control.transpose(1, 2, 0).reshape(count, -1), rest.transpose(1, 2, 0).reshape(count, -1),
+            np.array([eps]), width[:, None]]
+    if nlp.moving:
+        args.append((goal - start)[inactive])
+    return tuple(args)
