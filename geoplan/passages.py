@@ -130,8 +130,10 @@ def plan_through(problem, crossing: Crossing, plan_half):
     measured = path_measures(kin, problem.metric, problem.active, path)
     estimates = [m.error_estimate for m in (first.mesh, second.mesh)]
     estimate = None if None in estimates else float(np.dot(estimates, lengths) / lengths.sum())
+    stops = [m.stopped for m in (first.mesh, second.mesh)]
     mesh = Mesh(path.intervals, first.mesh.refinements + second.mesh.refinements, estimate,
-                None if estimate is None else bool(estimate <= problem.tolerance))
+                None if estimate is None else bool(estimate <= problem.tolerance),
+                next((why for why in stops if why != "tolerance"), stops[0]))  # the halves' worse
     chosen = Start("axis_passage", True, f"{first.chosen.status}, {second.chosen.status}",
                    first.chosen.iterations + second.chosen.iterations,
                    first.solve_time_s + second.solve_time_s,

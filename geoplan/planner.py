@@ -89,8 +89,11 @@ def _plan_on(problem: Problem, nlp, guesses: dict | None = None) -> PathPlan:
         margin = polished or margin
     mesh = Mesh(p.intervals, 0, None)  # not estimated: a failed solve, or obstacles
     if converged and p.obstacles is None:
+        # Off the straight line, a path next to a rank loss of the metric approximates a limit
+        # that no mesh resolves (refinement.NEAR_SINGULAR); the line itself is smooth there.
+        on_line = bound is not None and measured.energy <= bound * (1 + NEAR_BOUND)
         path, mesh = refine(nlp, path, p.start, p.goal, final_eps, targets, p.tolerance, p.max_intervals,
-                            solve=p.refine)
+                            solve=p.refine, smooth=on_line)
         if mesh.refinements:
             measured = path_measures(kin, p.metric, p.active, path)
         mesh = replace(mesh, refinements=mesh.refinements + rounds[best])

@@ -18,8 +18,10 @@ Refining splits the intervals that hold half of the estimate (Doerfler marking),
 towards the worst (GRADING_PASSES) and re-solves from the split solution, which is the same path
 (so IPOPT starts at it), until the estimate is within the tolerance, the mesh has
 ``max_intervals``, MAX_ROUNDS re-solves are done or a re-solve stagnates (STAGNATION). Where the
-worst intervals meet a joint limit it is not tried (see _at_limits): the estimate is reported. Meshes with obstacles are left uniform:
-the clearance proofs (geoplan.collision) are written for uniform gaps.
+worst intervals meet a joint limit (see _at_limits) or, off the straight line, come next to a rank
+loss of the metric (see _near_singular) it is not tried: the estimate is reported, and ``Mesh.stopped``
+says why. Meshes with obstacles are left uniform: the clearance proofs (geoplan.collision) are
+written for uniform gaps.
 """
 
 from __future__ import annotations
@@ -39,6 +41,14 @@ MAX_ROUNDS = 12       # re-solves at most
 # the path meets a joint limit (q'' jumps there), and halving converges too slowly to pay.
 STAGNATION = 1 / 4
 GRADING_PASSES = 2    # further halvings of the marked intervals' halves before each re-solve
+# Where the worst intervals come this close to a rank loss of the metric (the r-th eigenvalue of
+# G over the largest, r its rank almost everywhere) and the path is not known to be smooth, the
+# path approximates a limit that is not: a turn in place on the joint-1 axis, a stretched elbow
+# touching the workspace's boundary. Halving gains 1.5-3 a re-solve there. Measured on 200
+# random paper-like problems: of the 73 paths whose worst intervals reach 1e-6 to 1e-4, 66 were
+# refined and 2 met 1e-9 that did not unrefined; from 1e-4 up, 36 of 47 met it.
+NEAR_SINGULAR = 1e-4
+SINGULAR_SAMPLES = 17  # configurations per interval where that is checked
 
 
 @dataclass(frozen=True)
@@ -49,6 +59,10 @@ class Mesh:
     refinements: int                # re-solves on a refined mesh that converged
     error_estimate: float | None    # estimated relative error of the metric length; None: not estimated
     tolerance_met: bool | None = None  # error_estimate <= collocation.tolerance
+    # Why refinement ended: "tolerance", "max_intervals", "max_rounds", "stagnation" (a re-solve
+    # gained less than 1 / STAGNATION), "joint_limit", "singular" (see _at_limits, _near_singular),
+    # "solve_failed", "not_refined" (collocation.refine false); None: not estimated.
+    stopped: str | None = None
 
 
 def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, eps: float,
@@ -118,28 +132,51 @@ def marked(errors: np.ndarray, room: int) -> np.ndarray:
 
 
 def refine(nlp, path: BezierPath, start, goal, eps: float, targets, tolerance: float,
-           max_intervals: int, solve: bool = True) -> tuple[BezierPath, Mesh]:
+           max_intervals: int, solve: bool = True, smooth: bool = True) -> tuple[BezierPath, Mesh]:
     """Refine ``path`` (a solution on ``nlp``'s mesh) until its error estimate is within
     ``tolerance`` or the mesh has ``max_intervals``: (the last converged path, its Mesh).
-    ``solve`` False only estimates."""
+    ``solve`` False only estimates. ``smooth`` False: the path is not known to be smooth next to
+    a rank loss of the metric (see NEAR_SINGULAR)."""
     from .collocation import CollocationNLP
 
     refinements, previous = 0, np.inf
     for _ in range(MAX_ROUNDS + 1):
         errors, energy = interval_errors(nlp, path, start, goal, eps)
         estimate = error_estimate(errors, energy, nlp.degree)
-        if (not solve or estimate <= tolerance or path.intervals >= max_intervals
-                or refinements == MAX_ROUNDS or estimate > STAGNATION * previous
-                or _at_limits(nlp, path, marked(errors, path.intervals))):
+        stopped = _stop(nlp, path, errors, estimate, previous, refinements, solve, tolerance,
+                        max_intervals, smooth)
+        if stopped:
             break
         split = _graded_split(nlp, path, errors, start, goal, eps, max_intervals)
         finer = CollocationNLP(nlp.robot, nlp.metric, nlp.active, split.intervals, nlp.degree,
                                nlp.free_ends, moving=nlp.moving, mesh=tuple(split.mesh.tolist()))
         solution = finer.solve(start, goal, split, eps, targets, refined=True)
         if not solution.success:
+            stopped = "solve_failed"
             break
         nlp, path, refinements, previous = finer, solution.path, refinements + 1, estimate
-    return path, Mesh(path.intervals, refinements, estimate, bool(estimate <= tolerance))
+    return path, Mesh(path.intervals, refinements, estimate, bool(estimate <= tolerance), stopped)
+
+
+def _stop(nlp, path, errors, estimate, previous, refinements, solve, tolerance, max_intervals,
+          smooth) -> str | None:
+    """Why refinement ends here (see Mesh.stopped), or None to go on."""
+    if estimate <= tolerance:
+        return "tolerance"
+    if not solve:
+        return "not_refined"
+    if path.intervals >= max_intervals:
+        return "max_intervals"
+    if refinements == MAX_ROUNDS:
+        return "max_rounds"
+    if estimate > STAGNATION * previous:
+        return "stagnation"
+    worst = marked(errors, path.intervals)
+    if _at_limits(nlp, path, worst):
+        return "joint_limit"
+    if not smooth and _near_singular(nlp, path, worst):
+        return "singular"
+    return None
 
 
 def _at_limits(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
@@ -152,6 +189,20 @@ def _at_limits(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
     points = path.control[active][:, columns]
     lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
     return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
+
+
+def _near_singular(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
+    """Whether ``intervals`` or their neighbours come within NEAR_SINGULAR of a rank loss of G."""
+    from .metrics import metric_batch, structural_rank
+
+    k, rank = len(nlp.active), structural_rank(nlp.robot, nlp.metric, nlp.active)
+    if nlp.moving or rank == 0:
+        return False  # G alone does not tell: the inactive joints' rates count too
+    near = np.unique(np.clip(np.concatenate([intervals - 1, intervals, intervals + 1]), 0, path.intervals - 1))
+    s = (path.mesh[near, None] + np.diff(path.mesh)[near, None] * np.linspace(0.0, 1.0, SINGULAR_SAMPLES)).ravel()
+    g = metric_batch(nlp.robot, nlp.metric, nlp.active)(path(s))[0].reshape(-1, k, k)
+    eigenvalues = np.linalg.eigvalsh(g)[:, ::-1]  # descending
+    return bool(np.min(eigenvalues[:, rank - 1] / eigenvalues[:, 0]) < NEAR_SINGULAR)
 
 
 def _graded_split(nlp, path: BezierPath, errors: np.ndarray, start, goal, eps: float,

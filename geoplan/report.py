@@ -243,6 +243,17 @@ def deviation_figure(summary, path_t, shot, out: Path) -> None:
 METRIC_UNITS = {"arc_length": " (the end-effector's length, m)",
                 "pose": " (m, rotations weighted by rotation_weight m/rad)",
                 "kinetic_energy": " (sqrt(kg) m)", "joint_space": " (rad)"}
+# Why refinement stopped short of the tolerance (summary.json mesh.stopped), as the report says it.
+STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
+           "max_rounds": ": 12 re-solves were done",
+           "stagnation": ": a re-solve cut the estimate by less than 4",
+           "joint_limit": ": its largest part sits where the path meets a joint limit, which halving "
+                          "resolves slowly",
+           "singular": ": its largest part sits next to a rank loss of the metric, where the path "
+                       "approximates a limit that no mesh resolves (turning in place on an axis, or "
+                       "a stretched elbow)",
+           "solve_failed": ": a re-solve on a refined mesh failed",
+           "not_refined": " (collocation.refine is false)"}
 
 
 def _fmt(value, digits=6, unit=""):
@@ -317,7 +328,8 @@ def problem_report(folder: Path) -> Path:
         facts.append(f"- mesh: {mesh['intervals']} intervals after {mesh['refinements']} refinements "
                      f"(from {summary['collocation']['intervals']}); estimated relative error of the "
                      f"length {mesh['error_estimate']:.1e}, "
-                     + ("within" if mesh["tolerance_met"] else "**not within**") + " the tolerance")
+                     + ("within" if mesh["tolerance_met"] else "**not within**") + " the tolerance"
+                     + STOPPED.get(mesh.get("stopped"), ""))
     for passage in summary.get("passages", []):
         facts.append(f"- turns in place: joint {passage['joint']} by {passage['turn_rad']:.4f} rad at "
                      f"({', '.join(f'{x:.4f}' for x in passage['point_m'])}) m on its axis, where the "

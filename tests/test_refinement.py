@@ -111,5 +111,42 @@ def test_refine_false_keeps_the_mesh():
     start, goal = NEAR_ELBOW
     result = planned(start, goal, refine=False)
     assert result.summary()["mesh"] == {"intervals": 50, "refinements": 0, "tolerance_met": False,
-                                        "error_estimate": pytest.approx(result.planned.mesh.error_estimate)}
+                                        "error_estimate": pytest.approx(result.planned.mesh.error_estimate),
+                                        "stopped": "not_refined"}
     assert result.planned.path.breaks is None
+
+
+# Paths off the straight line past a rank loss of G: one passes 0.6 mm from the joint-1 axis (its
+# line leaves joint 2's limits), one flips the elbow (its line's IK ends on the other branch).
+OFF_LINE_SINGULAR = {"axis": ([1.6772, -1.0103, 1.6289, np.pi / 2, 0], [-1.7223, 1.0805, 0.1532, np.pi / 2, 0]),
+                     "elbow": ([-0.9575, -0.5614, 0.7654, np.pi / 2, 0], [0.5429, 1.3217, -2.0384, np.pi / 2, 0])}
+
+
+@pytest.mark.parametrize("case", sorted(OFF_LINE_SINGULAR))
+def test_paths_off_the_line_next_to_a_rank_loss_are_not_refined(case):
+    """Where a path that is not the straight line comes next to a rank loss of the metric, it
+    approximates a limit that turns in place or touches the workspace's boundary: the planner
+    reports the estimate unrefined, with mesh.stopped "singular". The rank loss is checked with
+    eq. 17 (the oracle's G: its smallest eigenvalue below 1e-4 of the largest on the path), and
+    the rule against refining anyway: the first re-solve cuts the estimate by less than 4."""
+    from geoplan.collocation import build_nlp
+    from geoplan.planner import nlp_structure
+    from geoplan.refinement import refine
+
+    start, goal = (np.array(x, dtype=float) for x in OFF_LINE_SINGULAR[case])
+    inside, _, ends = oracle.line_margin(start, goal, samples=201)
+    assert not (inside and ends)  # the line is not feasible: the geodesic leaves it
+    result = planned(start, goal)
+    mesh = result.planned.mesh
+    assert (mesh.stopped, mesh.refinements, mesh.tolerance_met) == ("singular", 0, False)
+    assert result.summary()["mesh"]["stopped"] == "singular"
+    q = result.planned.path(np.linspace(0.0, 1.0, 4001))
+    eigenvalues = np.array([np.linalg.eigvalsh(oracle.metric17(x)) for x in q])
+    assert np.min(eigenvalues[:, 0] / eigenvalues[:, -1]) < 1e-4
+    if case == "axis":
+        assert min(np.hypot(*oracle.position(x)[:2]) for x in q) < 1e-3
+    p = result.problem
+    nlp = build_nlp(*nlp_structure(p))
+    _, forced = refine(nlp, result.planned.path, p.start, p.goal, result.planned.final_regularization,
+                       np.zeros((3, 2)), p.tolerance, p.max_intervals)
+    assert forced.refinements >= 1 and forced.error_estimate > mesh.error_estimate / 4
