@@ -245,22 +245,21 @@ def path_spline(path, waypoints: np.ndarray | None = None,
 class Spline:
     """The C2 cubic spline through (s, q) with not-a-knot ends, called as spline(s, order): what
     toppra's SplineInterpolator computes (scipy's CubicSpline, its derivatives), without
-    importing toppra and the matplotlib it pulls in (0.4 s of a run's start)."""
+    importing toppra and the matplotlib it pulls in (0.4 s of a run's start), or scipy (see
+    geoplan.spline)."""
 
     def __init__(self, s: np.ndarray, q: np.ndarray):
-        from scipy.interpolate import CubicSpline
+        from .spline import CubicSpline
 
         self.ss_waypoints = np.asarray(s)
-        self._orders = [CubicSpline(s, q)]
-        self._orders += [self._orders[0].derivative()]
-        self._orders += [self._orders[1].derivative()]  # as toppra does: the same numbers
+        self._spline = CubicSpline(s, q)
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
-        return self._orders[order](s)
+        return self._spline(s, order)
 
     @property
     def dof(self) -> int:
-        return self._orders[0].c.shape[-1]
+        return self._spline.dof
 
     @property
     def path_interval(self) -> np.ndarray:

@@ -454,3 +454,27 @@ def test_torque_limits_without_the_dynamics_are_a_clear_error():
     path = joint_linear(np.zeros(5), np.full(5, 0.1))
     with pytest.raises(ValueError, match="inverse dynamics"):
         retime(path, limits)
+
+
+@pytest.mark.parametrize("count", [2, 3, 4, 5, 6, 7, 33, 401, 1024, 1025])
+def test_the_spline_is_scipys(count):
+    """geoplan.spline.CubicSpline (not-a-knot, by cyclic reduction) against scipy's CubicSpline
+    on seeded uneven knots (neighbouring widths up to 20 apart; the retimer's grids quarter
+    segments), at the knots, between them and 1 % of the range beyond the ends: values and
+    three derivatives to 1e-13 of their size, the k-th derivative's size at least |q| / h^k
+    (the rounding of data |q| at spacing h: about 50 roundings; with widths 60 apart and
+    extrapolation over 30 end pieces the two differ by 7e-13, rounding amplified alike)."""
+    from scipy.interpolate import CubicSpline as Scipy
+
+    from geoplan.spline import CubicSpline
+
+    rng = np.random.default_rng(count)
+    s = np.cumsum(rng.uniform(0.05, 1.0, count))
+    q = rng.normal(size=(count, 5))
+    ours, theirs = CubicSpline(s, q), Scipy(s, q)
+    margin = 0.01 * (s[-1] - s[0])
+    x = np.concatenate([np.linspace(s[0] - margin, s[-1] + margin, 4001), s])
+    for order in range(4):
+        expected = theirs(x, order)
+        size = max(np.abs(expected).max(), np.abs(q).max() / np.diff(s).min() ** order)
+        assert np.abs(ours(x, order) - expected).max() <= 1e-13 * size
