@@ -19,7 +19,12 @@ from .measures import quadrature_grid, squared_speeds
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
 SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
 STILL_LENGTH = 1e-12      # [m or rad, the metric's unit] a path this short does not move
-CONTINUATION = 5           # every 5th sample is continued from the last, the rest solved at once
+# Every 25th sample is continued from the last, the rest solved at once from the interpolation;
+# where that fails (near a singularity, or the line leaves the limits), every 5th. Measured on
+# 200 line-feasible youBot lines (tests/test_refinement.py): 25 alone lost 14; both found all
+# 200 in 2.2 ms a line where 5 alone took 4.9; the paper example's 1.8 ms instead of 4.3; 200
+# random paper-like lines (most leave the limits) 2.5 ms as before.
+CONTINUATION = (25, 5)
 
 
 def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
@@ -48,16 +53,26 @@ def line_ik(kin: Kinematics, start: np.ndarray, target: np.ndarray, active: tupl
 
     Newton's method on the active joints, continued from the start along every CONTINUATION-th
     sample in turn (least-squares steps, so redundant joints move as little as possible); the
-    samples between are then solved all at once from the interpolated configurations. None
-    when a sample does not converge, leaves the joint limits or comes near a singularity.
+    samples between are then solved all at once from the interpolated configurations. Where
+    that fails with the longer steps it is done again with the shorter. None when a sample does
+    not converge, leaves the joint limits or comes near a singularity.
     """
-    robot = kin.robot
-    step, steps = _newton_step(robot, tuple(active))
     s = np.asarray(s, dtype=float)
     goal = start if goal is None else goal
+    for spacing in CONTINUATION:
+        out = _continued(kin, start, target, tuple(active), s, goal, spacing)
+        if out is not None:
+            return out
+    return None
+
+
+def _continued(kin: Kinematics, start, target, active: tuple[int, ...], s, goal, spacing: int):
+    """:func:`line_ik` continued along every ``spacing``-th sample, or None."""
+    robot = kin.robot
+    step, steps = _newton_step(robot, active)
     p0, p1 = kin.position_many(start[None, :])[0], np.asarray(target, dtype=float)
     inactive = [j for j in range(robot.dof) if j not in active]
-    knots = np.unique(np.append(np.arange(0, len(s), CONTINUATION), len(s) - 1))
+    knots = np.unique(np.append(np.arange(0, len(s), spacing), len(s) - 1))
     q = np.asarray(start, dtype=float).copy()
     previous = q.copy()
     solved = np.empty((len(knots), robot.dof))
