@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+DIRECT = 32  # systems this small are solved as dense matrices (LAPACK's LU): fewer numpy calls
+
 
 class CubicSpline:
     """q(s) for sorted s (m,) and q (m, n), m >= 2; called as spline(s, order) -> (len(s), n),
@@ -23,21 +25,33 @@ class CubicSpline:
         slope = np.diff(q, axis=0) / h
         slopes = _slopes(h[:, 0], slope)
         t = (slopes[:-1] + slopes[1:] - 2 * slope) / h
-        # Per piece, the coefficients of (s - s_i)^3, ^2, ^1, ^0.
+        # Per piece (4, m - 1, n), the coefficients of (s - s_i)^3, ^2, ^1, ^0.
         self.coefficients = np.stack([t / h, (slope - slopes[:-1]) / h - t, slopes[:-1], q[:-1]])
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
         s = np.atleast_1d(np.asarray(s, dtype=float))
         piece = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
         x = (s - self.s[piece])[:, None]
-        c3, c2, c1, c0 = (c[piece] for c in self.coefficients)
+        c3, c2, c1, c0 = self.coefficients.take(piece, axis=1)  # by Horner's rule below
         if order == 0:
-            return ((c3 * x + c2) * x + c1) * x + c0
+            out = c3 * x
+            out += c2
+            out *= x
+            out += c1
+            out *= x
+            out += c0
+            return out
         if order == 1:
-            return (3 * c3 * x + 2 * c2) * x + c1
+            out = 3 * c3 * x
+            out += 2 * c2
+            out *= x
+            out += c1
+            return out
         if order == 2:
-            return 6 * c3 * x + 2 * c2
-        return 6 * c3 + 0 * x
+            out = 6 * c3 * x
+            out += 2 * c2
+            return out
+        return 6 * c3
 
 
 def _slopes(h: np.ndarray, slope: np.ndarray) -> np.ndarray:
@@ -73,10 +87,10 @@ def _slopes(h: np.ndarray, slope: np.ndarray) -> np.ndarray:
 
 def _tridiagonal(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
     """x with a_i x_{i-1} + b_i x_i + c_i x_{i+1} = d_i (a_0 = c_{-1} = 0), diagonally dominant,
-    by cyclic reduction: the odd rows eliminated into the even ones, recursively."""
+    by cyclic reduction: the odd rows eliminated into the even ones, recursively, down to DIRECT."""
     k = len(b)
-    if k == 1:
-        return d / b[:, None]
+    if k <= DIRECT:
+        return np.linalg.solve(np.diag(b) + np.diag(a[1:], -1) + np.diag(c[:-1], 1), d)
     even, odd = slice(0, None, 2), slice(1, None, 2)
     a_o, b_o, c_o, d_o = a[odd], b[odd], c[odd], d[odd]
     e = k - k // 2  # the even rows
