@@ -251,7 +251,7 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
                           "resolves slowly",
            "singular": ": its largest part sits next to a rank loss of the metric, where the path "
                        "approximates a limit that no mesh resolves (turning in place on an axis, or "
-                       "a stretched elbow)",
+                       "a stretched elbow); there the estimate can understate the error",
            "solve_failed": ": a re-solve on a refined mesh failed",
            "not_refined": " (collocation.refine is false)"}
 
