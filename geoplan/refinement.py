@@ -45,8 +45,9 @@ GRADING_PASSES = 2    # further halvings of the marked intervals' halves before 
 # G over the largest, r its rank almost everywhere) and the path is not known to be smooth, the
 # path approximates a limit that is not: a turn in place on the joint-1 axis, a stretched elbow
 # touching the workspace's boundary. Halving gains 1.5-3 a re-solve there. Measured on 200
-# random paper-like problems: of the 73 paths whose worst intervals reach 1e-6 to 1e-4, 66 were
-# refined and 2 met 1e-9 that did not unrefined; from 1e-4 up, 36 of 47 met it.
+# random paper-like problems: of the 142 paths whose worst intervals reach below 1e-4, 82 were
+# refined (planning the 200 took 2.2 times as long) and 6 met 1e-9 only through it; above,
+# 36 of 47 met it.
 NEAR_SINGULAR = 1e-4
 SINGULAR_SAMPLES = 17  # configurations per interval where that is checked
 
