@@ -56,22 +56,33 @@ def main() -> None:
     rows.append(("plan() of youbot_through_axis (with shooting, and torque retiming rest to rest)",
                  f"{1e3 * median_time(lambda: geoplan.plan(axis), REPEATS):.1f} ms"))
 
-    totals = {}
-    for refine in (True, False):
-        times, refined, met = [], 0, 0
+    totals, lengths = {}, {}
+    for refine, passages in ((True, False), (False, False), (True, True)):
+        times, refined, met, lengths[passages, refine], through = [], 0, 0, [], 0
         for start, goal in random_ends(geoplan.YOUBOT, 200, seed=0):
             p = paper(start=start.tolist(), goal=goal.tolist(), compare=[], timing=None, multistart=False,
-                      collocation={"intervals": 50, "refine": refine})
+                      collocation={"intervals": 50, "refine": refine, "passages": passages})
             clock = time.perf_counter()
             planned = geoplan.plan(p).planned
             times.append(time.perf_counter() - clock)
             refined += planned.mesh.refinements > 0
             met += bool(planned.mesh.tolerance_met)
-        totals[refine] = sum(times)
-        rows.append((f"200 random problems, refine {str(refine).lower()}: total; median; refined; "
-                     "estimate within 1e-9",
-                     f"{sum(times):.2f} s; {1e3 * statistics.median(times):.1f} ms; {refined}; {met}"))
-    rows.append(("200 random problems: refine true over refine false", f"{totals[True] / totals[False]:.2f} x"))
+            through += bool(planned.passages)
+            lengths[passages, refine].append(planned.path_length_m)
+        totals[passages, refine] = sum(times)
+        label = "collocation.passages true" if passages else f"refine {str(refine).lower()}"
+        rows.append((f"200 random problems, {label}: total; median; refined; estimate within 1e-9"
+                     + ("; turning in place on the axis" if passages else ""),
+                     f"{sum(times):.2f} s; {1e3 * statistics.median(times):.1f} ms; {refined}; {met}"
+                     + (f"; {through}" if passages else "")))
+    rows.append(("200 random problems: refine true over refine false",
+                 f"{totals[False, True] / totals[False, False]:.2f} x"))
+    gain = 1 - np.array(lengths[True, True]) / np.array(lengths[False, True])
+    shorter = gain[gain > 0]
+    rows.append(("200 random problems: collocation.passages true over false (time); paths shorter; by (min, median, max)",
+                 f"{totals[True, True] / totals[False, True]:.2f} x; {len(shorter)}; "
+                 + ", ".join(f"{x:.1e}" for x in np.percentile(shorter, [0, 50, 100]))
+                 if len(shorter) else "none"))
     lines = [f"## Mesh refinement ({platform.machine()}, {platform.system()}, medians of {REPEATS} "
              "unless said; `python benchmarks/refinement.py`)", "",
              "| measure | value |", "|---|---|"] + [f"| {a} | {b} |" for a, b in rows]

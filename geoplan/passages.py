@@ -14,6 +14,11 @@ A line that misses the axis by delta is planned as a passage through the axis po
 it when that detour, delta^2 / (2 L^2 t (1 - t)) relative (t where along the line), is within
 ``collocation.tolerance``: a path that shortcuts the axis would need joint j to turn by pi
 within delta of it.
+
+With ``collocation.passages`` (:func:`limit_passage`), a plan off the straight line (joint limits
+in the way) that passes next to the axis is replaced by the limit it approximates: both halves
+planned to a point on the axis with joint j free there, the point moved along the axis until the
+halves' unit tangents balance (the first variation of the length) or the arm reaches no further.
 """
 
 from __future__ import annotations
@@ -33,6 +38,14 @@ END_MARGIN = 1e-3   # the crossing is this far (a share of the line) from both e
 IN_PLACE = 1e-9     # [m] the turn keeps the tool this close to the axis point, or it is no passage
 TURN_SAMPLES = 33   # where that is checked along the turn
 STILL = 1e-12       # [rad] a smaller turn is no turn: the line crosses the axis on one branch
+# A path off the line this close to the axis [m] approximates a turn in place there (see
+# refinement.NEAR_SINGULAR) and is tried as a passage, with collocation.passages.
+AXIS_NEAR = 1e-3
+NEAR_SAMPLES = 16   # samples per interval where the path's nearest approach is sought
+Z_STEP = 1e-3       # [m] the first moves of the axis point
+Z_STEPS = 12        # half pairs planned at most in the search along the axis
+BALANCED = 1e-8     # |d length / dz| [1] at which the axis point is the best
+Z_TOLERANCE = 1e-10  # [m] a smaller move of the axis point ends the search
 
 
 @dataclass(frozen=True)
@@ -43,8 +56,8 @@ class Passage:
     point_m: tuple                # (3,) the tool's point on the axis [m]
     s: tuple                      # (begin, end): the path parameters of the turn
     turn_rad: float               # the joint's turn, signed [rad]
-    line_fraction: float          # where along the straight line the axis is crossed, 0 to 1
-    miss_m: float                 # the straight line's distance from the axis [m]
+    line_fraction: float          # where along the straight line it comes closest to the axis (0 to 1 when it crosses)
+    miss_m: float                 # the straight line's distance from the axis there [m]
 
     def summary(self) -> dict:
         return {"joint": self.joint, "point_m": list(self.point_m), "s": list(self.s),
@@ -75,12 +88,10 @@ def axis_crossing(problem, nlp) -> Crossing | None:
     axis, through = _axis(p.robot, p.start, j)
     p0, p1 = kin.position_many(np.stack([p.start, p.goal]))
     length = float(np.linalg.norm(p1 - p0))
-    d, e = p1 - p0, p0 - through
-    d_normal, e_normal = d - (d @ axis) * axis, e - (e @ axis) * axis
-    if not d_normal @ d_normal > 0:
+    t, miss = _closest_approach(p0, p1, axis, through)
+    if t is None:
         return None  # the line runs along the axis
-    t = float(-(e_normal @ d_normal) / (d_normal @ d_normal))
-    miss = float(np.linalg.norm(e_normal + t * d_normal))
+    d = p1 - p0
     if not END_MARGIN <= t <= 1 - END_MARGIN or miss**2 > 2 * length**2 * t * (1 - t) * p.tolerance:
         return None
     point = through + ((p0 + t * d - through) @ axis) * axis
@@ -99,16 +110,179 @@ def axis_crossing(problem, nlp) -> Crossing | None:
 def plan_through(problem, crossing: Crossing, plan_half):
     """The passage's plan (a result.PathPlan): both halves planned by ``plan_half(problem,
     guess)`` -> PathPlan, joined by the turn; None when a half is not solved."""
-    from .measures import limit_violation, path_measures
-    from .result import Start
-
     halves = []
     for start, line in ((problem.start, crossing.before), (problem.goal, crossing.after)):
         plan = plan_half(replace(problem, start=start, goal=line[-1]), BezierPath.from_samples(line, problem.degree))
         if not plan.solved:
             return None
-        halves.append(plan)
-    first, second = halves[0], _reversed(halves[1])
+        halves.append(Half(plan.path, plan.path_length_m, plan.mesh, plan.chosen.status, plan.chosen.iterations,
+                           plan.solve_time_s, plan.chosen.objective, plan.final_regularization))
+    message = (f"IPOPT: {halves[0].status} on both halves of the straight line, from its inverse "
+               f"kinematics; joint {crossing.joint + 1} turns in place on its axis between them")
+    return _joined_plan(problem, halves, crossing, message)
+
+
+def limit_passage(problem, plan, refine_half):
+    """Where ``plan`` (a PathPlan off the straight line) brings the tool within AXIS_NEAR of the
+    first active joint's axis, the limit it approximates: both halves planned to the axis point
+    (the joint left free there, see CollocationNLP.solve's ``loose_goal``), the point moved
+    along the axis to the shortest sum (Z_STEPS secant steps on its derivative, the tangents'
+    balance: see _balance), joined by the turn in place. ``refine_half(nlp, path, start, goal,
+    loose_goal)`` -> (path, Mesh) refines a half. None where it does not apply or is not shorter.
+    """
+    from .collocation import build_nlp
+    from .measures import end_effector_length
+
+    p = problem
+    if (not isinstance(p.metric, ArcLength) or p.obstacles is not None or any(p.free_ends)
+            or not plan.solved or plan.passages):
+        return None
+    kin, j = kinematics(p.robot), min(p.active)
+    axis, through = _axis(p.robot, p.start, j)
+    s = np.linspace(0.0, 1.0, NEAR_SAMPLES * plan.path.intervals + 1)
+    offsets = kin.position_many(plan.path(s)) - through
+    distance = np.linalg.norm(offsets - np.outer(offsets @ axis, axis), axis=1)
+    nearest = int(np.argmin(distance))
+    s_axis = float(s[nearest])
+    if distance[nearest] > AXIS_NEAR or not END_MARGIN <= s_axis <= 1 - END_MARGIN:
+        return None
+    nlp = build_nlp(p.robot, p.metric, p.active, max(p.intervals // 2, 4), p.degree)
+    if nlp.moving:
+        return None
+    others = tuple(a for a in p.active if a != j)
+    seed = plan.path(s_axis)[0]
+    sections = (lambda u: plan.path(np.asarray(u) * s_axis), lambda u: plan.path(1 - np.asarray(u) * (1 - s_axis)))
+    warm = [None, None]
+    spent = np.zeros((2, 2))  # per half: IPOPT iterations and seconds over every axis point tried
+
+    def on_axis(z):
+        """The configuration with the tool on the axis at z [m], or None (outside the limits)."""
+        q = point_ik(kin, seed, through + z * axis, others)
+        inside = np.all(q >= p.robot.lower) and np.all(q <= p.robot.upper)
+        return q if inside and np.linalg.norm(kin.position_many(q[None])[0] - through - z * axis) <= IN_PLACE else None
+
+    def halves(z):
+        """(both halves' paths to the axis point at z, their length [m], its derivative in z), or None."""
+        q_axis = on_axis(z)
+        if q_axis is None:
+            return None
+        out = []
+        for side, end in enumerate((p.start, p.goal)):
+            guess = warm[side] or nlp.resample(sections[side])
+            control = guess.control.copy()
+            control[list(others), -1] = q_axis[list(others)]
+            goal = control[:, -1].copy()
+            solution = nlp.solve(end, goal, BezierPath(control, guess.degree, guess.breaks), p.regularization,
+                                 refined=warm[side] is not None, loose_goal=j)
+            spent[side] += solution.iterations, solution.solve_time_s
+            if not solution.success:
+                return None
+            out.append(solution)
+        for side in (0, 1):
+            warm[side] = out[side].path
+        paths = [solution.path for solution in out]
+        length = sum(end_effector_length(kin, path) for path in paths)
+        return out, length, _balance(kin, paths, axis)
+
+    nearest_z = float(offsets[nearest] @ axis)
+    # The first axis point inside the limits, at or next to the nearest approach's.
+    z = next((z for z in nearest_z + Z_STEP * np.array([0, -0.1, 0.1, -0.3, 0.3, -1, 1])
+              if on_axis(z) is not None), None)
+    if z is None:
+        return None
+    trials, at_end = [], False
+    for _ in range(Z_STEPS):
+        result = halves(z)
+        if result is None:
+            break
+        trials.append((z, *result))
+        z_new = z - np.sign(result[2]) * Z_STEP
+        if len(trials) >= 2 and trials[-1][3] != trials[-2][3]:
+            (za, _, _, ga), (zb, _, _, gb) = trials[-2], trials[-1]
+            z_new = zb - gb * (zb - za) / (gb - ga)
+        if on_axis(z_new) is None:  # beyond the axis points the arm reaches: go to the last of them
+            z_new, at_end = _last_inside(on_axis, z, z_new), True
+        if abs(result[2]) <= BALANCED or abs(z_new - z) <= Z_TOLERANCE:
+            break
+        z = z_new
+    if not trials:
+        return None
+    z, solutions, _, balance = min(trials, key=lambda trial: trial[2])
+    half_plans = []
+    for side, end in enumerate((p.start, p.goal)):
+        solution = solutions[side]
+        path, mesh = refine_half(nlp, solution.path, end, solution.path(1.0)[0], j)
+        half_plans.append(Half(path, end_effector_length(kin, path), mesh, solution.status, int(spent[side, 0]),
+                               float(spent[side, 1]), solution.objective, p.regularization))
+    point = through + z * axis
+    fraction, miss = _closest_approach(*kin.position_many(np.stack([p.start, p.goal])), axis, through)
+    crossing = Crossing(j, point, fraction, miss, half_plans[0].path(1.0)[0], half_plans[1].path(1.0)[0])
+    where = ("where the halves' tangents balance" if abs(balance) <= BALANCED else
+             "the last the arm reaches on it within its limits" if at_end else
+             f"after {len(trials)} moves along it (d length / dz {balance:.1e})")
+    message = (f"IPOPT: {half_plans[0].status} on both halves to joint {j + 1}'s axis, where it turns "
+               f"in place; the axis point {where}")
+    through_plan = _joined_plan(p, half_plans, crossing, message)
+    if not through_plan.path_length_m < plan.path_length_m:
+        return None
+    return replace(through_plan, starts=plan.starts + through_plan.starts)
+
+
+def _closest_approach(p0, p1, axis, through) -> tuple[float | None, float | None]:
+    """(t, distance [m]): where the line p0 + t (p1 - p0) comes closest to the axis (unit
+    direction, a point), unclipped, and how close; (None, None) for a line along the axis."""
+    d, e = p1 - p0, p0 - through
+    d_normal, e_normal = d - (d @ axis) * axis, e - (e @ axis) * axis
+    if not d_normal @ d_normal > 0:
+        return None, None
+    t = float(-(e_normal @ d_normal) / (d_normal @ d_normal))
+    return t, float(np.linalg.norm(e_normal + t * d_normal))
+
+
+def _last_inside(on_axis, inside: float, outside: float) -> float:
+    """The last z [m] from ``inside`` towards ``outside`` where ``on_axis`` finds a configuration,
+    by bisection to Z_TOLERANCE."""
+    while abs(outside - inside) > Z_TOLERANCE:
+        middle = (inside + outside) / 2
+        if on_axis(middle) is None:
+            outside = middle
+        else:
+            inside = middle
+    return inside
+
+
+def _balance(kin, paths: list[BezierPath], axis: np.ndarray) -> float:
+    """d(length)/dz of two halves meeting on the axis at z: the first variation of a length is
+    the unit tangent at its moving end, so the two arrivals' unit tool velocities along the axis,
+    summed (the second half runs from the goal, so its arrival is the passage's departure reversed)."""
+    total = 0.0
+    for path in paths:
+        q, dq = path(1.0)[0], path(1.0, 1)[0]
+        velocity = kin.jacobian_many(q[None])[0] @ dq
+        total += float(velocity @ axis / np.linalg.norm(velocity))
+    return total
+
+
+@dataclass(frozen=True)
+class Half:
+    """One side of a passage, planned from its end of the problem to the axis."""
+
+    path: BezierPath              # from the problem's start or goal to the axis
+    path_length_m: float
+    mesh: Mesh
+    status: str                   # IPOPT's
+    iterations: int
+    solve_time_s: float
+    objective: float
+    final_regularization: float   # eps of the path
+
+
+def _joined_plan(problem, halves: list[Half], crossing: Crossing, message: str):
+    """The PathPlan of the two halves (the second planned from the goal) joined by the turn."""
+    from .measures import limit_violation, path_measures
+    from .result import PathPlan, Start
+
+    first, second = halves[0], replace(halves[1], path=_reversed(halves[1].path))
     before, after = first.path(1.0)[0], second.path(0.0)[0]
     pieces, lengths = [first.path, second.path], np.array([first.path_length_m, second.path_length_m])
     active, turn = list(problem.active), after - before
@@ -128,24 +302,23 @@ def plan_through(problem, crossing: Crossing, plan_half):
     path = joined(pieces, widths)
     kin = kinematics(problem.robot)
     measured = path_measures(kin, problem.metric, problem.active, path)
-    estimates = [m.error_estimate for m in (first.mesh, second.mesh)]
+    estimates = [h.mesh.error_estimate for h in halves]
     estimate = None if None in estimates else float(np.dot(estimates, lengths) / lengths.sum())
-    stops = [m.stopped for m in (first.mesh, second.mesh)]
-    mesh = Mesh(path.intervals, first.mesh.refinements + second.mesh.refinements, estimate,
+    stops = [h.mesh.stopped for h in halves]
+    mesh = Mesh(path.intervals, sum(h.mesh.refinements for h in halves), estimate,
                 None if estimate is None else bool(estimate <= problem.tolerance),
                 next((why for why in stops if why != "tolerance"), stops[0]))  # the halves' worse
-    chosen = Start("axis_passage", True, f"{first.chosen.status}, {second.chosen.status}",
-                   first.chosen.iterations + second.chosen.iterations,
-                   first.solve_time_s + second.solve_time_s,
-                   first.chosen.objective + second.chosen.objective, measured.end_effector_length)
+    chosen = Start("axis_passage", True, f"{first.status}, {second.status}",
+                   sum(h.iterations for h in halves), sum(h.solve_time_s for h in halves),
+                   sum(h.objective for h in halves), measured.end_effector_length)
     p0, p1 = kin.position_many(np.stack([problem.start, problem.goal]))
-    return replace(
-        first, message=f"IPOPT: {first.chosen.status} on both halves of the straight line, from its inverse "
-                       f"kinematics; joint {crossing.joint + 1} turns in place on its axis between them",
-        path=path, start=problem.start, goal=problem.goal, chosen=chosen,
-        starts=(chosen,), straight_line_m=float(np.linalg.norm(p1 - p0)),
+    return PathPlan(
+        status="solved", message=message, path=path, start=problem.start, goal=problem.goal,
+        chosen=chosen, starts=(chosen,), straight_line_m=float(np.linalg.norm(p1 - p0)),
         path_length_m=measured.end_effector_length, sqrt_energy=float(np.sqrt(max(measured.energy, 0.0))),
-        max_limit_violation_rad=limit_violation(problem.robot, path), mesh=mesh, passages=passages)
+        max_limit_violation_rad=limit_violation(problem.robot, path),
+        regularization=problem.regularization, final_regularization=min(h.final_regularization for h in halves),
+        intervals=problem.intervals, degree=problem.degree, mesh=mesh, passages=passages)
 
 
 def _axis(robot, q: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray]:
@@ -174,13 +347,11 @@ def _onto_axis(kin, start: np.ndarray, point: np.ndarray, active, j: int, s: np.
     return np.vstack([out, end])
 
 
-def _reversed(plan):
+def _reversed(path: BezierPath) -> BezierPath:
     """A half planned from the goal to the axis, run the other way."""
-    path = plan.path
-    d = path.degree
     control = path.control[:, ::-1].copy()
     breaks = None if path.breaks is None else (1.0 - path.breaks[::-1]).copy()
-    return replace(plan, path=BezierPath(control, d, breaks), start=plan.goal, goal=plan.start)
+    return BezierPath(control, path.degree, breaks)
 
 
 def _joint_travel(path: BezierPath, active: list[int]) -> float:

@@ -11,7 +11,7 @@ from .collocation import build_nlp
 from .guesses import at_constant_speed, point_ik, straight_line_ik, via_point_guesses
 from .kinematics import kinematics
 from .measures import limit_violation, path_measures
-from .passages import axis_crossing, plan_through
+from .passages import axis_crossing, limit_passage, plan_through
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .refinement import Mesh, refine
@@ -53,6 +53,11 @@ def plan_path(problem: Problem) -> PathPlan:
         if through is not None and through.path_length_m <= through.straight_line_m * (1 + _bound_slack(problem)):
             return through
     regular = _plan_on(problem, nlp)
+    if through is None and problem.passages and regular.solved:
+        through = limit_passage(problem, regular, lambda half_nlp, path, start, goal, loose: refine(
+            half_nlp, path, start, goal, problem.regularization, None, problem.tolerance,
+            problem.max_intervals, solve=problem.refine, smooth=False, loose_goal=loose))
+        return regular if through is None else through
     if through is None:
         return regular
     starts = through.starts + regular.starts

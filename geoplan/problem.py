@@ -66,6 +66,7 @@ class Problem:
     refine: bool = True               # refine the mesh until the error estimate meets tolerance
     tolerance: float = 1e-9           # estimated relative error of the length at which refining stops
     max_intervals: int = 2000         # refining stops at this many intervals
+    passages: bool = False            # try a turn in place where the path passes the singular axis (passages.py)
     regularization: float = 1e-10     # joint-space term eps |q'|^2 added to the metric
     samples: int = 201                # rows of path.csv
     compare: tuple[str, ...] = ("shooting", "joint_linear")  # methods compared with collocation (compare.METHODS)
@@ -136,7 +137,8 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
                        f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
     active = r.joints(data["active"], "active", n)
     collocation = data.get("collocation", {})
-    r.mapping(collocation, "collocation", optional=("intervals", "degree", "refine", "tolerance", "max_intervals"))
+    r.mapping(collocation, "collocation", optional=("intervals", "degree", "refine", "tolerance", "max_intervals",
+                                                            "passages"))
     intervals = r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS)
     output = data.get("output", {})
     r.mapping(output, "output", optional=("samples",))
@@ -161,6 +163,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         intervals=intervals,
         degree=r.integer(collocation.get("degree", 5), "collocation.degree", *DEGREES),
         refine=r.boolean(collocation.get("refine", True), "collocation.refine"),
+        passages=r.boolean(collocation.get("passages", False), "collocation.passages"),
         tolerance=r.number(collocation.get("tolerance", 1e-9), "collocation.tolerance", low=0.0, low_open=True),
         max_intervals=r.integer(collocation.get("max_intervals", max(2000, intervals)), "collocation.max_intervals",
                                 intervals, MAX_INTERVALS),

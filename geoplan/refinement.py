@@ -133,11 +133,12 @@ def marked(errors: np.ndarray, room: int) -> np.ndarray:
 
 
 def refine(nlp, path: BezierPath, start, goal, eps: float, targets, tolerance: float,
-           max_intervals: int, solve: bool = True, smooth: bool = True) -> tuple[BezierPath, Mesh]:
+           max_intervals: int, solve: bool = True, smooth: bool = True,
+           loose_goal: int | None = None) -> tuple[BezierPath, Mesh]:
     """Refine ``path`` (a solution on ``nlp``'s mesh) until its error estimate is within
     ``tolerance`` or the mesh has ``max_intervals``: (the last converged path, its Mesh).
     ``solve`` False only estimates. ``smooth`` False: the path is not known to be smooth next to
-    a rank loss of the metric (see NEAR_SINGULAR)."""
+    a rank loss of the metric (see NEAR_SINGULAR). ``loose_goal``: see CollocationNLP.solve."""
     from .collocation import CollocationNLP
 
     refinements, previous = 0, np.inf
@@ -151,7 +152,7 @@ def refine(nlp, path: BezierPath, start, goal, eps: float, targets, tolerance: f
         split = _graded_split(nlp, path, errors, start, goal, eps, max_intervals)
         finer = CollocationNLP(nlp.robot, nlp.metric, nlp.active, split.intervals, nlp.degree,
                                nlp.free_ends, moving=nlp.moving, mesh=tuple(split.mesh.tolist()))
-        solution = finer.solve(start, goal, split, eps, targets, refined=True)
+        solution = finer.solve(start, goal, split, eps, targets, refined=True, loose_goal=loose_goal)
         if not solution.success:
             stopped = "solve_failed"
             break

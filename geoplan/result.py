@@ -286,7 +286,8 @@ class Result:
             "collocation": {"intervals": plan.intervals, "degree": plan.degree,
                             "regularization": plan.regularization,
                             "final_regularization": plan.final_regularization,
-                            "refine": p.refine, "tolerance": p.tolerance, "max_intervals": p.max_intervals},
+                            "refine": p.refine, "tolerance": p.tolerance, "max_intervals": p.max_intervals,
+                            "passages": p.passages},
         }
         if plan.mesh is not None:
             out["mesh"] = vars(plan.mesh).copy()

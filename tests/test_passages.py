@@ -135,3 +135,51 @@ def test_sections_undo_joined():
     for piece, original in zip(sections(path, [0.5, 0.7]), (first, turn, last)):
         assert np.array_equal(piece.control, original.control)
         assert np.allclose(piece.mesh, original.mesh, atol=1e-14)
+
+
+# Paths off the straight line that pass next to the joint-1 axis: one 0.6 mm from it, turning
+# joint 1 by 3.4 rad there (its line leaves joint 2's limits; tests/test_refinement.py's
+# OFF_LINE_SINGULAR), measured 3.8e-4 shorter as a passage; one whose passage is 1.1e-4 shorter.
+NEAR_AXIS = {"folded": ([1.6772, -1.0103, 1.6289, np.pi / 2, 0], [-1.7223, 1.0805, 0.1532, np.pi / 2, 0]),
+             "balanced": ([0.0195, 0.8139, 1.8925, np.pi / 2, 0], [1.0703, -0.3028, 1.2097, np.pi / 2, 0])}
+
+
+@pytest.mark.parametrize("case", sorted(NEAR_AXIS))
+def test_a_path_past_the_axis_is_shortened_by_turning_in_place_on_it(case):
+    """With collocation.passages, a plan that passes next to the joint-1 axis is replaced by its
+    limit: both halves to a point on the axis, joint 1 turning in place there. Checked with the
+    oracle's forward kinematics (eq. 14): the plan is a path between the same ends within the
+    limits, shorter than the plan without passages; during the turn only joint 1 moves and the
+    tool stays on the axis point; the point is the best on the axis: the unit tangents' axial
+    components balance (the first variation of the length, from finite differences of eq. 14)
+    or it is the last point the arm reaches on the axis, with the elbow folded or a joint at its
+    limit. Without collocation.passages (the default) nothing changes."""
+    start, goal = (np.array(x, dtype=float) for x in NEAR_AXIS[case])
+    plain = geoplan.plan_path(problem(start, goal))
+    assert not plain.passages
+    planned = geoplan.plan_path(problem(start, goal, collocation={"intervals": 50, "passages": True}))
+    (passage,) = planned.passages
+    assert planned.path_length_m < plain.path_length_m * (1 - 5e-5)  # measured: 3.8e-4, 1.1e-4 shorter
+    s = np.linspace(0.0, 1.0, 20001)
+    q = planned.path(s)
+    tool = np.array([oracle.position(x) for x in q])
+    assert np.abs(q[0] - start).max() <= 1e-12 and np.abs(q[-1] - goal).max() <= 1e-12
+    assert np.all(q >= oracle.LOWER - 1e-12) and np.all(q <= oracle.UPPER + 1e-12)
+    assert abs(np.linalg.norm(np.diff(tool, axis=0), axis=1).sum() - planned.path_length_m) <= 1e-7
+    begin, end = passage.s
+    turning = (s >= begin) & (s <= end)
+    assert np.abs(tool[turning] - passage.point_m).max() <= 1e-9 and np.abs(passage.point_m[:2]).max() <= 1e-9
+    assert np.ptp(q[turning][:, 1:], axis=0).max() <= 1e-12 and abs(passage.turn_rad) > 1
+    unit = [None, None]
+    for side, (a, b) in enumerate(((begin - 2e-5, begin - 1e-5), (end + 1e-5, end + 2e-5))):
+        step = oracle.position(planned.path(b)[0]) - oracle.position(planned.path(a)[0])
+        unit[side] = step / np.linalg.norm(step)
+    arrival = planned.path(begin)[0]
+    balanced = abs(unit[0][2] - unit[1][2]) <= 1e-6  # measured 1.3e-9 (secants 1e-5 from the point)
+    folded = abs(np.sin(arrival[2] + oracle.PHI)) <= 1e-3
+    at_limit = np.min(np.minimum(arrival - oracle.LOWER, oracle.UPPER - arrival)[1:3]) <= 1e-8
+    assert ("balance" in planned.message) == (case == "balanced")
+    if case == "balanced":
+        assert balanced, unit
+    else:  # measured: the elbow folded, sin(theta3 + PHI) = -9e-6
+        assert "the last the arm reaches" in planned.message and (folded or at_limit), arrival

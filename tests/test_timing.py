@@ -52,7 +52,7 @@ def between_knots(knots, per_interval=64):
     return (knots[:-1, None] + np.diff(knots)[:, None] * (np.arange(per_interval) + 0.5) / per_interval).ravel()
 
 
-@pytest.mark.parametrize("name", ["youbot_joint_limit", "youbot_several_minima"])
+@pytest.mark.parametrize("name", ["youbot_joint_limit", "youbot_several_minima", "youbot_past_the_axis"])
 def test_limits_hold_where_the_path_turns_sharply(name):
     """Paths riding a joint limit turn sharply in joint space (|q''| up to 1.4e5 rad per unit s^2
     on youbot_several_minima), where TOPP-RA's gridpoints alone let the acceleration reach 2-3

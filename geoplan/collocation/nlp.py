@@ -222,7 +222,7 @@ class CollocationNLP:
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
               regularization: float, targets: np.ndarray | None = None,
               obstacles=None, margin: float = 0.0, exact_guess: bool = False,
-              warm: bool = False, refined: bool = False) -> CollocationSolution:
+              warm: bool = False, refined: bool = False, loose_goal: int | None = None) -> CollocationSolution:
         """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
 
         A free end (see ``free_ends``) ignores the active joints of its configuration and puts
@@ -233,12 +233,16 @@ class CollocationNLP:
         starts at EXACT_GUESS_MU instead of 1e-6 (fewer iterations).
         ``warm``: the guess is the solution of a nearby problem (a larger regularisation), so the
         monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS). ``refined``: the guess
-        is a solution on a coarser mesh, split (see REFINED_OPTIONS).
+        is a solution on a coarser mesh, split (see REFINED_OPTIONS). ``loose_goal``: a joint
+        whose goal value is free within its limits (the others' are the goal's).
         """
         solver = (self._exact_guess_solver if exact_guess else self._refined_solver if refined
                   else self._warm_solver if warm else self.solver)
         a = list(self.active)
         lbx, ubx = self._bounds(start, goal)
+        if loose_goal is not None:
+            row = a.index(loose_goal)
+            lbx[row, -1], ubx[row, -1] = self.robot.lower[loose_goal], self.robot.upper[loose_goal]
         x0 = np.clip(guess.control[a], lbx, ubx)
         ends = 3 * sum(self.free_ends)
         params = self._parameters(start, goal, regularization, targets, obstacles, margin)
