@@ -190,15 +190,15 @@ def limit_passage(problem, plan, refine_half):
               if on_axis(z) is not None), None)
     if z is None:
         return None
-    trials, at_end = [], False
+    trials, at_end = [], False  # at_end: z is the last axis point the arm reaches that way
     for _ in range(Z_STEPS):
         result = halves(z)
         if result is None:
             break
-        trials.append((z, *result))
-        z_new = z - np.sign(result[2]) * Z_STEP
+        trials.append((z, *result, at_end))
+        z_new, at_end = z - np.sign(result[2]) * Z_STEP, False
         if len(trials) >= 2 and trials[-1][3] != trials[-2][3]:
-            (za, _, _, ga), (zb, _, _, gb) = trials[-2], trials[-1]
+            (za, _, _, ga, _), (zb, _, _, gb, _) = trials[-2], trials[-1]
             z_new = zb - gb * (zb - za) / (gb - ga)
         if on_axis(z_new) is None:  # beyond the axis points the arm reaches: go to the last of them
             z_new, at_end = _last_inside(on_axis, z, z_new), True
@@ -207,7 +207,7 @@ def limit_passage(problem, plan, refine_half):
         z = z_new
     if not trials:
         return None
-    z, solutions, _, balance = min(trials, key=lambda trial: trial[2])
+    z, solutions, _, balance, at_end = min(trials, key=lambda trial: trial[2])
     half_plans = []
     for side, end in enumerate((p.start, p.goal)):
         solution = solutions[side]
