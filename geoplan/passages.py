@@ -42,6 +42,7 @@ STILL = 1e-12       # [rad] a smaller turn is no turn: the line crosses the axis
 # refinement.NEAR_SINGULAR) and is tried as a passage, with collocation.passages.
 AXIS_NEAR = 1e-3
 NEAR_SAMPLES = 16   # samples per interval where the path's nearest approach is sought
+ON_LINE = 1e-9      # a plan this close to the straight line's length (relative) is the line
 Z_STEP = 1e-3       # [m] the first moves of the axis point
 Z_STEPS = 12        # half pairs planned at most in the search along the axis
 BALANCED = 1e-8     # |d length / dz| [1] at which the axis point is the best
@@ -134,9 +135,11 @@ def limit_passage(problem, plan, refine_half):
     from .measures import end_effector_length
 
     p = problem
+    inactive = [i for i in range(p.robot.dof) if i not in p.active]
     if (not isinstance(p.metric, ArcLength) or p.obstacles is not None or any(p.free_ends)
-            or not plan.solved or plan.passages):
-        return None
+            or np.any(p.start[inactive] != p.goal[inactive]) or not plan.solved or plan.passages
+            or plan.path_length_m <= plan.straight_line_m * (1 + ON_LINE)):
+        return None  # (a moving inactive joint would move the axis; no path is shorter than the line)
     kin, j = kinematics(p.robot), min(p.active)
     axis, through = _axis(p.robot, p.start, j)
     s = np.linspace(0.0, 1.0, NEAR_SAMPLES * plan.path.intervals + 1)
@@ -147,8 +150,6 @@ def limit_passage(problem, plan, refine_half):
     if distance[nearest] > AXIS_NEAR or not END_MARGIN <= s_axis <= 1 - END_MARGIN:
         return None
     nlp = build_nlp(p.robot, p.metric, p.active, max(p.intervals // 2, 4), p.degree)
-    if nlp.moving:
-        return None
     others = tuple(a for a in p.active if a != j)
     seed = plan.path(s_axis)[0]
     sections = (lambda u: plan.path(np.asarray(u) * s_axis), lambda u: plan.path(1 - np.asarray(u) * (1 - s_axis)))
