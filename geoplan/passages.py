@@ -17,8 +17,9 @@ within delta of it.
 
 With ``collocation.passages`` (:func:`limit_passage`), a plan off the straight line (joint limits
 in the way) that passes next to the axis is replaced by the limit it approximates: both halves
-planned to a point on the axis with joint j free there, the point moved along the axis until the
-halves' unit tangents balance (the first variation of the length) or the arm reaches no further.
+planned to a point on the axis with joint j free there, the point moved along the axis towards
+where the halves' unit tangents balance (the first variation of the length) or the arm reaches
+no further, and the shortest of the points tried kept.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ AXIS_NEAR = 1e-3
 NEAR_SAMPLES = 16   # samples per interval where the path's nearest approach is sought
 ON_LINE = 1e-9      # a plan this close to the straight line's length (relative) is the line
 Z_STEP = 1e-3       # [m] the first moves of the axis point
-Z_STEPS = 12        # half pairs planned at most in the search along the axis
+Z_STEPS = 12        # half pairs planned at most in the search along the axis (see _search)
 BALANCED = 1e-8     # |d length / dz| [1] at which the axis point is the best
 Z_TOLERANCE = 1e-10  # [m] a smaller move of the axis point ends the search
 
@@ -127,8 +128,8 @@ def limit_passage(problem, plan, refine_half):
     """Where ``plan`` (a PathPlan off the straight line) brings the tool within AXIS_NEAR of the
     first active joint's axis, the limit it approximates: both halves planned to the axis point
     (the joint left free there, see CollocationNLP.solve's ``loose_goal``), the point moved
-    along the axis to the shortest sum (Z_STEPS secant steps on its derivative, the tangents'
-    balance: see _balance), joined by the turn in place. ``refine_half(nlp, path, start, goal,
+    along the axis towards the shortest sum (see _search, on its derivative: _balance), joined
+    by the turn in place. ``refine_half(nlp, path, start, goal,
     loose_goal)`` -> (path, Mesh) refines a half. None where it does not apply or is not shorter.
     """
     from .collocation import build_nlp
@@ -191,24 +192,10 @@ def limit_passage(problem, plan, refine_half):
               if on_axis(z) is not None), None)
     if z is None:
         return None
-    trials, at_end = [], False  # at_end: z is the last axis point the arm reaches that way
-    for _ in range(Z_STEPS):
-        result = halves(z)
-        if result is None:
-            break
-        trials.append((z, *result, at_end))
-        z_new, at_end = z - np.sign(result[2]) * Z_STEP, False
-        if len(trials) >= 2 and trials[-1][3] != trials[-2][3]:
-            (za, _, _, ga, _), (zb, _, _, gb, _) = trials[-2], trials[-1]
-            z_new = zb - gb * (zb - za) / (gb - ga)
-        if on_axis(z_new) is None:  # beyond the axis points the arm reaches: go to the last of them
-            z_new, at_end = _last_inside(on_axis, z, z_new), True
-        if abs(result[2]) <= BALANCED or abs(z_new - z) <= Z_TOLERANCE:
-            break
-        z = z_new
-    if not trials:
+    found = _search(halves, on_axis, z)
+    if found is None:
         return None
-    z, solutions, _, balance, at_end = min(trials, key=lambda trial: trial[2])
+    z, (solutions, _, balance), at_end, moves = found
     half_plans = []
     for side, end in enumerate((p.start, p.goal)):
         solution = solutions[side]
@@ -220,7 +207,7 @@ def limit_passage(problem, plan, refine_half):
     crossing = Crossing(j, point, fraction, miss, half_plans[0].path(1.0)[0], half_plans[1].path(1.0)[0])
     where = ("where the halves' tangents balance" if abs(balance) <= BALANCED else
              "the last the arm reaches on it within its limits" if at_end else
-             f"after {len(trials)} moves along it (d length / dz {balance:.1e})")
+             f"the shortest of {moves} tried on it (d length / dz {balance:.1e} there)")
     message = (f"IPOPT: {half_plans[0].status} on both halves to joint {j + 1}'s axis, where it turns "
                f"in place; the axis point {where}")
     through_plan = _joined_plan(p, half_plans, crossing, message)
@@ -238,6 +225,45 @@ def _closest_approach(p0, p1, axis, through) -> tuple[float | None, float | None
         return None, None
     t = float(-(e_normal @ d_normal) / (d_normal @ d_normal))
     return t, float(np.linalg.norm(e_normal + t * d_normal))
+
+
+def _search(halves, on_axis, z: float):
+    """The axis point of the shortest halves, from z [m]: steps downhill in d length / dz,
+    doubling while its sign holds, then the sign change bracketed by false position (Illinois),
+    or the last point the arm reaches when the steps get there first. Of the points tried, the
+    shortest (near a singularity the halves' discretisation blurs d length / dz by about 1e-5):
+    (z, halves(z), whether z is that last point, the pairs planned), or None when the halves at
+    z cannot be planned."""
+    result = halves(z)
+    if result is None:
+        return None
+    step, tried = Z_STEP, [(z, result, False)]
+    ends = {np.sign(result[2]): (z, result[2])}  # the latest point where the balance is < 0, > 0
+    last = np.sign(result[2])
+    while len(tried) < Z_STEPS and abs(result[2]) > BALANCED:
+        if len(ends) == 2:
+            (za, ga), (zb, gb) = ends[-1], ends[1]
+            z_new = (za * gb - zb * ga) / (gb - ga)
+        else:
+            z_new = z - np.sign(result[2]) * step
+            step *= 2
+        end_reached = on_axis(z_new) is None
+        if end_reached:  # beyond the axis points the arm reaches: the last of them
+            z_new = _last_inside(on_axis, z, z_new)
+        if abs(z_new - z) <= Z_TOLERANCE:
+            tried[-1] = (z, result, tried[-1][2] or end_reached)  # z itself may be the last point
+            break
+        trial = halves(z_new)
+        if trial is None:
+            break
+        z, result = z_new, trial
+        tried.append((z, result, end_reached))
+        side = np.sign(result[2])
+        if side == last and -side in ends:  # the same end moved twice: halve the other's weight
+            other = ends[-side]
+            ends[-side] = (other[0], other[1] / 2)
+        ends[side], last = (z, result[2]), side
+    return (*min(tried, key=lambda point: point[1][1]), len(tried))
 
 
 def _last_inside(on_axis, inside: float, outside: float) -> float:
