@@ -44,6 +44,9 @@ STILL = 1e-12       # [rad] a smaller turn is no turn: the line crosses the axis
 AXIS_NEAR = 1e-3
 NEAR_SAMPLES = 16   # samples per interval where the path's nearest approach is sought
 ON_LINE = 1e-9      # a plan this close to the straight line's length (relative) is the line
+# The halves are solved at the problem's regularisation, not polished to a smaller one as the
+# planner does above this (planner.POLISHED_REGULARIZATION): larger ones are not tried.
+HALF_REGULARIZATION = 1e-6
 Z_STEP = 1e-3       # [m] the first moves of the axis point
 Z_STEPS = 12        # half pairs planned at most in the search along the axis (see _search)
 BALANCED = 1e-8     # |d length / dz| [1] at which the axis point is the best
@@ -139,7 +142,8 @@ def limit_passage(problem, plan, refine_half):
     inactive = [i for i in range(p.robot.dof) if i not in p.active]
     if (not isinstance(p.metric, ArcLength) or p.obstacles is not None or any(p.free_ends)
             or np.any(p.start[inactive] != p.goal[inactive]) or not plan.solved or plan.passages
-            or plan.path_length_m <= plan.straight_line_m * (1 + ON_LINE)):
+            or plan.path_length_m <= plan.straight_line_m * (1 + ON_LINE)
+            or p.regularization > HALF_REGULARIZATION):
         return None  # (a moving inactive joint would move the axis; no path is shorter than the line)
     kin, j = kinematics(p.robot), min(p.active)
     axis, through = _axis(p.robot, p.start, j)
@@ -205,11 +209,12 @@ def limit_passage(problem, plan, refine_half):
     point = through + z * axis
     fraction, miss = _closest_approach(*kin.position_many(np.stack([p.start, p.goal])), axis, through)
     crossing = Crossing(j, point, fraction, miss, half_plans[0].path(1.0)[0], half_plans[1].path(1.0)[0])
-    where = ("where the halves' tangents balance" if abs(balance) <= BALANCED else
+    where = ("where the halves' tangents balanced" if abs(balance) <= BALANCED else
              "the last the arm reaches on it within its limits" if at_end else
-             f"the shortest of {moves} tried on it (d length / dz {balance:.1e} there)")
+             f"the shortest of {moves} tried on it")
+    refined = _balance(kin, [half.path for half in half_plans], axis)  # d length / dz of the refined halves
     message = (f"IPOPT: {half_plans[0].status} on both halves to joint {j + 1}'s axis, where it turns "
-               f"in place; the axis point {where}")
+               f"in place; the axis point {where} (d length / dz {refined:.1e} once refined)")
     through_plan = _joined_plan(p, half_plans, crossing, message)
     if not through_plan.path_length_m < plan.path_length_m:
         return None

@@ -54,9 +54,10 @@ def plan_path(problem: Problem) -> PathPlan:
             return through
     regular = _plan_on(problem, nlp)
     if through is None and problem.passages and regular.solved:
+        # A half ends on the axis by construction: the rank loss there is no unresolved limit.
         through = limit_passage(problem, regular, lambda half_nlp, path, start, goal, loose: refine(
             half_nlp, path, start, goal, problem.regularization, None, problem.tolerance,
-            problem.max_intervals, solve=problem.refine, smooth=False, loose_goal=loose))
+            problem.max_intervals, solve=problem.refine, loose_goal=loose))
         return regular if through is None else through
     if through is None:
         return regular

@@ -137,8 +137,8 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
                        f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
     active = r.joints(data["active"], "active", n)
     collocation = data.get("collocation", {})
-    r.mapping(collocation, "collocation", optional=("intervals", "degree", "refine", "tolerance", "max_intervals",
-                                                            "passages"))
+    r.mapping(collocation, "collocation",
+              optional=("intervals", "degree", "refine", "tolerance", "max_intervals", "passages"))
     intervals = r.integer(collocation.get("intervals", 50), "collocation.intervals", 1, MAX_INTERVALS)
     output = data.get("output", {})
     r.mapping(output, "output", optional=("samples",))

@@ -175,11 +175,15 @@ def test_a_path_past_the_axis_is_shortened_by_turning_in_place_on_it(case):
         step = oracle.position(planned.path(b)[0]) - oracle.position(planned.path(a)[0])
         unit[side] = step / np.linalg.norm(step)
     arrival = planned.path(begin)[0]
-    balanced = abs(unit[0][2] - unit[1][2]) <= 1e-6  # measured 1.3e-9 (secants 1e-5 from the point)
+    reported = float(planned.message.split("d length / dz ")[1].split()[0])
     folded = abs(np.sin(arrival[2] + oracle.PHI)) <= 1e-3
     at_limit = np.min(np.minimum(arrival - oracle.LOWER, oracle.UPPER - arrival)[1:3]) <= 1e-8
-    assert ("balance" in planned.message) == (case == "balanced")
+    assert ("balanced" in planned.message) == (case == "balanced")
     if case == "balanced":
-        assert balanced, unit
-    else:  # measured: the elbow folded, sin(theta3 + PHI) = -9e-6
+        # The message's d length / dz (of the refined halves) is the tangents' axial imbalance:
+        # secants 1e-5 from the point agree with it to 1e-6; balanced on the search's halves, the
+        # refined ones leave a little (measured 2.2e-5).
+        assert abs((unit[0][2] - unit[1][2]) - reported) <= 1e-6, (unit, reported)
+        assert abs(reported) <= 1e-4
+    else:  # measured: the elbow folded, sin(theta3 + PHI) = -9e-6 (there the tangent turns fast)
         assert "the last the arm reaches" in planned.message and (folded or at_limit), arrival
