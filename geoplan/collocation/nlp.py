@@ -15,7 +15,6 @@ built NLP serves every problem with the same robot, metric, active joints and me
 
 from __future__ import annotations
 
-import contextlib
 import io
 import sys
 from dataclasses import dataclass
@@ -293,8 +292,15 @@ class CollocationNLP:
     @staticmethod
     def _call(solver, **arguments) -> tuple[dict, dict]:
         """(outputs, stats) of one IPOPT solve; a Ctrl-C inside it is raised again."""
-        with contextlib.redirect_stderr(io.StringIO()) as said:  # CasADi writes through sys.stderr
+        # CasADi writes through sys.stderr. Swapped inside try (not contextlib.redirect_stderr,
+        # whose __enter__ a Ctrl-C can interrupt after the swap and before the with block, and
+        # so leave sys.stderr on the buffer: the "interrupted" line was then lost, seen once in CI).
+        said, stderr = io.StringIO(), sys.stderr
+        try:
+            sys.stderr = said
             out = solver(**arguments)
+        finally:
+            sys.stderr = stderr
         if "KeyboardInterruptException" in said.getvalue():
             raise KeyboardInterrupt  # Ctrl-C inside IPOPT: CasADi stopped the solve and ate it
         sys.stderr.write(said.getvalue())
