@@ -44,9 +44,6 @@ STILL = 1e-12       # [rad] a smaller turn is no turn: the line crosses the axis
 AXIS_NEAR = 1e-3
 NEAR_SAMPLES = 16   # samples per interval where the path's nearest approach is sought
 ON_LINE = 1e-9      # a plan this close to the straight line's length (relative) is the line
-# The halves are solved at the problem's regularisation, not polished to a smaller one as the
-# planner does above this (planner.POLISHED_REGULARIZATION): larger ones are not tried.
-HALF_REGULARIZATION = 1e-6
 Z_STEP = 1e-3       # [m] the first moves of the axis point
 Z_STEPS = 12        # half pairs planned at most in the search along the axis (see _search)
 BALANCED = 1e-8     # |d length / dz| [1] at which the axis point is the best
@@ -137,14 +134,16 @@ def limit_passage(problem, plan, refine_half):
     """
     from .collocation import build_nlp
     from .measures import end_effector_length
+    from .planner import POLISHED_REGULARIZATION, moves_inactive
 
     p = problem
-    inactive = [i for i in range(p.robot.dof) if i not in p.active]
+    # A moving inactive joint would move the axis; no path is shorter than the line; the halves
+    # are solved at the problem's regularisation, not polished to a smaller one as plans are.
     if (not isinstance(p.metric, ArcLength) or p.obstacles is not None or any(p.free_ends)
-            or np.any(p.start[inactive] != p.goal[inactive]) or not plan.solved or plan.passages
+            or moves_inactive(p) or not plan.solved or plan.passages
             or plan.path_length_m <= plan.straight_line_m * (1 + ON_LINE)
-            or p.regularization > HALF_REGULARIZATION):
-        return None  # (a moving inactive joint would move the axis; no path is shorter than the line)
+            or p.regularization > POLISHED_REGULARIZATION):
+        return None
     kin, j = kinematics(p.robot), min(p.active)
     axis, through = _axis(p.robot, p.start, j)
     s = np.linspace(0.0, 1.0, NEAR_SAMPLES * plan.path.intervals + 1)
@@ -163,9 +162,7 @@ def limit_passage(problem, plan, refine_half):
 
     def on_axis(z):
         """The configuration with the tool on the axis at z [m], or None (outside the limits)."""
-        q = point_ik(kin, seed, through + z * axis, others)
-        inside = np.all(q >= p.robot.lower) and np.all(q <= p.robot.upper)
-        return q if inside and np.linalg.norm(kin.position_many(q[None])[0] - through - z * axis) <= IN_PLACE else None
+        return _at_point(kin, seed, through + z * axis, others)
 
     def halves(z):
         """(both halves' paths to the axis point at z, their length [m], its derivative in z), or None."""
@@ -372,11 +369,17 @@ def _onto_axis(kin, start: np.ndarray, point: np.ndarray, active, j: int, s: np.
     if out is None:
         return None
     seed = 2 * out[-1] - out[-2]  # extrapolated to the axis
-    others = tuple(a for a in active if a != j)
-    end = point_ik(kin, seed, point, others)
-    if np.linalg.norm(kin.position_many(end[None, :])[0] - point) > IN_PLACE:
-        return None
-    return np.vstack([out, end])
+    end = _at_point(kin, seed, point, tuple(a for a in active if a != j))
+    return None if end is None else np.vstack([out, end])
+
+
+def _at_point(kin, seed: np.ndarray, point: np.ndarray, joints: tuple[int, ...]) -> np.ndarray | None:
+    """A configuration near ``seed`` putting the tool within IN_PLACE of ``point`` [m] by moving
+    ``joints`` (guesses.point_ik), inside the limits; None where there is none."""
+    q = point_ik(kin, seed, point, joints)
+    robot = kin.robot
+    inside = np.all(q >= robot.lower) and np.all(q <= robot.upper)
+    return q if inside and np.linalg.norm(kin.position_many(q[None, :])[0] - point) <= IN_PLACE else None
 
 
 def _reversed(path: BezierPath) -> BezierPath:

@@ -64,8 +64,8 @@ class BezierPath:
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, degree: int, breaks=None) -> "BezierPath":
-        """The path through samples (N d + 1, n) taken at :func:`column_points` of the mesh
-        (``breaks``; None: uniform, s = m / (N d)), interpolating on each interval."""
+        """The path through samples (N d + 1, n) taken at ``mesh_samples(mesh, degree)`` of the
+        mesh (``breaks``; None: uniform, s = m / (N d)), interpolating on each interval."""
         samples = np.asarray(samples, dtype=float)
         n_int = (len(samples) - 1) // degree
         blocks = samples[np.arange(n_int)[:, None] * degree + np.arange(degree + 1)]  # (N, d + 1, n)
@@ -131,13 +131,6 @@ def halving(degree: int) -> tuple[np.ndarray, np.ndarray]:
 def uniform_mesh(intervals: int) -> np.ndarray:
     """The breakpoints k / N, k = 0..N (read-only)."""
     return read_only(np.linspace(0.0, 1.0, intervals + 1))
-
-
-def column_points(mesh: np.ndarray, degree: int) -> np.ndarray:
-    """s of a mesh's N d + 1 interpolation points: d + 1 evenly spaced on each interval."""
-    local = np.arange(degree) / degree
-    inner = (mesh[:-1, None] + np.diff(mesh)[:, None] * local[None, :]).ravel()
-    return np.append(inner, mesh[-1])
 
 
 def mesh_samples(mesh: np.ndarray, per_interval: int, interior: bool = False) -> np.ndarray:

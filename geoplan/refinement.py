@@ -173,35 +173,35 @@ def _stop(nlp, path, errors, estimate, previous, refinements, solve, tolerance, 
         return "max_rounds"
     if estimate > STAGNATION * previous:
         return "stagnation"
-    worst = marked(errors, path.intervals)
-    if _at_limits(nlp, path, worst):
+    worst = marked(errors, path.intervals)  # and their neighbours:
+    near = np.unique(np.clip(np.concatenate([worst - 1, worst, worst + 1]), 0, path.intervals - 1))
+    if _at_limits(nlp, path, near):
         return "joint_limit"
-    if not smooth and _near_singular(nlp, path, worst):
+    if not smooth and _near_singular(nlp, path, near):
         return "singular"
     return None
 
 
 def _at_limits(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
-    """Whether a control point of ``intervals`` or of their neighbours is at a joint limit:
-    there the error sits where the path meets the limit (q'' jumps), halving gains about a
-    factor 2 a time (measured: 1e-4 to 1e-7 took 12 re-solves), and refining is not tried."""
+    """Whether a control point of ``intervals`` is at a joint limit: there the error sits where
+    the path meets the limit (q'' jumps), halving gains about a factor 2 a time (measured: 1e-4
+    to 1e-7 took 12 re-solves), and refining is not tried."""
     d, active = path.degree, list(nlp.active)
-    near = np.unique(np.clip(np.concatenate([intervals - 1, intervals, intervals + 1]), 0, path.intervals - 1))
-    columns = (near[:, None] * d + np.arange(d + 1)).ravel()
+    columns = (intervals[:, None] * d + np.arange(d + 1)).ravel()
     points = path.control[active][:, columns]
     lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
     return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
 
 
 def _near_singular(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
-    """Whether ``intervals`` or their neighbours come within NEAR_SINGULAR of a rank loss of G."""
+    """Whether ``intervals`` come within NEAR_SINGULAR of a rank loss of G."""
     from .metrics import metric_batch, structural_rank
 
     k, rank = len(nlp.active), structural_rank(nlp.robot, nlp.metric, nlp.active)
     if nlp.moving or rank == 0:
         return False  # G alone does not tell: the inactive joints' rates count too
-    near = np.unique(np.clip(np.concatenate([intervals - 1, intervals, intervals + 1]), 0, path.intervals - 1))
-    s = (path.mesh[near, None] + np.diff(path.mesh)[near, None] * np.linspace(0.0, 1.0, SINGULAR_SAMPLES)).ravel()
+    s = (path.mesh[intervals, None] + np.diff(path.mesh)[intervals, None]
+         * np.linspace(0.0, 1.0, SINGULAR_SAMPLES)).ravel()
     g = metric_batch(nlp.robot, nlp.metric, nlp.active)(path(s))[0].reshape(-1, k, k)
     eigenvalues = np.linalg.eigvalsh(g)[:, ::-1]  # descending
     return bool(np.min(eigenvalues[:, rank - 1] / eigenvalues[:, 0]) < NEAR_SINGULAR)

@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from ..collision import link_spheres
-from ..path import BezierPath, column_points, gauss_legendre, uniform_mesh
+from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
@@ -399,7 +399,7 @@ class CollocationNLP:
 
     def resample(self, path) -> BezierPath:
         """``path`` (any callable path) as a Bezier path on this mesh, interpolating it."""
-        return BezierPath.from_samples(path(column_points(self.mesh, self.degree)), self.degree,
+        return BezierPath.from_samples(path(mesh_samples(self.mesh, self.degree)), self.degree,
                                        self.mesh_breaks)
 
 
