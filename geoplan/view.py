@@ -133,19 +133,21 @@ def capsule_triangles(points: int) -> np.ndarray:
     """(F, 3) vertex indices of :func:`capsule_vertices`' triangles for a chain of ``points``."""
     triangles, base = [], 0
     for _ in range(points - 1):  # a cylinder: two rings
-        for k in range(SIDES):
-            k1 = (k + 1) % SIDES
-            triangles += [(base + k, base + k1, base + SIDES + k), (base + k1, base + SIDES + k1, base + SIDES + k)]
+        triangles += _band(base, base + SIDES)
         base += 2 * SIDES
     rings = SIDES // 2 + 1
     for _ in range(points):  # a sphere: latitude rings
         for i in range(rings - 1):
-            for k in range(SIDES):
-                k1 = (k + 1) % SIDES
-                p, q = base + i * SIDES, base + (i + 1) * SIDES
-                triangles += [(p + k, p + k1, q + k), (p + k1, q + k1, q + k)]
+            triangles += _band(base + i * SIDES, base + (i + 1) * SIDES)
         base += rings * SIDES
     return np.array(triangles)
+
+
+def _band(lower: int, upper: int) -> list[tuple[int, int, int]]:
+    """The triangles joining the ring of SIDES vertices from index ``lower`` to the one from ``upper``."""
+    return [triangle for k in range(SIDES) for triangle in
+            ((lower + k, lower + (k + 1) % SIDES, upper + k),
+             (lower + (k + 1) % SIDES, upper + (k + 1) % SIDES, upper + k))]
 
 
 def _mesh(chain: np.ndarray, radius: float) -> dict:
