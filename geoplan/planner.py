@@ -94,7 +94,10 @@ def _plan_on(problem: Problem, nlp, guesses: dict | None = None) -> PathPlan:
         measured = path_measures(kin, p.metric, p.active, path)
         margin = polished or margin
     mesh = Mesh(p.intervals, 0, None)  # not estimated: a failed solve, or obstacles
-    if converged and p.obstacles is None:
+    certified = None if bound is None else bound_gap(measured.energy, bound)
+    if converged and p.obstacles is None and p.refine and certified is not None and certified <= p.tolerance:
+        mesh = Mesh(path.intervals, rounds[best], certified, True, "lower_bound")  # nothing to refine
+    elif converged and p.obstacles is None:
         # Off the straight line, a path next to a rank loss of the metric approximates a limit
         # that no mesh resolves (refinement.NEAR_SINGULAR); the line itself is smooth there.
         on_line = bound is not None and measured.energy <= bound * (1 + NEAR_BOUND)
@@ -209,6 +212,14 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, .
         if solution.success and bound is not None and measures[-1].energy <= bound * (1 + _bound_slack(p)):
             break  # the lower bound is reached: no other start can do better
     return starts, paths, margins, measures, rounds
+
+
+def bound_gap(energy: float, bound: float) -> float:
+    """sqrt(energy / bound) - 1 (0 below the bound, by rounding): the relative length error of a
+    path of this energy at most, since its length is at most sqrt(energy) and the shortest path's
+    at least sqrt(bound). Of the dense quadrature's energy, whose length it bounds up to rounding
+    (Cauchy-Schwarz on the same points and weights; the paper example's length is 2e-15 above it)."""
+    return max(float(np.sqrt(energy / bound)) - 1.0, 0.0) if bound > 0 else np.inf
 
 
 def _bound_slack(p: Problem) -> float:

@@ -58,11 +58,14 @@ class Mesh:
 
     intervals: int
     refinements: int                # re-solves on a refined mesh that converged
-    error_estimate: float | None    # estimated relative error of the metric length; None: not estimated
+    error_estimate: float | None    # estimated relative error of the metric length (a bound of it:
+                                    # stopped "lower_bound"); None: not estimated
     tolerance_met: bool | None = None  # error_estimate <= collocation.tolerance
     # Why refinement ended: "tolerance", "max_intervals", "max_rounds", "stagnation" (a re-solve
     # gained less than 1 / STAGNATION), "joint_limit", "singular" (see _at_limits, _near_singular),
-    # "solve_failed", "not_refined" (collocation.refine false); None: not estimated.
+    # "solve_failed", "not_refined" (collocation.refine false), "lower_bound" (the energy came
+    # within the tolerance of the metric's lower bound: the estimate is then planner.bound_gap,
+    # a bound of the error, and nothing is refined); None: not estimated.
     stopped: str | None = None
 
 

@@ -243,7 +243,7 @@ def deviation_figure(summary, path_t, shot, out: Path) -> None:
 METRIC_UNITS = {"arc_length": " (the end-effector's length, m)",
                 "pose": " (m, rotations weighted by rotation_weight m/rad)",
                 "kinetic_energy": " (sqrt(kg) m)", "joint_space": " (rad)"}
-# Why refinement stopped short of the tolerance (summary.json mesh.stopped), as the report says it.
+# Why refinement stopped (summary.json mesh.stopped), as the report says it.
 STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
            "max_rounds": ": 12 re-solves were done",
            "stagnation": ": a re-solve cut the estimate by less than 4",
@@ -253,7 +253,9 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
                        "approximates a limit that no mesh resolves (turning in place on an axis, or "
                        "a stretched elbow); there the estimate can understate the error",
            "solve_failed": ": a re-solve on a refined mesh failed",
-           "not_refined": " (collocation.refine is false)"}
+           "not_refined": " (collocation.refine is false)",
+           "lower_bound": " (a bound, not an estimate: sqrt(energy / the straight line's) - 1, as no path's "
+                          "energy is lower)"}
 
 
 def _fmt(value, digits=6, unit=""):
