@@ -6,9 +6,10 @@ torque limits through the inverse dynamics) and zero path velocity at both ends.
 passes are geoplan.reachability's (compiled, or the same in numpy; checked against toppra's
 own), and the output is toppra's "ParametrizeConstAccel" (evaluated here,
 vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
-verified on a dense resample and the largest ratio of |value| / limit is reported. The limits
-hold at the gridpoints, so where a path turns sharply (riding a joint limit) they can be
-exceeded between them: the grid segments where the dense resample exceeds a limit by more than
+verified and the largest ratio of |value| / limit is reported: velocity and acceleration exactly,
+from their closed forms on each piece (see kinematic_extremes), torque on a dense resample. The
+limits hold at the gridpoints, so where a path turns sharply (riding a joint limit) they can be
+exceeded between them: the grid segments where a limit is exceeded by more than
 LIMIT_SLACK are quartered and TOPP-RA is run again, as are those where TOPP-RA's speed stalls
 near a corner of the path. Segments where the path turns fast are quartered beforehand, since
 there the discretisation is conservative (see CURVED). How far the spline strays from the path
@@ -29,10 +30,10 @@ SPLINE_KNOTS = 401      # evenly spaced samples of the path that the C2 spline i
 SPLINE_ROUNDS, MAX_KNOTS = 16, 8001
 CHECK_FRACTIONS = np.array([0.125, 0.375, 0.625, 0.875])  # of a knot interval, where it is checked
 GRIDPOINTS = 201        # TOPP-RA's first discretisation of s (refined below where needed)
-# Evenly spaced s per grid segment at which the limits are verified: a quick check and, once it
-# passes, a fine one where the quick one came within FINE_MARGIN of a limit (a path can exceed the
-# quick check's largest ratio between its samples). The first segments' midpoints are the
-# spline's other knots, where q''' jumps.
+# Evenly spaced s per grid segment at which the torque limits are verified: a quick check and,
+# once it passes, a fine one where the quick one came within FINE_MARGIN of a limit (a path can
+# exceed the quick check's largest ratio between its samples). The first segments' midpoints are
+# the spline's other knots, where q''' jumps.
 QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
 LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refines the grid there
 REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
@@ -92,15 +93,11 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
             return Trajectory("failed", _too_long(spline, grid, path_speed, duration, sample_period),
                               path_tolerance_rad=tolerance, retime_time_s=time.perf_counter() - clock,
                               limits=limits)
-        over, ratios, in_segment = _exceeded(evaluate, limits, torques, QUICK_CHECK)
+        in_segment = segment_ratios(evaluate, spline, limits, torques)  # (kind, segment)
+        ratios = tuple(float(r) for r in in_segment.max(axis=1)) + (0.0,) * (3 - len(in_segment))
+        over = np.flatnonzero(in_segment.max(axis=0) > 1 + LIMIT_SLACK)
         if not len(over):
-            near = in_segment >= 1 - FINE_MARGIN  # (kind, segment)
-            fine_torques = torques if len(near) > 2 and near[2].any() else None
-            segments = np.flatnonzero(near.any(axis=0))
-            over, fine, _ = _exceeded(evaluate, limits, fine_torques, FINE_CHECK, segments)
-            ratios = tuple(max(a, b) for a, b in zip(ratios, fine))
-            if not len(over):
-                break
+            break
         if not _room(grid, over):
             break  # as fine as allowed: the message says by how much the limits are exceeded
         grid = _quartered(grid, over)  # the limits hold at the gridpoints only
@@ -108,7 +105,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     return Trajectory(
         status="solved",
         message="TOPP-RA: time-optimal under the limits" + (
-            "" if not len(over) else f"; the dense check still exceeds them by {max(ratios) - 1:.2%}") + (
+            "" if not len(over) else f"; the check still exceeds them by {max(ratios) - 1:.2%}") + (
             "" if deviation <= tolerance else f"; the spline it follows strays from the path by "
             f"up to {deviation:.2g} rad where it turns sharply (tolerance {tolerance:g} rad)"),
         duration_s=duration,
@@ -257,6 +254,9 @@ class Spline:
     def __call__(self, s, order: int = 0) -> np.ndarray:
         return self._spline(s, order)
 
+    knots = property(lambda self: self._spline.s)
+    coefficients = property(lambda self: self._spline.coefficients)  # (4, pieces, n), see CubicSpline
+
     @property
     def dof(self) -> int:
         return self._spline.dof
@@ -289,23 +289,72 @@ def _quartered(grid: np.ndarray, segments: np.ndarray) -> np.ndarray:
     return np.sort(np.concatenate([grid, split.ravel()]))
 
 
-def _exceeded(evaluate, limits: Limits, torques, per_segment: int,
-              segments: np.ndarray | None = None) -> tuple[np.ndarray, tuple[float, ...], np.ndarray]:
-    """(the grid segments where a limit is exceeded by more than LIMIT_SLACK, the largest
-    |value| / limit of velocity, acceleration and torque (0 unchecked), the largest ratio of each
-    kind in each segment (kinds, segments)), checked at ``per_segment`` evenly spaced s in
-    ``segments`` (default all); torques only with ``torques`` and torque limits."""
-    with_torque = torques is not None and limits.torque is not None
-    segment, q, qd, qdd = evaluate.check_states(per_segment, with_torque, segments)
-    ratios = [np.abs(qd) / limits.velocity, np.abs(qdd) / limits.acceleration]
-    if with_torque:
-        ratios.append(np.abs(torques(q, qd, qdd)) / limits.torque)
-    by_kind = [np.maximum.reduce([r[:, j] for j in range(r.shape[1])]) for r in ratios]  # r.max(axis=1)
-    in_segment = np.zeros((len(ratios), len(evaluate.accel)))
-    for row, largest in zip(in_segment, by_kind):
-        np.maximum.at(row, segment, largest)
-    over = np.unique(segment[np.maximum.reduce(by_kind) > 1 + LIMIT_SLACK])
-    return over, tuple(float(r.max(initial=0.0)) for r in ratios) + (0.0,) * (3 - len(ratios)), in_segment
+def segment_ratios(evaluate, spline, limits: Limits, torques=None) -> np.ndarray:
+    """The largest |value| / limit on each grid segment of ``evaluate`` (a ConstantAcceleration
+    along ``spline``), (kinds, segments): velocity and acceleration exactly
+    (:func:`kinematic_extremes`) and, with ``torques`` and torque limits, torque at QUICK_CHECK
+    evenly spaced s per segment, and at FINE_CHECK where that comes within FINE_MARGIN of it."""
+    velocity, acceleration = kinematic_extremes(evaluate, spline)
+    rows = [(velocity / limits.velocity).max(axis=1), (acceleration / limits.acceleration).max(axis=1)]
+    if torques is not None and limits.torque is not None:
+        torque = _torque_ratios(evaluate, limits, torques, QUICK_CHECK)
+        near = np.flatnonzero(torque >= 1 - FINE_MARGIN)
+        if len(near):
+            torque = np.maximum(torque, _torque_ratios(evaluate, limits, torques, FINE_CHECK, near))
+        rows.append(torque)
+    return np.array(rows)
+
+
+def _torque_ratios(evaluate, limits: Limits, torques, per_segment: int,
+                   segments: np.ndarray | None = None) -> np.ndarray:
+    """The largest |torque| / limit in each grid segment (0 where unchecked), at ``per_segment``
+    evenly spaced s in ``segments`` (default all, and the end)."""
+    segment, q, qd, qdd = evaluate.check_states(per_segment, True, segments)
+    ratio = np.abs(torques(q, qd, qdd)) / limits.torque
+    largest = np.zeros(len(evaluate.accel))
+    np.maximum.at(largest, segment, np.maximum.reduce([ratio[:, j] for j in range(ratio.shape[1])]))
+    return largest
+
+
+def kinematic_extremes(evaluate, spline) -> tuple[np.ndarray, np.ndarray]:
+    """(max |qd|, max |qdd|) over each grid segment of ``evaluate`` (a ConstantAcceleration along
+    the cubic ``spline``), (segments, n) [rad/s, rad/s^2], exact to rounding.
+
+    Between a gridpoint or knot and the next, sdot^2 = X is linear in s and q' quadratic, so
+    qdd = q'' X + q' sddot is a quadratic in s: its largest |value| is at an end or its vertex,
+    and that of qd = q' sqrt(X), whose time derivative qdd is, at an end or a root of qdd."""
+    knots, coefficients = spline.knots, spline.coefficients  # (m,), (4, m - 1, n)
+    grid = evaluate.s
+    ends = np.union1d(grid, knots[(knots > grid[0]) & (knots < grid[-1])])
+    a, b = ends[:-1], ends[1:]
+    segment = np.clip(np.searchsorted(grid, a, side="right") - 1, 0, len(grid) - 2)
+    piece = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, len(knots) - 2)
+    c3, c2, c1, _ = coefficients.take(piece, axis=1)  # q = c3 x^3 + c2 x^2 + c1 x + c0, x = s - knot
+    u = evaluate.accel[segment][:, None]
+    x0 = (evaluate.speed[segment] ** 2 + 2 * evaluate.accel[segment] * (knots[piece] - grid[segment]))[:, None]
+    # qdd = (6 c3 x + 2 c2)(x0 + 2 u x) + (3 c3 x^2 + 2 c2 x + c1) u = A x^2 + B x + C
+    qa, qb, qc = 15 * c3 * u, 6 * (c3 * x0 + c2 * u), 2 * c2 * x0 + c1 * u
+    lo, hi = (a - knots[piece])[:, None], (b - knots[piece])[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = -qb / (2 * qa)
+        root = np.sqrt(qb**2 - 4 * qa * qc)
+        roots = [(-qb - root) / (2 * qa), (-qb + root) / (2 * qa), -qc / qb]  # the last: A = 0
+
+    def inside(x):
+        return np.where(np.isfinite(x) & (x > lo) & (x < hi), x, lo)
+
+    def qdd(x):
+        return np.abs((qa * x + qb) * x + qc)
+
+    def qd(x):
+        return np.abs(((3 * c3 * x + 2 * c2) * x + c1) * np.sqrt(np.maximum(x0 + 2 * u * x, 0.0)))
+
+    acceleration = np.maximum.reduce([qdd(lo), qdd(hi), qdd(inside(vertex))])
+    velocity = np.maximum.reduce([qd(lo), qd(hi)] + [qd(inside(x)) for x in roots])
+    by_segment = [np.zeros((len(grid) - 1, values.shape[1])) for values in (velocity, acceleration)]
+    for out, values in zip(by_segment, (velocity, acceleration)):
+        np.maximum.at(out, segment, values)
+    return tuple(by_segment)
 
 
 def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple[np.ndarray | None, str]:

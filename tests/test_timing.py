@@ -478,3 +478,39 @@ def test_the_spline_is_scipys(count):
         expected = theirs(x, order)
         size = max(np.abs(expected).max(), np.abs(q).max() / np.diff(s).min() ** order)
         assert np.abs(ours(x, order) - expected).max() <= 1e-13 * size
+
+
+def test_velocity_and_acceleration_extremes_are_exact():
+    """timing.kinematic_extremes, the largest |qd| and |qdd| of each grid segment, against 4001
+    samples of each segment of a trajectory along a random cubic spline (knots and gridpoints
+    interleaved at random) at random path speeds: never below the samples (1e-12), and above
+    them by no more than the largest change between two neighbouring samples (the most a
+    function can rise between samples at its steepest; qdd has corners at the knots)."""
+    from geoplan.timing import Spline, kinematic_extremes
+    from geoplan.trajectory import ConstantAcceleration
+
+    rng = np.random.default_rng(4)
+    knots = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 30)]))
+    spline = Spline(knots, rng.normal(size=(len(knots), 3)))
+    grid = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 20)]))
+    evaluate = ConstantAcceleration(spline, grid, rng.uniform(0.5, 2.0, len(grid)))
+    for exact, order in zip(kinematic_extremes(evaluate, spline), (1, 2)):
+        for k, (a, b) in enumerate(zip(evaluate.t, evaluate.t[1:])):
+            # both ends of the segment, the last just inside it (at it, the next segment begins)
+            values = np.abs(evaluate(a + (b - a) * np.linspace(0, 1 - 1e-12, 4001), order))
+            sampled, step = values.max(axis=0), np.abs(np.diff(values, axis=0)).max(axis=0)
+            assert np.all(exact[k] >= sampled - 1e-12 * sampled.max())
+            assert np.all(exact[k] <= sampled + step), (order, k)
+
+
+@pytest.mark.parametrize("name", ["youbot_paper", "youbot_joint_limit", "youbot_past_the_axis"])
+def test_the_reported_ratios_are_the_trajectorys_largest(name):
+    """max_velocity_ratio and max_acceleration_ratio are the largest over the whole trajectory:
+    at least those of 200001 samples of it, and within 1e-6 of them."""
+    result = geoplan.plan(geoplan.load_problem(ROOT / "problems" / f"{name}.yaml"))
+    traj = result.trajectory
+    t = np.linspace(0, traj.duration_s, 200001)
+    for reported, order, limit in ((traj.max_velocity_ratio, 1, traj.limits.velocity),
+                                   (traj.max_acceleration_ratio, 2, traj.limits.acceleration)):
+        sampled = (np.abs(traj.evaluate(t, order)) / limit).max()
+        assert sampled - 1e-12 <= reported <= sampled + 1e-6, (reported, sampled)
