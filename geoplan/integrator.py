@@ -242,15 +242,28 @@ def integrate(eq, start: np.ndarray, velocity: np.ndarray,
     k = len(a)
     y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
     sens = np.vstack([np.zeros((k, k)), np.eye(k)])
-    if sensitivity:  # the first stages: y' and (dy'/dy) S at s = 0
-        first, first_s = (np.asarray(out) for out in eq.tangent(y, sens, 0.0, start, goal))
-        first = first.ravel()
-    else:
-        first, first_s = np.asarray(eq.rhs(y, 0.0, start, goal)).ravel(), None
-    h = _initial_step(y, first, rtol, atol)
     native = steps_of(eq).native_steps[sensitivity]
+    first, first_s = _first_stages(eq, y, sens, start, goal, sensitivity, native is not None)
+    h = _initial_step(y, first, rtol, atol)
     run = _integrate_natively if native is not None else _integrate_in_python
     return run(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps, sensitivity)
+
+
+def _first_stages(eq, y, sens, start, goal, sensitivity: bool, native: bool) -> tuple:
+    """(y', (dy'/dy) S or None) at s = 0: the last stages of a compiled step of length 0 (the
+    CasADi call of eq.rhs or eq.tangent took 0.1 to 0.2 ms, 12 a shooting solve), or those calls
+    without a compiler."""
+    steps = steps_of(eq)
+    if sensitivity and native:
+        stages, last_s = steps.sensitivity_step_call(y, sens, np.zeros_like(y), np.zeros_like(sens), 0.0, 0.0,
+                                                     start, goal)[3:]
+        return stages[:, 6].copy(), last_s
+    if native:
+        return steps.step_call(y, np.zeros_like(y), 0.0, 0.0, start, goal)[2][:, 6].copy(), None
+    if sensitivity:
+        first, first_s = (np.asarray(out) for out in eq.tangent(y, sens, 0.0, start, goal))
+        return first.ravel(), first_s
+    return np.asarray(eq.rhs(y, 0.0, start, goal)).ravel(), None
 
 
 def _integrate_in_python(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,

@@ -44,8 +44,8 @@ class ArcLength:
         """|p(goal) - p(start)|^2: no end-effector path is shorter than the straight line [m^2]."""
         from .kinematics import kinematics
 
-        kin = kinematics(robot)
-        return float(np.sum((np.asarray(kin.position(goal)) - np.asarray(kin.position(start))) ** 2))
+        p0, p1 = kinematics(robot).position_many(np.array([start, goal], dtype=float))
+        return float(np.sum((p1 - p0) ** 2))
 
 
 @dataclass(frozen=True)

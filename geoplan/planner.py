@@ -117,7 +117,7 @@ def _plan_on(problem: Problem, nlp, guesses: dict | None = None) -> PathPlan:
     clearance = None
     if p.obstacles is not None:
         clearance = Clearance(p.obstacles, robot.collision_radius, dense_clearance(p, path), *margin)
-    p0, p1 = (np.asarray(kin.position(q)).ravel() for q in (start, goal))
+    p0, p1 = kin.position_many(np.array([start, goal]))
     return PathPlan(
         status=status, message=message, path=path, start=start, goal=goal, chosen=chosen,
         starts=tuple(starts), straight_line_m=float(np.linalg.norm(p1 - p0)),
