@@ -29,29 +29,38 @@ class CubicSpline:
         self.coefficients = np.stack([t / h, (slope - slopes[:-1]) / h - t, slopes[:-1], q[:-1]])
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
+        return self.derivatives(s, (order,))[0]
+
+    def derivatives(self, s, orders=(0, 1, 2)) -> list[np.ndarray]:
+        """[spline(s, order) for order in orders], finding the pieces of s once."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         piece = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
         x = (s - self.s[piece])[:, None]
         c3, c2, c1, c0 = self.coefficients.take(piece, axis=1)  # by Horner's rule below
-        if order == 0:
-            out = c3 * x
-            out += c2
-            out *= x
-            out += c1
-            out *= x
-            out += c0
-            return out
-        if order == 1:
-            out = 3 * c3 * x
-            out += 2 * c2
-            out *= x
-            out += c1
-            return out
-        if order == 2:
-            out = 6 * c3 * x
-            out += 2 * c2
-            return out
-        return 6 * c3
+        return [_horner(order, x, c3, c2, c1, c0) for order in orders]
+
+
+def _horner(order: int, x, c3, c2, c1, c0) -> np.ndarray:
+    """The order-th derivative of c3 x^3 + c2 x^2 + c1 x + c0."""
+    if order == 0:
+        out = c3 * x
+        out += c2
+        out *= x
+        out += c1
+        out *= x
+        out += c0
+        return out
+    if order == 1:
+        out = 3 * c3 * x
+        out += 2 * c2
+        out *= x
+        out += c1
+        return out
+    if order == 2:
+        out = 6 * c3 * x
+        out += 2 * c2
+        return out
+    return 6 * c3
 
 
 def _slopes(h: np.ndarray, slope: np.ndarray) -> np.ndarray:

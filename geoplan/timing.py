@@ -254,6 +254,10 @@ class Spline:
     def __call__(self, s, order: int = 0) -> np.ndarray:
         return self._spline(s, order)
 
+    def derivatives(self, s, orders=(0, 1, 2)) -> list[np.ndarray]:
+        """[self(s, order) for order in orders], finding the pieces of s once."""
+        return self._spline.derivatives(s, orders)
+
     knots = property(lambda self: self._spline.s)
     coefficients = property(lambda self: self._spline.coefficients)  # (4, pieces, n), see CubicSpline
 
@@ -270,7 +274,7 @@ def _curvature_refined(spline, grid: np.ndarray) -> np.ndarray:
     """``grid`` with every segment where the path's direction turns fast (delta max|q''| >
     CURVED max|q'| at its start) quartered, repeatedly (see CURVED)."""
     for _ in range(CURVED_ROUNDS):
-        d1, d2 = spline(grid[:-1], 1), spline(grid[:-1], 2)
+        d1, d2 = spline.derivatives(grid[:-1], (1, 2))
         curved = np.flatnonzero(np.diff(grid) * np.abs(d2).max(axis=1) > CURVED * np.abs(d1).max(axis=1))
         if not len(curved) or not _room(grid, curved):
             break
@@ -364,7 +368,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
     passes are geoplan.reachability's (compiled, or in numpy without a compiler)."""
     from .reachability import passes
 
-    dq, ddq = spline(grid, 1), spline(grid, 2)
+    q, dq, ddq = spline.derivatives(grid)
     delta = np.diff(grid)
     with np.errstate(divide="ignore", over="ignore"):  # a joint at rest: no bound
         xhi = np.min((limits.velocity / np.abs(dq)) ** 2, axis=1)[:-1]
@@ -372,7 +376,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
     rows = [(dq[:-1], ddq[:-1], np.zeros_like(dq[:-1]), -acc[:-1], acc[:-1]),   # at s_i
             (dq[1:] + 2 * delta[:, None] * ddq[1:], ddq[1:], np.zeros_like(dq[1:]), -acc[1:], acc[1:])]
     if limits.torque is not None:
-        a, b, c = torque_coefficients(torques, spline(grid), dq, ddq)
+        a, b, c = torque_coefficients(torques, q, dq, ddq)
         tau = np.broadcast_to(limits.torque, a.shape)
         rows.append((a[:-1], b[:-1], c[:-1], -tau[:-1], tau[:-1]))
     a, b, c, lo, hi = (np.hstack(parts) for parts in zip(*rows))

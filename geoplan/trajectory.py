@@ -80,8 +80,8 @@ class ConstantAcceleration:
             segment, s = np.append(segment, last), np.append(s, self.s[-1])
         u = self.accel[segment]
         sd = np.sqrt(np.maximum(self.speed[segment] ** 2 + 2 * u * (s - self.s[segment]), 0.0))[:, None]
-        d1, d2 = self.path(s, 1), self.path(s, 2)
-        return segment, self.path(s) if positions else None, d1 * sd, d2 * sd**2 + d1 * u[:, None]
+        *q, d1, d2 = self.path.derivatives(s, (0, 1, 2) if positions else (1, 2))
+        return segment, q[0] if positions else None, d1 * sd, d2 * sd**2 + d1 * u[:, None]
 
     def __call__(self, t, order: int = 0) -> np.ndarray:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
