@@ -4,7 +4,7 @@
 :func:`solve_shooting` finds q_a'(0) so that the geodesic reaches the goal, by Newton's method on
 q_a(1; v0) - goal_a with the exact sensitivity dq_a(1)/dv0 of the computed flow, halving the step
 while the miss does not shrink. The sensitivity costs about three plain integrations, so it is
-kept for the next step (a chord step) while the miss falls at least tenfold per step.
+kept for the next step (a chord step) while each step cuts the miss to CHORD_CONTRACTION of it or less.
 """
 
 from __future__ import annotations
@@ -23,7 +23,10 @@ ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
 STALLED_TOLERANCE = 1e-9
 MAX_ITERATIONS = 30
 STEP_BUDGET = 4000           # integration steps over all of Newton's attempts (~50 per attempt)
-CHORD_CONTRACTION = 0.1      # a step that cuts the miss less than tenfold renews the Jacobian
+# A step that cuts the miss less than this renews the Jacobian. The paper example's chord steps
+# cut it 28-fold: at 0.1 Newton took 9 iterations (9 plain flows and 3 with the sensitivity, 631
+# and 992 steps), at 0.03 6 (6 and 4; 430 and 1059 steps).
+CHORD_CONTRACTION = 0.03
 
 
 @dataclass(frozen=True)
