@@ -79,11 +79,13 @@ def _structures(tasks: list[tuple]) -> list:
 
 def warm(problems: list) -> int:
     """In a worker: build (or load from the compile cache) the NLP and kinematics of each
-    problem's structure, so that its tasks find them ready. Returns how many it built."""
+    problem's structure, so that its tasks find them ready, and undo the nanny's malloc trimming
+    (see _untrimmed_malloc). Returns how many it built."""
     from .collocation import build_nlp
     from .kinematics import kinematics
     from .planner import nlp_structure
 
+    _untrimmed_malloc()
     for p in problems:
         kinematics(p.robot)
         build_nlp(*nlp_structure(p)).solver
@@ -94,3 +96,24 @@ def _solve(task: tuple) -> Outcome:
     from .batch import solve
 
     return solve(*task)
+
+
+# glibc's mallopt parameters, and the values its dynamic thresholds reach on 64-bit machines.
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD, TRIM_THRESHOLD = 32 << 20, 64 << 20  # [bytes]
+
+
+def _untrimmed_malloc() -> bool:
+    """Set glibc's mmap and trim thresholds where its dynamic ones end (32 and 64 MB): a dask
+    nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which freezes them at 128 and 64 kB,
+    so every numpy array above 128 kB (a retiming's) is mapped, faulted in and unmapped again;
+    plan() of the paper example took 25 % longer so (measured: 78 against 59 ms). Whether it
+    was set (False off glibc)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"))
+        return bool(libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(libc.mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+    except (OSError, AttributeError, TypeError):
+        return False

@@ -98,6 +98,32 @@ def test_resume_skips_current_results_and_plans_the_rest(tmp_path, capsys):
     assert len(table_rows(out)) == 12
 
 
+FAULTS = """
+import resource, numpy as np
+from geoplan.cluster import _untrimmed_malloc
+def faults():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(100):
+        array = np.ones(1 << 17)  # 1 MB, every page written
+        del array
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+print(faults(), _untrimmed_malloc(), faults(), faults())
+"""
+
+
+def test_a_worker_under_a_dask_nanny_maps_large_arrays_once():
+    """A dask nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, under which glibc maps every
+    array above 128 kB anew and faults in each of its pages (256 a MB); cluster.warm's
+    _untrimmed_malloc stops that: 100 arrays of 1 MB cost 25,600 page faults before (seen: 25,700)
+    and almost none after (seen: 0)."""
+    env = dict(os.environ, MALLOC_TRIM_THRESHOLD_="65536")
+    out = subprocess.run([sys.executable, "-c", FAULTS], capture_output=True, text=True, env=env, check=True)
+    before, was_set, _, after = out.stdout.split()
+    if was_set != "True":
+        pytest.skip("not glibc: no mallopt")
+    assert int(before) >= 100 * 200 and int(after) <= 100, out.stdout
+
+
 distributed = pytest.importorskip("distributed", reason="dask.distributed (the [cluster] extra) runs sweeps on clusters")
 
 
