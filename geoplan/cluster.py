@@ -95,6 +95,7 @@ def warm(problems: list) -> int:
 def _solve(task: tuple) -> Outcome:
     from .batch import solve
 
+    _untrimmed_malloc()  # again in every task: a worker restarted by its nanny was never warmed
     return solve(*task)
 
 
@@ -110,10 +111,9 @@ def _untrimmed_malloc() -> bool:
     plan() of the paper example took 25 % longer so (measured: 78 against 59 ms). Whether it
     was set (False off glibc)."""
     import ctypes
-    import ctypes.util
 
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c"))
-        return bool(libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(libc.mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD))
-    except (OSError, AttributeError, TypeError):
+        mallopt = ctypes.CDLL(None).mallopt  # the process's own C library
+    except (OSError, AttributeError):
         return False
+    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and bool(mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD))
