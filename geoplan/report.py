@@ -254,8 +254,7 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
                        "a stretched elbow); there the estimate can understate the error",
            "solve_failed": ": a re-solve on a refined mesh failed",
            "not_refined": " (collocation.refine is false)",
-           "lower_bound": " (a bound, not an estimate: sqrt(energy / the straight line's) - 1, as no path's "
-                          "energy is lower)"}
+           "lower_bound": " (sqrt(energy / the straight line's) - 1, as no path's energy is lower)"}
 
 
 def _fmt(value, digits=6, unit=""):
@@ -327,9 +326,12 @@ def problem_report(folder: Path) -> Path:
              f"{_fmt(summary['max_limit_violation_rad'], 3, ' rad')}"]
     mesh = summary.get("mesh")
     if mesh and mesh.get("error_estimate") is not None:
+        bounded = mesh.get("stopped") == "lower_bound"
         facts.append(f"- mesh: {mesh['intervals']} intervals after {mesh['refinements']} refinements "
-                     f"(from {summary['collocation']['intervals']}); estimated relative error of the "
-                     f"length {mesh['error_estimate']:.1e}, "
+                     f"(from {summary['collocation']['intervals']}); "
+                     + ("relative error of the length at most" if bounded else
+                        "estimated relative error of the length")
+                     + f" {mesh['error_estimate']:.1e}, "
                      + ("within" if mesh["tolerance_met"] else "**not within**") + " the tolerance"
                      + STOPPED.get(mesh.get("stopped"), ""))
     for passage in summary.get("passages", []):
@@ -369,10 +371,10 @@ def problem_report(folder: Path) -> Path:
     if "timing" in summary and summary["timing"]["status"] == "solved":
         timing = summary["timing"]
         ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "
-                  f"{timing['max_acceleration_ratio']:.4f}")
+                  f"{timing['max_acceleration_ratio']:.4f} (exact, from their closed forms along the spline)")
         if "max_torque_ratio" in timing:
-            ratios += f", torque {timing['max_torque_ratio']:.4f}"
-        facts.append(f"- retiming: largest |value| / limit on a dense resample: {ratios}")
+            ratios += f", torque {timing['max_torque_ratio']:.4f} (on a dense resample)"
+        facts.append(f"- retiming: largest |value| / limit: {ratios}")
     lines += facts + ["", "## Figures", ""]
     from .animation import write_animation
     from .view import write_view

@@ -35,7 +35,7 @@ GRIDPOINTS = 201        # TOPP-RA's first discretisation of s (refined below whe
 # exceed the quick check's largest ratio between its samples). The first segments' midpoints are
 # the spline's other knots, where q''' jumps.
 QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
-LIMIT_SLACK = 1e-3      # a larger excess of a limit on the dense resample refines the grid there
+LIMIT_SLACK = 1e-3      # a larger excess of a limit (see segment_ratios) refines the grid there
 REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
 # A segment whose path speed at both ends is below STALL times the largest has stalled: near a
 # corner of the path (a geodesic passing the joint-1 axis turns joint 1 in a sliver of s) the
