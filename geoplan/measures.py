@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kinematics import Kinematics
-from .metrics import metric_batch
+from .metrics import ArcLength, metric_batch
 from .path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 
 QUADRATURE_POINTS = 8
@@ -81,9 +81,10 @@ def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> Pat
     """:func:`end_effector_length`, :func:`energy` and the metric length of ``path`` at once."""
     s, w = quadrature_grid(path)
     q, dq = path(s), path(s, 1)
-    squared = squared_speeds(kin.robot, metric, active, q, dq)
-    return PathMeasures(float(w @ tool_speeds(kin, q, dq)), float(w @ squared),
-                        float(w @ np.sqrt(np.maximum(squared, 0.0))))
+    speeds = tool_speeds(kin, q, dq)
+    # arc length: q'^T Jp^T Jp q' is the tool's speed squared (no second evaluation of G)
+    squared = speeds**2 if isinstance(metric, ArcLength) else squared_speeds(kin.robot, metric, active, q, dq)
+    return PathMeasures(float(w @ speeds), float(w @ squared), float(w @ np.sqrt(np.maximum(squared, 0.0))))
 
 
 def dense_samples(intervals) -> np.ndarray:
