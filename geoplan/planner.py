@@ -218,7 +218,7 @@ def bound_gap(energy: float, bound: float) -> float:
     """sqrt(energy / bound) - 1 (0 below the bound, by rounding): the relative length error of a
     path of this energy at most, since its length is at most sqrt(energy) and the shortest path's
     at least sqrt(bound). Of the dense quadrature's energy, whose length it bounds up to rounding
-    (Cauchy-Schwarz on the same points and weights; the paper example's length is 2e-15 above it)."""
+    (Cauchy-Schwarz on the same points and weights; the paper example's length is 2e-16 above it)."""
     return max(float(np.sqrt(energy / bound)) - 1.0, 0.0) if bound > 0 else np.inf
 
 
