@@ -36,31 +36,22 @@ class CubicSpline:
         s = np.atleast_1d(np.asarray(s, dtype=float))
         piece = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
         x = (s - self.s[piece])[:, None]
-        c3, c2, c1, c0 = self.coefficients.take(piece, axis=1)  # by Horner's rule below
-        return [_horner(order, x, c3, c2, c1, c0) for order in orders]
+        coefficients = self.coefficients.take(piece, axis=1)
+        return [_horner(order, x, *coefficients) for order in orders]
 
 
-def _horner(order: int, x, c3, c2, c1, c0) -> np.ndarray:
-    """The order-th derivative of c3 x^3 + c2 x^2 + c1 x + c0."""
-    if order == 0:
-        out = c3 * x
-        out += c2
+# d^k/dx^k of the terms x^3, x^2, x, 1 (the constant factors of those that remain), k = 0 to 3.
+DERIVATIVE_FACTORS = ((1, 1, 1, 1), (3, 2, 1), (6, 2), (6,))
+
+
+def _horner(order: int, x, *coefficients) -> np.ndarray:
+    """The order-th derivative of c3 x^3 + c2 x^2 + c1 x + c0 by Horner's rule, in place."""
+    factors = DERIVATIVE_FACTORS[order]
+    out = factors[0] * coefficients[0]
+    for factor, coefficient in zip(factors[1:], coefficients[1:]):
         out *= x
-        out += c1
-        out *= x
-        out += c0
-        return out
-    if order == 1:
-        out = 3 * c3 * x
-        out += 2 * c2
-        out *= x
-        out += c1
-        return out
-    if order == 2:
-        out = 6 * c3 * x
-        out += 2 * c2
-        return out
-    return 6 * c3
+        out += coefficient if factor == 1 else factor * coefficient
+    return out
 
 
 def _slopes(h: np.ndarray, slope: np.ndarray) -> np.ndarray:
