@@ -31,6 +31,10 @@ from geoplan.shooting import solve_shooting  # noqa: E402
 
 PAPER = ROOT / "problems" / "youbot_paper.yaml"
 RESULTS = ROOT / "benchmarks" / "results.md"
+# The processes measured here (and by sweeps.py, which imports this) cache geoplan's bytecode as
+# a user's installation does: with PYTHONDONTWRITEBYTECODE set (as in some shells and CI) every
+# run compiled geoplan's modules anew, 0.13 s of a warm `geoplan run` of the paper example.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def median_time(fn, repeats: int) -> float:
