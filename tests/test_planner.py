@@ -246,15 +246,18 @@ def test_small_meshes_are_solved_directly():
 
 def test_the_singular_value_check_of_the_line_is_numpys_svd():
     """guesses._singular_values_at_least (a determinant bound, SVD where it does not decide)
-    agrees with the smallest singular value from numpy's SVD on 6000 batches of random 3 x k
-    Jacobians, k = 1 to 5, a third of them nearly singular, at four thresholds."""
+    agrees with numpy's SVD on 4000 random 3 x k Jacobians one by one, k = 1 to 5, built from
+    their singular values: the smallest within a factor 2 of the threshold, the others up to 10."""
     from geoplan.guesses import _singular_values_at_least
 
     rng = np.random.default_rng(1)
     for k in range(1, 6):
-        for _ in range(300):
-            jac = rng.normal(size=(20, 3, k)) * rng.uniform(1e-4, 1, size=(20, 1, 1))
-            jac[::3, :, 0] = jac[::3, :, -1] * (1 + rng.uniform(-1e-3, 1e-3))
-            for bound in (1e-6, 1e-3, 1e-2, 0.1):
+        r = min(3, k)
+        for bound in (1e-6, 1e-3, 1e-2, 0.1):
+            u = np.linalg.qr(rng.normal(size=(200, 3, 3)))[0][:, :, :r]
+            v = np.linalg.qr(rng.normal(size=(200, k, k)))[0][:, :, :r]
+            sigma = np.exp(rng.uniform(np.log(bound), np.log(10), size=(200, r)))
+            sigma[:, -1] = bound * rng.uniform(0.5, 2, size=200)
+            for jac in np.einsum("mir,mr,mjr->mij", u, sigma, v)[:, None]:
                 smallest = np.linalg.svd(jac, compute_uv=False).min()
                 assert _singular_values_at_least(jac, bound) == (smallest >= bound), (k, bound, smallest)
