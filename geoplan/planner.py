@@ -21,6 +21,9 @@ from .result import Clearance, PathPlan, Start
 # discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
 BOUND_SLACK = 1e-9
 TIE_SLACK = 1e-9  # relative: lengths this close are one minimum found twice
+# The rounding of the length and energy quadratures (sums of 1600 terms and more) that bound_gap
+# adds: the paper example's length came out 2e-16 above sqrt(energy), ur5's energy below the bound.
+BOUND_ROUNDING = 1e-14
 # A start whose energy is this close to the bound (relative) is refined before it is compared
 # with it: near a singularity the problem's mesh leaves the line's path 1e-9 to 1e-5 above it,
 # and refined it reaches the bound to within 4 collocation.tolerance (the energy's error is about
@@ -215,11 +218,11 @@ def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, .
 
 
 def bound_gap(energy: float, bound: float) -> float:
-    """sqrt(energy / bound) - 1 (0 below the bound, by rounding): the relative length error of a
-    path of this energy at most, since its length is at most sqrt(energy) and the shortest path's
-    at least sqrt(bound). Of the dense quadrature's energy, whose length it bounds up to rounding
-    (Cauchy-Schwarz on the same points and weights; the paper example's length is 2e-16 above it)."""
-    return max(float(np.sqrt(energy / bound)) - 1.0, 0.0) if bound > 0 else np.inf
+    """sqrt(energy / bound) - 1 + BOUND_ROUNDING: the relative length error of a path of this
+    energy at most, since its length is at most sqrt(energy) and the shortest path's at least
+    sqrt(bound). Of the dense quadrature's energy, whose length it bounds up to the sums' rounding
+    (Cauchy-Schwarz on the same points and weights)."""
+    return max(float(np.sqrt(energy / bound)) - 1.0, 0.0) + BOUND_ROUNDING if bound > 0 else np.inf
 
 
 def _bound_slack(p: Problem) -> float:

@@ -87,10 +87,10 @@ def test_the_error_estimate_is_the_true_error():
 
 def test_a_plan_at_the_energy_bound_reports_a_bound_of_its_error():
     """Where the energy comes within the tolerance of its lower bound |p1 - p0|^2 (eq. 14), the
-    plan is not refined further and mesh.error_estimate is sqrt(E / |p1 - p0|^2) - 1, which no path's
-    relative error exceeds: checked against the true error (to rounding, 1e-14) on 12 problems
-    and the paper example, from the reported sqrt_energy and eq. 14's line (seen: true error 0.3
-    to 1 times the bound where it is above 1e-12)."""
+    plan is not refined further and mesh.error_estimate is sqrt(E / |p1 - p0|^2) - 1 (plus 1e-14
+    for the quadrature's rounding), which no path's relative error exceeds: checked against the
+    true error on 12 problems and the paper example, from the reported sqrt_energy and eq. 14's
+    line (seen: true error 0.3 to 1 times the bound where it is above 1e-12)."""
     cases = [(start, goal, planned(start, goal)) for start, goal in line_feasible(12, seed=5)]
     paper = geoplan.plan(geoplan.problem_from_dict(paper_document(compare=[])))
     cases.append((paper.problem.start, paper.problem.goal, paper))
@@ -101,8 +101,8 @@ def test_a_plan_at_the_energy_bound_reports_a_bound_of_its_error():
             continue
         bounded += 1
         line = np.linalg.norm(oracle.position(goal) - oracle.position(start))
-        assert mesh["error_estimate"] == pytest.approx(result.summary()["sqrt_energy"] / line - 1, abs=1e-14)
-        assert exact_error(result, start, goal) <= mesh["error_estimate"] + 1e-14
+        assert mesh["error_estimate"] == pytest.approx(result.summary()["sqrt_energy"] / line - 1, abs=2e-14)
+        assert exact_error(result, start, goal) <= mesh["error_estimate"]
         assert mesh["tolerance_met"] and mesh["error_estimate"] <= 1e-9
         above_rounding += mesh["error_estimate"] > 1e-12  # where the comparison bites (5 seen)
     assert bounded >= 10 and above_rounding >= 3 and paper.summary()["mesh"]["stopped"] == "lower_bound"
