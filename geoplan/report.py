@@ -254,7 +254,8 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
                        "a stretched elbow); there the estimate can understate the error",
            "solve_failed": ": a re-solve on a refined mesh failed",
            "not_refined": " (collocation.refine is false)",
-           "lower_bound": " (sqrt(energy / the straight line's) - 1, as no path's energy is lower)"}
+           "lower_bound": " (sqrt(energy / the straight line's) - 1 + 1e-14 for rounding, as no path's "
+                          "energy is lower)"}
 
 
 def _fmt(value, digits=6, unit=""):
