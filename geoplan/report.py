@@ -234,7 +234,7 @@ def deviation_figure(summary, path_t, shot, out: Path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     seed = "seeded by the joint-linear slope" if shot[0] == "shooting" else "seeded by collocation: a check"
-    ax.set_title(f"{summary['name']}: collocation minus ODE shooting ({seed}; "
+    ax.set_title(f"{summary['name']}: collocation minus ODE shooting\n({seed}; "
                  "endpoints agree exactly; floor 1e-17 shown)")
     _save(fig, out)
 
