@@ -198,31 +198,36 @@ class Flow:
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
         """Full-configuration q, q' or q'' at s, (len(s), n): dense output (4th order)."""
+        return self.derivatives(s, (order,))[0]
+
+    def derivatives(self, s, orders=(0, 1, 2)) -> list[np.ndarray]:
+        """[self(s, order) for order in orders]; q and q' from one evaluation of the state."""
+        if not set(orders) <= {0, 1, 2}:
+            raise ValueError("order must be 0, 1 or 2")
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), self.knots[0], self.knots[-1])
         a, k = list(self.active), len(self.active)
         step = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
         h = np.diff(self.knots)[step]
         x = (s - self.knots[step]) / h
-        out = np.zeros((len(s), len(self.start)))
+        stages = self.stages[step]
         delta = self.goal - self.start
         inactive = [j for j in range(len(self.start)) if j not in a]
-        if order == 0:
-            powers = np.stack([x, x**2, x**3, x**4], axis=1)
-            y = self.states[step] + h[:, None] * _dense(self.stages[step], powers)
-            out[:, a] = y[:, :k]
-            out[:, inactive] = self.start[inactive] + s[:, None] * delta[inactive]
-        elif order == 1:
-            y = self.states[step] + h[:, None] * _dense(self.stages[step],
-                                                        np.stack([x, x**2, x**3, x**4], axis=1))
-            out[:, a] = y[:, k:]
-            out[:, inactive] = delta[inactive]
-        elif order == 2:
-            powers = np.stack([np.ones_like(x), 2 * x, 3 * x**2, 4 * x**3], axis=1)
-            dy = _dense(self.stages[step], powers)
-            out[:, a] = dy[:, k:]
-        else:
-            raise ValueError("order must be 0, 1 or 2")
-        return out
+        if 0 in orders or 1 in orders:
+            y = self.states[step] + h[:, None] * _dense(stages, np.stack([x, x**2, x**3, x**4], axis=1))
+        outs = []
+        for order in orders:
+            out = np.zeros((len(s), len(self.start)))
+            if order == 0:
+                out[:, a] = y[:, :k]
+                out[:, inactive] = self.start[inactive] + s[:, None] * delta[inactive]
+            elif order == 1:
+                out[:, a] = y[:, k:]
+                out[:, inactive] = delta[inactive]
+            else:
+                powers = np.stack([np.ones_like(x), 2 * x, 3 * x**2, 4 * x**3], axis=1)
+                out[:, a] = _dense(stages, powers)[:, k:]
+            outs.append(out)
+        return outs
 
 
 def integrate(eq, start: np.ndarray, velocity: np.ndarray,

@@ -13,7 +13,7 @@ import numpy as np
 
 from .kinematics import Kinematics
 from .metrics import ArcLength, metric_batch
-from .path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
+from .path import BezierPath, derivatives, gauss_legendre, mesh_samples, uniform_mesh
 
 QUADRATURE_POINTS = 8
 MIN_PIECES = 200
@@ -40,7 +40,7 @@ def tool_speeds(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
 
 def end_effector_speeds(kin: Kinematics, path, s: np.ndarray) -> np.ndarray:
     """|dp/ds| [m per unit s] at s."""
-    return tool_speeds(kin, path(s), path(s, 1))
+    return tool_speeds(kin, *derivatives(path, s, (0, 1)))
 
 
 def end_effector_length(kin: Kinematics, path) -> float:

@@ -92,6 +92,14 @@ class BezierPath:
         return BezierPath(np.hstack(columns), d, read_only(np.concatenate(breaks).astype(float)))
 
 
+def derivatives(path, s: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
+    """[path(s, order) for order in orders], at once where ``path`` can (its ``derivatives``:
+    timing.Spline, integrator.Flow; toppra's SplineInterpolator, which tests pass, cannot)."""
+    if hasattr(path, "derivatives"):
+        return path.derivatives(s, orders)
+    return [path(s, order) for order in orders]
+
+
 def joined(pieces: list[BezierPath], widths) -> BezierPath:
     """One path running through ``pieces`` (BezierPaths of one degree, each on [0, 1], each
     starting where the one before ends) in turn, piece k on a share widths[k] of s (the shares

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from .path import derivatives
 from .problem import PATH_TOLERANCE as SPLINE_TOLERANCE, Limits, TimingSettings  # noqa: F401 (public here too)
 from .trajectory import ConstantAcceleration, Trajectory
 
@@ -274,20 +275,12 @@ def _curvature_refined(spline, grid: np.ndarray) -> np.ndarray:
     """``grid`` with every segment where the path's direction turns fast (delta max|q''| >
     CURVED max|q'| at its start) quartered, repeatedly (see CURVED)."""
     for _ in range(CURVED_ROUNDS):
-        d1, d2 = _derivatives(spline, grid[:-1], (1, 2))
+        d1, d2 = derivatives(spline, grid[:-1], (1, 2))
         curved = np.flatnonzero(np.diff(grid) * np.abs(d2).max(axis=1) > CURVED * np.abs(d1).max(axis=1))
         if not len(curved) or not _room(grid, curved):
             break
         grid = _quartered(grid, curved)
     return grid
-
-
-def _derivatives(path, s: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
-    """[path(s, order) for order in orders], at once where ``path`` can (a :class:`Spline`; toppra's
-    SplineInterpolator, which the tests pass, cannot)."""
-    if hasattr(path, "derivatives"):
-        return path.derivatives(s, orders)
-    return [path(s, order) for order in orders]
 
 
 def _room(grid: np.ndarray, segments: np.ndarray) -> bool:
@@ -376,7 +369,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
     passes are geoplan.reachability's (compiled, or in numpy without a compiler)."""
     from .reachability import passes
 
-    q, dq, ddq = _derivatives(spline, grid, (0, 1, 2))
+    q, dq, ddq = derivatives(spline, grid, (0, 1, 2))
     delta = np.diff(grid)
     with np.errstate(divide="ignore", over="ignore"):  # a joint at rest: no bound
         xhi = np.min((limits.velocity / np.abs(dq)) ** 2, axis=1)[:-1]
