@@ -314,7 +314,7 @@ def _torque_ratios(evaluate, limits: Limits, torques, per_segment: int,
                    segments: np.ndarray | None = None) -> np.ndarray:
     """The largest |torque| / limit in each grid segment (0 where unchecked), at ``per_segment``
     evenly spaced s in ``segments`` (default all, and the end)."""
-    segment, q, qd, qdd = evaluate.check_states(per_segment, True, segments)
+    segment, q, qd, qdd = evaluate.check_states(per_segment, segments)
     ratio = np.abs(torques(q, qd, qdd)) / limits.torque
     largest = np.zeros(len(evaluate.accel))
     np.maximum.at(largest, segment, np.maximum.reduce([ratio[:, j] for j in range(ratio.shape[1])]))
@@ -369,7 +369,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
     passes are geoplan.reachability's (compiled, or in numpy without a compiler)."""
     from .reachability import passes
 
-    q, dq, ddq = derivatives(spline, grid, (0, 1, 2))
+    *q, dq, ddq = derivatives(spline, grid, (0, 1, 2) if limits.torque is not None else (1, 2))  # q: for torques
     delta = np.diff(grid)
     with np.errstate(divide="ignore", over="ignore"):  # a joint at rest: no bound
         xhi = np.min((limits.velocity / np.abs(dq)) ** 2, axis=1)[:-1]
@@ -377,7 +377,7 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
     rows = [(dq[:-1], ddq[:-1], np.zeros_like(dq[:-1]), -acc[:-1], acc[:-1]),   # at s_i
             (dq[1:] + 2 * delta[:, None] * ddq[1:], ddq[1:], np.zeros_like(dq[1:]), -acc[1:], acc[1:])]
     if limits.torque is not None:
-        a, b, c = torque_coefficients(torques, q, dq, ddq)
+        a, b, c = torque_coefficients(torques, q[0], dq, ddq)
         tau = np.broadcast_to(limits.torque, a.shape)
         rows.append((a[:-1], b[:-1], c[:-1], -tau[:-1], tau[:-1]))
     a, b, c, lo, hi = (np.hstack(parts) for parts in zip(*rows))

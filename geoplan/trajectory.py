@@ -66,9 +66,8 @@ class ConstantAcceleration:
             self.t = np.concatenate([[0.0], np.cumsum(2 * ds / (speed[:-1] + speed[1:]))])
         self.duration = float(self.t[-1])
 
-    def check_states(self, per_segment: int, positions: bool,
-                     segments: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-        """(segment, q or None, qd, qdd) at ``per_segment`` evenly spaced s in each of ``segments``
+    def check_states(self, per_segment: int, segments: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """(segment, q, qd, qdd) at ``per_segment`` evenly spaced s in each of ``segments``
         (default every grid segment, and the end): sdot^2 = sdot_i^2 + 2 sddot (s - s_i) there
         [rad, rad/s, rad/s^2]."""
         last = len(self.accel) - 1
@@ -80,8 +79,8 @@ class ConstantAcceleration:
             segment, s = np.append(segment, last), np.append(s, self.s[-1])
         u = self.accel[segment]
         sd = np.sqrt(np.maximum(self.speed[segment] ** 2 + 2 * u * (s - self.s[segment]), 0.0))[:, None]
-        *q, d1, d2 = self.path.derivatives(s, (0, 1, 2) if positions else (1, 2))
-        return segment, q[0] if positions else None, d1 * sd, d2 * sd**2 + d1 * u[:, None]
+        q, d1, d2 = self.path.derivatives(s, (0, 1, 2))
+        return segment, q, d1 * sd, d2 * sd**2 + d1 * u[:, None]
 
     def __call__(self, t, order: int = 0) -> np.ndarray:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
