@@ -79,13 +79,11 @@ def _structures(tasks: list[tuple]) -> list:
 
 def warm(problems: list) -> int:
     """In a worker: build (or load from the compile cache) the NLP and kinematics of each
-    problem's structure, so that its tasks find them ready, and undo the nanny's malloc trimming
-    (see _untrimmed_malloc). Returns how many it built."""
+    problem's structure, so that its tasks find them ready. Returns how many it built."""
     from .collocation import build_nlp
     from .kinematics import kinematics
     from .planner import nlp_structure
 
-    _untrimmed_malloc()
     for p in problems:
         kinematics(p.robot)
         build_nlp(*nlp_structure(p)).solver
@@ -95,7 +93,7 @@ def warm(problems: list) -> int:
 def _solve(task: tuple) -> Outcome:
     from .batch import solve
 
-    _untrimmed_malloc()  # again in every task: a worker restarted by its nanny was never warmed
+    _untrimmed_malloc()  # in every task, not in warm: a worker its nanny restarted was never warmed
     return solve(*task)
 
 

@@ -113,8 +113,8 @@ print(faults(), _untrimmed_malloc(), faults(), faults())
 
 def test_a_worker_under_a_dask_nanny_maps_large_arrays_once():
     """A dask nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, under which glibc maps every
-    array above 128 kB anew and faults in each of its pages (256 a MB); cluster.warm's
-    _untrimmed_malloc stops that: 100 arrays of 1 MB cost 25,600 page faults before (seen: 25,700)
+    array above 128 kB anew and faults in each of its pages (256 a MB); cluster._untrimmed_malloc,
+    which every cluster task calls, stops that: 100 arrays of 1 MB cost 25,600 page faults before (seen: 25,700)
     and almost none after (seen: 0)."""
     env = dict(os.environ, MALLOC_TRIM_THRESHOLD_="65536")
     out = subprocess.run([sys.executable, "-c", FAULTS], capture_output=True, text=True, env=env, check=True)
