@@ -29,8 +29,8 @@ from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
-from .sparsity import (block_scatter, check_points, clearance_maps, hessian_scatter, sparse_constant,
-                       sparse_map)
+from .sparsity import (block_scatter, check_points, clearance_maps, clearance_maps_at, hessian_scatter,
+                       sparse_constant, sparse_map)
 
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0,
@@ -190,33 +190,40 @@ class CollocationNLP:
         return constraints, jacobians, hessians
 
     def _clearance_rows(self, sym, subset: bool) -> tuple[list, list, list]:
-        """(constraints, Jacobians, Hessian terms) of the clearance rows imposed (``subset``: only
-        ``self.rows``), at every mesh node and Gauss point; sets ``_clearances``, all of them."""
+        """(constraints, Jacobians, Hessian terms) of the clearance rows imposed, at every mesh
+        node and Gauss point (``subset``: only ``self.rows``, evaluated at the checks that hold
+        them); the whole NLP also sets ``_clearances``, all of them."""
         if not self.n_conditions:
             return [], [], []
         k, d, intervals, n_conditions = len(self.active), self.degree, self.intervals, self.n_conditions
         clear_value, clear_jacobian, clear_hessian, entries = clearance_functions(
             self.robot, self.active, *self.obstacle_structure)
         check_value, s_check = check_points(intervals, d)
-        m = len(s_check)
-        q_check = ca.mtimes(sym.control, sparse_constant(check_value))
-        rest_check = moving_linearly(sym.start, sym.goal, self.inactive, s_check)
-        shared = (ca.repmat(ca.vec(sym.obstacles), 1, m), ca.repmat(sym.floor, 1, m), ca.repmat(sym.margin, 1, m))
-        every = ca.vec(clear_value.map(m)(q_check, rest_check, *shared))
-        self._clearances = ca.Function("clearances", [sym.x, sym.p], [every])
-        if not len(self.rows):
+        checks = np.unique(self.rows // n_conditions) if subset else np.arange(len(s_check))
+        m = len(checks)
+        if not m:
             return [], [], []
-        kept = self.rows.tolist()
-        spread, jacobian_pattern, value_scatter = clearance_maps(k, d, intervals, n_conditions, entries)
+        q_check = ca.mtimes(sym.control, _check_basis(intervals, d, tuple(checks.tolist())))
+        rest_check = moving_linearly(sym.start, sym.goal, self.inactive, s_check[checks])
+        shared = (ca.repmat(ca.vec(sym.obstacles), 1, m), ca.repmat(sym.floor, 1, m), ca.repmat(sym.margin, 1, m))
+        values = ca.vec(clear_value.map(m)(q_check, rest_check, *shared))
+        if not subset:
+            self._clearances = ca.Function("clearances", [sym.x, sym.p], [values])
+            spread, jacobian_pattern, value_scatter = clearance_maps(k, d, intervals, n_conditions, entries)
+        else:
+            spread, jacobian_pattern, value_scatter = clearance_maps_at(
+                check_value[:, checks], k, n_conditions, entries, hessian_scatter(k, d, intervals)[1])
         per_check = clear_jacobian.map(m)(q_check, rest_check, *shared)
         jacobian = ca.MX(jacobian_pattern, ca.mtimes(spread, ca.vec(per_check)))
         lam = sym.lam_g[3 * sum(self.free_ends):]
-        if subset:  # the multipliers of the rows left out are 0
-            lam = ca.mtimes(sparse_map(self.rows, np.arange(len(kept)), np.ones(len(kept)),
+        if subset:  # the rows, numbered at the checks evaluated; the other rows' multipliers are 0
+            local = (self.rows % n_conditions + n_conditions * np.searchsorted(checks, self.rows // n_conditions))
+            kept = local.tolist()
+            lam = ca.mtimes(sparse_map(local, np.arange(len(kept)), np.ones(len(kept)),
                                        (n_conditions * m, len(kept))), lam)
         blocks = clear_hessian.map(m)(q_check, rest_check, *shared, ca.reshape(lam, n_conditions, m))
         hessian = ca.MX(sym.pattern, ca.mtimes(value_scatter, ca.vec(blocks)))
-        return ([every[kept] if subset else every], [jacobian[kept, :] if subset else jacobian], [hessian])
+        return ([values[kept] if subset else values], [jacobian[kept, :] if subset else jacobian], [hessian])
 
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
               regularization: float, targets: np.ndarray | None = None,
@@ -413,6 +420,12 @@ def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, deg
     joints move, built once and then reused for every start, goal and obstacle place."""
     return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles, moving=moving,
                           mesh=mesh)
+
+
+@lru_cache(maxsize=64)
+def _check_basis(intervals: int, degree: int, checks: tuple[int, ...]) -> ca.DM:
+    """The map (columns, len(checks)) from the control points to the path at those checks."""
+    return sparse_constant(check_points(intervals, degree)[0][:, list(checks)])
 
 
 @lru_cache(maxsize=16)

@@ -46,9 +46,16 @@ def clearance_maps(k: int, d: int, intervals: int, n_conditions: int,
                     entries: tuple) -> tuple[ca.DM, ca.Sparsity, ca.DM]:
     """:func:`_jacobian_scatter` and :func:`_value_scatter` of a mesh's clearance checks: the
     same for every active set of rows, so built once."""
-    check_value = check_points(intervals, d)[0]
+    return clearance_maps_at(check_points(intervals, d)[0], k, n_conditions, entries,
+                             hessian_scatter(k, d, intervals)[1])
+
+
+def clearance_maps_at(check_value: np.ndarray, k: int, n_conditions: int, entries: tuple,
+                      hessian_pattern: ca.Sparsity) -> tuple[ca.DM, ca.Sparsity, ca.DM]:
+    """:func:`clearance_maps` of the checks whose value basis is ``check_value`` (columns,
+    checks): some of a mesh's, for an active set of rows."""
     spread, pattern = _jacobian_scatter(check_value, k, n_conditions, entries)
-    return spread, pattern, _value_scatter(check_value, k, hessian_scatter(k, d, intervals)[1])
+    return spread, pattern, _value_scatter(check_value, k, hessian_pattern)
 
 
 def _jacobian_scatter(check_value: np.ndarray, k: int, n_conditions: int,
