@@ -81,18 +81,23 @@ def _jacobian_scatter(check_value: np.ndarray, k: int, n_conditions: int,
 
 
 def _value_scatter(check_value: np.ndarray, k: int, pattern: ca.Sparsity) -> ca.DM:
-    """Map from stacked k x k Hessians in q_a at the checks into the pattern's nonzeros."""
+    """Map from stacked k x k Hessians in q_a at the checks into the pattern's nonzeros: the
+    Hessian at check c adds into the entries of the control columns m its path point weights,
+    times check_value[m, c] check_value[m', c] (checks grouped by their number of columns)."""
     size, keys_p = pattern.size1(), _pattern_keys(pattern)
+    columns, checks = np.nonzero(check_value.T)  # sorted by check
+    counts = np.bincount(columns, minlength=check_value.shape[1])
+    a = np.arange(k)
     targets, sources, coefs = [], [], []
-    for c in range(check_value.shape[1]):
-        m = np.flatnonzero(check_value[:, c])
-        coef = check_value[m, c]
-        a = np.arange(k)
+    for count in np.unique(counts[counts > 0]):
+        group = np.flatnonzero(counts == count)                      # (g,) checks
+        m = checks[np.isin(columns, group)].reshape(len(group), count)  # their columns
+        coef = check_value[m, group[:, None]]                        # (g, count)
         rows, cols, source, value = np.broadcast_arrays(
-            a[:, None, None, None] + k * m[None, None, :, None],          # (a, b, r, t)
-            a[None, :, None, None] + k * m[None, None, None, :],
-            (a[:, None] + k * (c * k + a[None, :]))[:, :, None, None],
-            np.outer(coef, coef)[None, None])
+            a[None, :, None, None, None] + k * m[:, None, None, :, None],   # (g, a, b, r, t)
+            a[None, None, :, None, None] + k * m[:, None, None, None, :],
+            (a[:, None] + k * a[None, :])[None, :, :, None, None] + (k * k * group)[:, None, None, None, None],
+            (coef[:, :, None] * coef[:, None, :])[:, None, None])
         keep = rows <= cols
         targets.append(np.searchsorted(keys_p, cols[keep] * size + rows[keep]))
         sources.append(source[keep])
