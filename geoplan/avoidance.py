@@ -31,7 +31,7 @@ MARGIN_ROUNDS = 6
 MARGIN_GROWTH = 1.1
 # [m] clearance rows (one link sphere and obstacle at one check point) within this of their
 # margin are imposed; the rest are left out of the NLP while they stay clear by half of it.
-ACTIVE_DISTANCE = 0.05
+ACTIVE_DISTANCE = 0.01
 ACTIVE_ROUNDS = 8
 
 
