@@ -26,11 +26,15 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from .compiled import batch_function, compiled
 from .kinematics import apply, joint_frames, tool_pose
 from .path import read_only
 from .robot import Robot
 
 
+# clearance evaluates this few configurations (a problem's ends, checked as it is read) through
+# CasADi's interpreter, so that reading a problem compiles nothing; more through compiled code
+INTERPRETED_UP_TO = 2
 # gap_speed_bounds bounds each gap between two checks on this many parts: 8 brings the bound
 # within 1.3 times the largest sampled speed on youbot_obstacle's gaps (1 part: up to 2.8 times)
 PIECES = 8
@@ -128,8 +132,8 @@ def clearances_expr(robot: Robot, q, obstacles_param, floor_param, n_obstacles: 
 
 def sphere_centres(robot: Robot, qs: np.ndarray) -> np.ndarray:
     """Centres (3, len(qs), m) [m] of the moving link spheres at configurations qs (len, n)."""
-    centres_fn, m = link_spheres(robot)
-    return np.asarray(centres_fn(np.asarray(qs).T)).reshape(3, len(qs), m)
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    return _batched(_numeric(robot)[0], qs)
 
 
 def clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.ndarray:
@@ -139,7 +143,11 @@ def clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.ndarray:
     if obstacles.count == 0:
         return np.full(len(qs), np.inf)
     points_of, links = _chain_points(robot)
-    points = np.asarray(points_of(np.asarray(qs, dtype=float).T)).reshape(3, len(qs), -1)
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    if len(qs) <= INTERPRETED_UP_TO:
+        points = np.asarray(points_of(qs.T)).reshape(3, len(qs), -1)
+    else:
+        points = _batched(_numeric(robot)[1], qs)  # (3, len, L + 1)
     a, b = points[:, :, list(links)], points[:, :, [i + 1 for i in links]]  # (3, m, links)
     r = robot.collision_radius
     worst = np.full(len(qs), np.inf)
@@ -177,13 +185,13 @@ def gap_speed_bounds(robot: Robot, path, s: np.ndarray, pieces: int = PIECES) ->
 
 def _piece_bounds(robot: Robot, path, s: np.ndarray) -> np.ndarray:
     """gap_speed_bounds of each gap of s in one piece (see there)."""
-    jacobian_of, ends = _chain_jacobian(robot)
+    ends = _chain_jacobian(robot)[1]
     h = np.diff(s)
     n, m = robot.dof, len(h)
     k = np.minimum(((s[:-1] + s[1:]) / 2 * path.intervals).astype(int), path.intervals - 1)
     m1, m2 = (bounds[:, k] for bounds in _rate_bounds(path))  # (n, gaps)
     q, rate = path(s[:-1]), path(s[:-1], 1)  # (gaps, n)
-    jac = np.asarray(jacobian_of.map(m)(q.T)).reshape(-1, 3, m, n)  # (chain points, 3, gaps, n)
+    jac = _batched(_numeric(robot)[2], q, 3 * (n + 1)).reshape(-1, 3, m, n)  # (chain points, 3, gaps, n)
     reach = _axis_reach(robot)
     bound = np.zeros(m)
     for e in ends:
@@ -228,6 +236,21 @@ def _chain_jacobian(robot: Robot) -> tuple[ca.Function, tuple[int, ...]]:
     links = _chain_points(robot)[1]
     ends = tuple(sorted({e for i in links for e in (i, i + 1)}))
     return ca.Function("chain_jacobian", [q], [ca.jacobian(points, q)]), ends
+
+
+@cache
+def _numeric(robot: Robot) -> tuple:
+    """Batch calls (see compiled.batch_function) of the link spheres' centres, the chain's
+    points and their Jacobian, compiled: the symbolic ones serve the NLP's rows."""
+    q = ca.SX.sym("q", robot.dof)
+    functions = (link_spheres(robot)[0], _chain_points(robot)[0], _chain_jacobian(robot)[0])
+    numeric = compiled(*(ca.Function(f"{f.name()}_numeric", [q], [f(q)]) for f in functions))
+    return tuple(batch_function(f) for f in numeric)
+
+
+def _batched(call, qs: np.ndarray, rows: int = 3) -> np.ndarray:
+    """A batch ``call`` of a (rows, cols) matrix at qs (m, n), as (rows, m, cols)."""
+    return call(qs)[0].reshape(len(qs), -1, rows).transpose(2, 0, 1)
 
 
 def proven_clearance(robot: Robot, obstacles: Obstacles, qs: np.ndarray) -> np.ndarray:
