@@ -170,7 +170,8 @@ def end_effector_figure(summary, path_t, shot, out: Path) -> None:
         ax.plot(shot[1]["x"], shot[1]["y"], shot[1]["z"], color=COLORS[shot[0]],
                 ls="--", lw=1.5, label=LABELS[shot[0]])
     equal_axes(ax, np.vstack(everything))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    # a figure legend: the constrained layout makes room for it (a 3-D axes' own legend was clipped)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper")
     ax.set_title(f"{summary['name']}: end-effector path (equal axis scales)")
     _save(fig, out)
 
