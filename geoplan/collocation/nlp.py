@@ -394,7 +394,8 @@ class CollocationNLP:
     def clearances(self, start: np.ndarray, goal: np.ndarray, path: BezierPath, obstacles,
                    margin: float = 0.0) -> np.ndarray:
         """Every clearance condition at the check points of ``path`` (this mesh) less ``margin``
-        [m], in the order of the constraint rows (an NLP with obstacles only)."""
+        [m], in the order of the constraint rows (the whole NLP with obstacles, not an active
+        set's, which evaluates only its own rows)."""
         x = path.control[list(self.active)].ravel(order="F")
         params = self._parameters(start, goal, 0.0, None, obstacles, margin)
         return np.asarray(self._clearances(x, params)).ravel()

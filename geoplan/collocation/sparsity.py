@@ -85,13 +85,13 @@ def _value_scatter(check_value: np.ndarray, k: int, pattern: ca.Sparsity) -> ca.
     Hessian at check c adds into the entries of the control columns m its path point weights,
     times check_value[m, c] check_value[m', c] (checks grouped by their number of columns)."""
     size, keys_p = pattern.size1(), _pattern_keys(pattern)
-    columns, checks = np.nonzero(check_value.T)  # sorted by check
-    counts = np.bincount(columns, minlength=check_value.shape[1])
+    check_of, column_of = np.nonzero(check_value.T)  # each weight's check and column, by check
+    counts = np.bincount(check_of, minlength=check_value.shape[1])
     a = np.arange(k)
     targets, sources, coefs = [], [], []
     for count in np.unique(counts[counts > 0]):
         group = np.flatnonzero(counts == count)                      # (g,) checks
-        m = checks[np.isin(columns, group)].reshape(len(group), count)  # their columns
+        m = column_of[np.isin(check_of, group)].reshape(len(group), count)  # their columns
         coef = check_value[m, group[:, None]]                        # (g, count)
         rows, cols, source, value = np.broadcast_arrays(
             a[None, :, None, None, None] + k * m[:, None, None, :, None],   # (g, a, b, r, t)
