@@ -94,9 +94,9 @@ def main() -> None:
     lines = [f"## Random obstacle problems ({platform.processor() or platform.machine()}, {platform.system()}; "
              "`python benchmarks/obstacles.py`)", "",
              "The problems: see the script's docstring. A failed plan says so (status failed, and the depth "
-             "it enters by). The two traced by hand turn joint 1 at 70-105 rad per unit s next to its axis, "
-             "where the arc-length metric charges the tool almost nothing, and sweep a link through the "
-             "sphere between two checks: a known limit of checks at points.", "",
+             "it enters by). In the three traced by hand, the arm jumps through the sphere between two "
+             "neighbouring checks (joints at about 110 rad per unit s, the tool 20 to 60 times its median "
+             "speed), which costs less energy than going round: a known limit of checks at points.", "",
              "| measure | value |", "|---|---|", *(f"| {name} | {value} |" for name, value in rows)]
     write_section("\n".join(lines))
     print("\n".join(lines))
