@@ -212,7 +212,7 @@ class CollocationNLP:
             spread, jacobian_pattern, value_scatter = clearance_maps(k, d, intervals, n_conditions, entries)
         else:
             spread, jacobian_pattern, value_scatter = clearance_maps_at(
-                check_value[:, checks], k, n_conditions, entries, hessian_scatter(k, d, intervals)[1])
+                check_value[:, checks], k, n_conditions, entries, sym.pattern)
         per_check = clear_jacobian.map(m)(q_check, rest_check, *shared)
         jacobian = ca.MX(jacobian_pattern, ca.mtimes(spread, ca.vec(per_check)))
         lam = sym.lam_g[3 * sum(self.free_ends):]
