@@ -17,6 +17,10 @@ cache is built by a detached background process, and the run that asked for it s
 interpreted, so no run waits for the compiler (the paper example's first run: about 2 s instead
 of 7; the full-pose metric's waited 26 s for it); ``GEOPLAN_COMPILE=wait`` compiles it first, as
 the tests do.
+
+:func:`compiled_by` goes one step further for geoplan's builders: a key of what they build from
+(robot, metric, joints) and a digest of geoplan's source index the library, so a process loads
+it without building the functions' expressions at all.
 """
 
 from __future__ import annotations
@@ -30,6 +34,8 @@ import subprocess
 import tempfile
 import threading
 from contextlib import contextmanager
+from dataclasses import fields, is_dataclass
+from functools import cache
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -102,6 +108,72 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     for external in externals:
         _LIBRARY_OF[id(external)] = (external, library)
     return externals
+
+
+def compiled_by(key: tuple | None, build, differentiable: tuple[str, ...] = (),
+                extra_source: str = "") -> tuple[ca.Function, ...]:
+    """``compiled(*build(), ...)`` for a builder whose functions ``key`` determines, together
+    with geoplan's own source (:func:`_code_version`): where this machine has compiled them
+    before, their library is loaded and ``build`` is never called: no symbolic construction,
+    and no serialising of it for :func:`compiled`'s key (most of a process's first plan)."""
+    if key is None:  # nothing keys these functions: built every time
+        return compiled(*build(), differentiable=differentiable, extra_source=extra_source)
+    index = cache_dir() / f"{_key(repr(key) + _code_version())}.index"
+    if _compiler() is not None:
+        try:
+            names, library = index.read_text().split("\n")
+            if not Path(library).exists():  # (a library still loaded in this process would load)
+                raise OSError(library)
+            externals = tuple(ca.external(name, library) for name in names.split(","))
+        except (OSError, ValueError, RuntimeError):  # not indexed yet, or its library is gone
+            pass
+        else:
+            for external in externals:
+                _LIBRARY_OF[id(external)] = (external, Path(library))
+            return externals
+    functions = compiled(*build(), differentiable=differentiable, extra_source=extra_source)
+    if id(functions[0]) in _LIBRARY_OF:  # compiled (not interpreted while built in the background)
+        try:
+            tmp = index.with_name(f".{index.name}.{os.getpid()}")
+            tmp.write_text(",".join(f.name() for f in functions) + "\n" + str(_LIBRARY_OF[id(functions[0])][1]))
+            os.replace(tmp, index)
+        except OSError:
+            pass
+    return functions
+
+
+def key_of(*parts) -> tuple | None:
+    """A :func:`compiled_by` key of what a builder builds from: robots by their fingerprint,
+    geoplan's own records (metrics) by their fields, plain values as they are; None (key
+    nothing) where a part is of a class from outside geoplan, whose code geoplan's source
+    digest does not cover (a user's metric, say)."""
+    try:
+        return tuple(_plain(part) for part in parts)
+    except TypeError:
+        return None
+
+
+def _plain(value):
+    """``value`` as plain, reproducible values for :func:`key_of` (TypeError: it has none)."""
+    value = getattr(value, "fingerprint", value)  # a Robot
+    if value is None or isinstance(value, (bool, int, float, str, bytes)):
+        return value
+    if isinstance(value, tuple):
+        return tuple(_plain(item) for item in value)
+    if is_dataclass(value) and type(value).__module__.startswith("geoplan."):
+        return (type(value).__qualname__, *(_plain(getattr(value, f.name)) for f in fields(value)))
+    raise TypeError(f"{type(value).__name__} has no key")
+
+
+@cache
+def _code_version() -> str:
+    """A digest of the versions that decide what geoplan's builders build: geoplan's source
+    files, CasADi's and numpy's, and the compiler's flags."""
+    digest = hashlib.sha256(repr((ca.__version__, np.__version__, FLAGS, LARGE_FLAGS, LARGE_SOURCE)).encode())
+    package = Path(__file__).parent
+    for source in sorted(package.rglob("*.py")):
+        digest.update(str(source.relative_to(package)).encode() + b"\0" + source.read_bytes())
+    return digest.hexdigest()
 
 
 def _source(functions, differentiable, extra_source: str) -> str:

@@ -20,7 +20,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled
+from .compiled import batch_function, compiled_by, key_of
 from .kinematics import apply, joint_frames
 from .robot import Robot
 
@@ -120,9 +120,10 @@ def dynamics(robot: Robot) -> Dynamics:
     """The dynamics functions of ``robot``, built once (compiled, see geoplan.compiled)."""
     if robot.masses is None or robot.centers_of_mass is None:
         raise ValueError(f"robot '{robot.name}' has no masses and centres of mass")
-    n = robot.dof
-    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
-    mass, inverse = compiled(
-        ca.Function("mass_matrix", [q], [mass_matrix_expr(robot, q)]),
-        ca.Function("inverse_dynamics", [q, qd, qdd], [inverse_dynamics_expr(robot, q, qd, qdd)]))
-    return Dynamics(robot, mass, inverse)
+    def build():
+        n = robot.dof
+        q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+        return (ca.Function("mass_matrix", [q], [mass_matrix_expr(robot, q)]),
+                ca.Function("inverse_dynamics", [q, qd, qdd], [inverse_dynamics_expr(robot, q, qd, qdd)]))
+
+    return Dynamics(robot, *compiled_by(key_of("dynamics", robot), build))

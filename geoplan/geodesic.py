@@ -15,7 +15,7 @@ from functools import cache, cached_property
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled
+from .compiled import batch_function, compiled_by, key_of
 from .robot import Robot
 
 
@@ -48,8 +48,16 @@ class GeodesicEquation:
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], moving: bool = True):
         self.robot, self.metric, self.active, self.moving = robot, metric, tuple(active), moving
-        self.rhs_expression = _rhs_expression(robot, metric, self.active, moving)  # SX, for integrators
-        self.rhs = compiled(self.rhs_expression)[0]
+        self.rhs = compiled_by(self.key("rhs"), lambda: (self.rhs_expression,))[0]
+
+    def key(self, *what) -> tuple | None:
+        """The geoplan.compiled.compiled_by key of functions built from this equation."""
+        return key_of("geodesic", self.robot, self.metric, self.active, self.moving, *what)
+
+    @cached_property
+    def rhs_expression(self) -> ca.Function:
+        """The right-hand side as an SX function, for integrators to build on."""
+        return _rhs_expression(self.robot, self.metric, self.active, self.moving)
 
     @cached_property
     def christoffel(self) -> ca.Function:

@@ -12,7 +12,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled, point_function
+from .compiled import batch_function, compiled_by, key_of, point_function
 from .kinematics import Kinematics, tool_pose
 from .measures import quadrature_grid, squared_speeds
 
@@ -145,17 +145,20 @@ def _newton_step(robot, active: tuple[int, ...]):
     """step(q (n,), target (3,)) -> (q + dq, |target - p(q)|) [rad, m]: a Gauss-Newton step on the
     active joints, the least-norm one when they are redundant; compiled, called natively at one
     point and (the second function) at many."""
-    a = list(active)
-    q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
-    p = tool_pose(robot, q)[:3, 3]
-    jac = ca.jacobian(p, q)[:, a]
-    residual = target - p
-    if len(a) >= 3:
-        dq = ca.mtimes(jac.T, ca.solve(ca.mtimes(jac, jac.T), residual))
-    else:
-        dq = ca.solve(ca.mtimes(jac.T, jac), ca.mtimes(jac.T, residual))
-    q_next = ca.vertcat(*[q[j] + dq[a.index(j)] if j in a else q[j] for j in range(robot.dof)])
-    function = compiled(ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)]))[0]
+    def build():
+        a = list(active)
+        q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
+        p = tool_pose(robot, q)[:3, 3]
+        jac = ca.jacobian(p, q)[:, a]
+        residual = target - p
+        if len(a) >= 3:
+            dq = ca.mtimes(jac.T, ca.solve(ca.mtimes(jac, jac.T), residual))
+        else:
+            dq = ca.solve(ca.mtimes(jac.T, jac), ca.mtimes(jac.T, residual))
+        q_next = ca.vertcat(*[q[j] + dq[a.index(j)] if j in a else q[j] for j in range(robot.dof)])
+        return (ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)]),)
+
+    function = compiled_by(key_of("ik_newton_step", robot, active), build)[0]
     return point_function(function), batch_function(function)
 
 

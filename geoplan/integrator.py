@@ -23,7 +23,7 @@ from functools import cache, cached_property
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled, native_call, point_function
+from .compiled import compiled_by, native_call, point_function
 
 # Dormand & Prince (1980) RK5(4)7M; dense output coefficients of Shampine (1986), as in scipy.
 _C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1])
@@ -104,6 +104,9 @@ CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casad
 
 
 
+_STEP_NAME = {False: "dopri_step", True: "dopri_sensitivity_step"}  # by sensitivity
+
+
 class Steps:
     """The compiled Dormand-Prince steps of one GeodesicEquation (see :func:`steps_of`)."""
 
@@ -123,11 +126,11 @@ class Steps:
         return self._compiled(sensitivity=True)
 
     def _compiled(self, sensitivity: bool) -> ca.Function:
-        step = _dormand_prince_step(self.eq.rhs_expression, self.eq.tangent if sensitivity else None)
+        step = lambda: (_dormand_prince_step(self.eq.rhs_expression,  # noqa: E731
+                                             self.eq.tangent if sensitivity else None),)
         k = len(self.eq.active)
-        return compiled(step, extra_source=_ADAPTIVE_LOOP.format(
-            name=step.name(), dim=2 * k, ns=2 * k * k if sensitivity else 0,
-            args=_LOOP_ARGS[sensitivity]))[0]
+        return compiled_by(self.eq.key("dormand_prince", sensitivity), step, extra_source=_ADAPTIVE_LOOP.format(
+            name=_STEP_NAME[sensitivity], dim=2 * k, ns=2 * k * k if sensitivity else 0, args=_LOOP_ARGS[sensitivity]))[0]
 
     @cached_property
     def native_steps(self) -> dict:
@@ -176,9 +179,9 @@ def _dormand_prince_step(rhs: ca.Function, tangent: ca.Function | None) -> ca.Fu
     y_new = y + h * sum(_B[i] * stages[i] for i in range(7))
     error = h * sum(_E[i] * stages[i] for i in range(7))
     if tangent is None:
-        return ca.Function("dopri_step", [y, first, s, h, start, goal], [y_new, error, ca.horzcat(*stages)])
+        return ca.Function(_STEP_NAME[False], [y, first, s, h, start, goal], [y_new, error, ca.horzcat(*stages)])
     s_new = sens + h * sum(_B[i] * sens_stages[i] for i in range(7))
-    return ca.Function("dopri_sensitivity_step", [y, sens, first, first_sens, s, h, start, goal],
+    return ca.Function(_STEP_NAME[True], [y, sens, first, first_sens, s, h, start, goal],
                        [y_new, s_new, error, ca.horzcat(*stages), sens_stages[6]])
 
 

@@ -13,7 +13,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled
+from .compiled import batch_function, compiled_by, key_of
 from .robot import Robot
 
 
@@ -84,16 +84,15 @@ class Kinematics:
 @cache
 def kinematics(robot: Robot) -> Kinematics:
     """The kinematics functions of ``robot``, built once per robot."""
-    q = ca.SX.sym("q", robot.dof)
-    g = tool_pose(robot, q)
-    p = g[:3, 3]
-    frames = joint_frames(robot, q)
-    # Joint i's point moves with the joints before it.
-    chain = [ca.DM(robot.points[0])] + [apply(frames[i - 1], robot.points[i])
-                                        for i in range(1, robot.dof)] + [p]
-    position, jacobian, pose, chain = compiled(
-        ca.Function("position", [q], [p]),
-        ca.Function("jacobian", [q], [ca.jacobian(p, q)]),
-        ca.Function("pose", [q], [g]),
-        ca.Function("chain", [q], [ca.horzcat(*chain)]))
-    return Kinematics(robot, position, jacobian, pose, chain)
+    def build():
+        q = ca.SX.sym("q", robot.dof)
+        g = tool_pose(robot, q)
+        p = g[:3, 3]
+        frames = joint_frames(robot, q)
+        # Joint i's point moves with the joints before it.
+        chain = [ca.DM(robot.points[0])] + [apply(frames[i - 1], robot.points[i])
+                                            for i in range(1, robot.dof)] + [p]
+        return (ca.Function("position", [q], [p]), ca.Function("jacobian", [q], [ca.jacobian(p, q)]),
+                ca.Function("pose", [q], [g]), ca.Function("chain", [q], [ca.horzcat(*chain)]))
+
+    return Kinematics(robot, *compiled_by(key_of("kinematics", robot), build))

@@ -132,10 +132,14 @@ METRICS = {"arc_length": ArcLength(), "joint_space": JointSpace(), "pose": Pose(
 @cache
 def metric_function(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
     """Numeric G: full configuration q (n,) -> (k, k) matrix, built once and compiled."""
-    from .compiled import compiled
+    from .compiled import compiled_by, key_of
 
-    q = ca.SX.sym("q", robot.dof)
-    return compiled(ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)]))[0]
+    def build():
+        q = ca.SX.sym("q", robot.dof)
+        return (ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)]),)
+
+    return compiled_by(key_of("G", robot, metric, active), build)[0]
+
 
 
 @cache

@@ -36,7 +36,10 @@ class Robot:
     joint_names: tuple[str, ...] = ()  # as a controller knows them (URDF); () -> joint1..jointn
     notes: dict = field(default_factory=dict)
 
-    def _value(self) -> tuple:
+    @property
+    def fingerprint(self) -> tuple:
+        """Everything but ``notes``, as plain values (arrays as bytes): what compares and hashes
+        the robot, and keys its compiled functions on disk (geoplan.compiled.compiled_by)."""
         arrays = (self.axes, self.points, self.home, self.lower, self.upper, self.velocity_limits,
                   self.acceleration_limits, self.torque_limits, self.masses, self.centers_of_mass,
                   self.inertias)
@@ -44,10 +47,10 @@ class Robot:
             None if a is None else (np.shape(a), np.asarray(a, dtype=float).tobytes()) for a in arrays)
 
     def __eq__(self, other) -> bool:
-        return self is other or (isinstance(other, Robot) and self._value() == other._value())
+        return self is other or (isinstance(other, Robot) and self.fingerprint == other.fingerprint)
 
     def __hash__(self) -> int:
-        return hash(self._value())
+        return hash(self.fingerprint)
 
     @property
     def dof(self) -> int:

@@ -117,6 +117,78 @@ def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch
 
 
 @needs_compiler
+def test_functions_compiled_by_a_key_load_again_without_being_built(monkeypatch, tmp_path):
+    """compiled_by builds and compiles a key's functions once; after that the key loads their
+    library without calling the builder (the same numbers), another key builds its own, and a
+    key whose library was deleted builds again rather than fail."""
+    monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
+    built = []
+
+    def build(name):
+        def builder():
+            built.append(name)
+            return (_function(name),)
+        return builder
+
+    (first,) = jit.compiled_by(("probe", 1), build("probe_by_key"))
+    (again,) = jit.compiled_by(("probe", 1), build("never built"))
+    assert built == ["probe_by_key"] and id(again) in jit._LIBRARY_OF
+    point, ones = np.array([0.3, -1.2, 2.0]), np.arange(6.0).reshape(2, 3)
+    for out, expected in zip(jit.point_function(again)(point, ones), _by_numpy(point, ones)):
+        assert np.array_equal(out, expected)
+    jit.compiled_by(("probe", 2), build("probe_by_key"))
+    assert built == ["probe_by_key"] * 2
+    for library in tmp_path.glob("probe_by_key_*.so"):
+        library.unlink()
+    (rebuilt,) = jit.compiled_by(("probe", 1), build("probe_by_key"))
+    assert built == ["probe_by_key"] * 3 and id(rebuilt) in jit._LIBRARY_OF
+
+
+@needs_compiler
+def test_a_process_plans_the_paper_example_from_the_keyed_libraries_alone(paper_result):
+    """Once a process has planned the paper example (the fixture), a new one plans it again
+    with no function compiled() or serialised (all come keyed from the cache: no symbolic
+    construction of them), and gets the same path."""
+    import subprocess
+    import sys
+
+    from conftest import PAPER_FILE
+
+    script = f"""
+import casadi, numpy as np, geoplan, geoplan.compiled as jit
+def refuse(*args, **kwargs):
+    raise AssertionError("built, not loaded by its key")
+jit.compiled = refuse
+casadi.Function.serialize = refuse
+result = geoplan.plan(geoplan.load_problem({str(PAPER_FILE)!r}))
+print(repr(result.planned.path_length_m))
+"""
+    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True).stdout
+    assert float(out) == paper_result.planned.path_length_m
+
+
+def test_keys_name_geoplans_own_values_and_refuse_a_users_classes():
+    """key_of: a robot by its fingerprint, geoplan's metrics by their fields (so equal values give
+    equal keys, different ones different keys); None for a metric class defined outside
+    geoplan, whose code the source digest does not cover."""
+    from dataclasses import dataclass
+
+    from geoplan import YOUBOT
+    from geoplan.metrics import ArcLength, Pose, Regularized
+
+    @dataclass(frozen=True)
+    class Mine:
+        name: str = "mine"
+
+    key = jit.key_of("f", YOUBOT, Regularized(Pose(0.1), 1e-8), (0, 1, 2), 3, False)
+    assert key == jit.key_of("f", YOUBOT, Regularized(Pose(0.1), 1e-8), (0, 1, 2), 3, False)
+    assert key != jit.key_of("f", YOUBOT, Regularized(Pose(0.2), 1e-8), (0, 1, 2), 3, False)
+    assert key[1] == YOUBOT.fingerprint and jit.key_of(ArcLength()) == (("ArcLength", "arc_length"),)
+    assert jit.key_of("f", YOUBOT, Regularized(Mine(), 1e-8)) is None
+    assert jit.key_of(Mine()) is None
+
+
+@needs_compiler
 def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch, tmp_path):
     """Where CasADi cannot serialise a function, its generated C is the key: it is still
     compiled, cached once, and gives CasADi's numbers; its C is generated once a call (the key

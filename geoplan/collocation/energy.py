@@ -12,7 +12,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from ..compiled import compiled
+from ..compiled import compiled_by, key_of
 from ..path import bezier_basis, gauss_legendre
 from ..robot import Robot
 
@@ -81,25 +81,28 @@ def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int,
     The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map
     from c to (q_a, v) at point g: per-interval dense blocks, so the NLP's Hessian is a plain sum
     of overlapping blocks. Compiled."""
-    value_of, gradient_of, hessian_of = point_functions(robot, metric, active, moving)
-    n, k = robot.dof, len(active)
-    m = d + QUADRATURE_EXTRA
-    tau, weights = gauss_legendre(m)
-    to_points, gradient_sum, hessian_sum = _interval_sums(k, d)
-    c, rest = ca.MX.sym("c", k, d + 1), ca.MX.sym("q_rest", n - k, m)
-    eps, h = ca.MX.sym("eps"), ca.MX.sym("h")
-    q_a, v = to_points(c, h)
-    args = (q_a, rest, v, ca.repmat(eps, 1, m))
-    inputs = [c, rest, eps, h]
-    if moving:
-        rate = ca.MX.sym("rate", n - k)
-        args += (ca.repmat(rate, 1, m),)
-        inputs.append(rate)
-    energy = h * ca.mtimes(value_of.map(m)(*args), ca.DM(weights))
-    return compiled(ca.Function("interval_value", inputs, [energy]),
-                    ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(m)(*args), h)]),
-                    ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(m)(*args), h)]),
-                    differentiable=("interval_value",))
+    def build():
+        value_of, gradient_of, hessian_of = point_functions(robot, metric, active, moving)
+        n, k = robot.dof, len(active)
+        m = d + QUADRATURE_EXTRA
+        tau, weights = gauss_legendre(m)
+        to_points, gradient_sum, hessian_sum = _interval_sums(k, d)
+        c, rest = ca.MX.sym("c", k, d + 1), ca.MX.sym("q_rest", n - k, m)
+        eps, h = ca.MX.sym("eps"), ca.MX.sym("h")
+        q_a, v = to_points(c, h)
+        args = (q_a, rest, v, ca.repmat(eps, 1, m))
+        inputs = [c, rest, eps, h]
+        if moving:
+            rate = ca.MX.sym("rate", n - k)
+            args += (ca.repmat(rate, 1, m),)
+            inputs.append(rate)
+        energy = h * ca.mtimes(value_of.map(m)(*args), ca.DM(weights))
+        return (ca.Function("interval_value", inputs, [energy]),
+                ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(m)(*args), h)]),
+                ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(m)(*args), h)]))
+
+    return compiled_by(key_of("interval_functions", robot, metric, active, d, moving), build,
+                       differentiable=("interval_value",))
 
 
 def _interval_sums(k: int, d: int) -> tuple[ca.Function, ca.Function, ca.Function]:

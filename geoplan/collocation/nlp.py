@@ -110,8 +110,9 @@ class CollocationNLP:
         self.inactive = tuple(i for i in range(robot.dof) if i not in self.active)
         self.columns = intervals * degree + 1
         n_obstacles, with_floor = self.obstacle_structure
-        self.n_conditions = link_spheres(robot)[1] * (n_obstacles + with_floor)
-        self.check_points = len(check_points(intervals, degree)[1])
+        # (no obstacles: the link spheres, symbolic work of a process's first NLP, are not built)
+        self.n_conditions = link_spheres(robot)[1] * (n_obstacles + with_floor) if n_obstacles + with_floor else 0
+        self.check_points = len(check_points(intervals, degree)[1]) if self.n_conditions else 0
         every_row = np.arange(self.n_conditions * self.check_points)
         self.rows = every_row if rows is None else np.asarray(rows, dtype=int)
         self.obstacle_constraints = len(self.rows) if self.n_conditions else 0
@@ -176,8 +177,10 @@ class CollocationNLP:
     def _end_rows(self, sym) -> tuple[list, list, list]:
         """(constraints, Jacobians, Hessian terms) of the free ends: each puts the tool at its target."""
         k = len(self.active)
-        end_position, end_hessian = end_functions(self.robot, self.active)
         constraints, jacobians, hessians = [], [], []
+        if not any(self.free_ends):
+            return constraints, jacobians, hessians
+        end_position, end_hessian = end_functions(self.robot, self.active)
         for end, (column, fixed) in enumerate(((0, sym.start), (self.columns - 1, sym.goal))):
             if not self.free_ends[end]:
                 continue
