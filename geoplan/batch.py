@@ -8,11 +8,8 @@ files are written, the queued ones are skipped, and every folder holds complete 
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,6 +75,10 @@ def solve_all(tasks: list[tuple], jobs: int):
         for task in tasks:
             yield solve(*task)
         return
+    import multiprocessing  # here: a run of one problem does without them (30 ms of imports)
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
     context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods()
                                           else None)
     stop = context.Event()

@@ -152,11 +152,13 @@ def metric_batch(robot: Robot, metric, active: tuple[int, ...]):
 
 @cache
 def structural_rank(robot: Robot, metric, active: tuple[int, ...]) -> int:
-    """The largest rank of G at 8 seeded random configurations inside the limits: the rank G has
-    almost everywhere (3 for the youBot's arc length with any number of active joints). G is
-    evaluated interpreted: reading a problem compiles nothing."""
-    rng = np.random.default_rng(0)
+    """The largest rank of G at 8 quasi-random configurations inside the limits (a Kronecker
+    sequence, frac(i sqrt(p_j)) for joint j's prime p_j: no numpy.random, 12 ms of every
+    problem's reading): the rank G has almost everywhere (3 for the youBot's arc length with any
+    number of active joints). G is evaluated interpreted: reading a problem compiles nothing."""
     q = ca.SX.sym("q", robot.dof)
     g = ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
-    configs = rng.uniform(robot.lower, robot.upper, size=(8, robot.dof))
+    primes = [p for p in range(2, 1000) if all(p % d for d in range(2, int(p**0.5) + 1))][:robot.dof]
+    fractions = np.modf(np.arange(1, 9)[:, None] * np.sqrt(primes)[None, :])[0]
+    configs = robot.lower + fractions * (robot.upper - robot.lower)
     return max(int(np.linalg.matrix_rank(np.asarray(g(q)), tol=1e-9)) for q in configs)
