@@ -76,10 +76,15 @@ def first_run_seconds(problem_file: Path) -> float:
     folder = Path(tempfile.mkdtemp(prefix="geoplan-cold-"))
     clock = time.perf_counter()
     subprocess.run([sys.executable, "-m", "geoplan.cli", "run", str(problem_file), "--out", str(folder / "out")],
-                   capture_output=True, cwd=ROOT, check=True, env=dict(os.environ, GEOPLAN_CACHE=str(folder / "cache")))
+                   capture_output=True, cwd=ROOT, check=True, env=dict(_user_environment(), GEOPLAN_CACHE=str(folder / "cache")))
     seconds = time.perf_counter() - clock
     shutil.rmtree(folder)
     return seconds
+
+
+def _user_environment() -> dict:
+    """The environment of a user's run: without main()'s GEOPLAN_COMPILE=wait."""
+    return {name: value for name, value in os.environ.items() if name != "GEOPLAN_COMPILE"}
 
 
 def random_ends(robot, count: int, seed: int):
@@ -177,6 +182,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
+    # The rows measure compiled code: a function not yet in the compile cache is compiled before
+    # it is timed, not run interpreted while the background builder compiles it (the shooting
+    # row of the unregularised metric read 67 ms instead of 1.7 ms on a new machine's cache).
+    # The first-run rows set their own empty cache and the default behaviour.
+    os.environ["GEOPLAN_COMPILE"] = "wait"
     repeats = 5 if args.quick else 20
     rows = []
 

@@ -118,24 +118,27 @@ def compiled_by(key: tuple | None, build, differentiable: tuple[str, ...] = (),
     and no serialising of it for :func:`compiled`'s key (most of a process's first plan)."""
     if key is None:  # nothing keys these functions: built every time
         return compiled(*build(), differentiable=differentiable, extra_source=extra_source)
+    # The index: the functions' names and their library's file name (in the same cache folder,
+    # wherever that is mounted).
     index = cache_dir() / f"{_key(repr(key) + _code_version())}.index"
     if _compiler() is not None:
         try:
-            names, library = index.read_text().split("\n")
-            if not Path(library).exists():  # (a library still loaded in this process would load)
+            names, name = index.read_text().split("\n")
+            library = index.with_name(name)
+            if not library.exists():  # (a library still loaded in this process would load)
                 raise OSError(library)
-            externals = tuple(ca.external(name, library) for name in names.split(","))
+            externals = tuple(ca.external(function, str(library)) for function in names.split(","))
         except (OSError, ValueError, RuntimeError):  # not indexed yet, or its library is gone
             pass
         else:
             for external in externals:
-                _LIBRARY_OF[id(external)] = (external, Path(library))
+                _LIBRARY_OF[id(external)] = (external, library)
             return externals
     functions = compiled(*build(), differentiable=differentiable, extra_source=extra_source)
     if id(functions[0]) in _LIBRARY_OF:  # compiled (not interpreted while built in the background)
         try:
             tmp = index.with_name(f".{index.name}.{os.getpid()}")
-            tmp.write_text(",".join(f.name() for f in functions) + "\n" + str(_LIBRARY_OF[id(functions[0])][1]))
+            tmp.write_text(",".join(f.name() for f in functions) + "\n" + _LIBRARY_OF[id(functions[0])][1].name)
             os.replace(tmp, index)
         except OSError:
             pass

@@ -126,11 +126,13 @@ class Steps:
         return self._compiled(sensitivity=True)
 
     def _compiled(self, sensitivity: bool) -> ca.Function:
-        step = lambda: (_dormand_prince_step(self.eq.rhs_expression,  # noqa: E731
-                                             self.eq.tangent if sensitivity else None),)
+        def build():
+            return (_dormand_prince_step(self.eq.rhs_expression, self.eq.tangent if sensitivity else None),)
+
         k = len(self.eq.active)
-        return compiled_by(self.eq.key("dormand_prince", sensitivity), step, extra_source=_ADAPTIVE_LOOP.format(
-            name=_STEP_NAME[sensitivity], dim=2 * k, ns=2 * k * k if sensitivity else 0, args=_LOOP_ARGS[sensitivity]))[0]
+        loop = _ADAPTIVE_LOOP.format(name=_STEP_NAME[sensitivity], dim=2 * k, ns=2 * k * k if sensitivity else 0,
+                                     args=_LOOP_ARGS[sensitivity])
+        return compiled_by(self.eq.key("dormand_prince", sensitivity), build, extra_source=loop)[0]
 
     @cached_property
     def native_steps(self) -> dict:

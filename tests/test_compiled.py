@@ -119,8 +119,11 @@ def test_the_cache_is_keyed_by_the_function_not_its_generated_source(monkeypatch
 @needs_compiler
 def test_functions_compiled_by_a_key_load_again_without_being_built(monkeypatch, tmp_path):
     """compiled_by builds and compiles a key's functions once; after that the key loads their
-    library without calling the builder (the same numbers), another key builds its own, and a
-    key whose library was deleted builds again rather than fail."""
+    library without calling the builder (the same numbers), another key builds its own, a copy
+    of the cache folder elsewhere loads its own copy, and a key whose library was deleted
+    builds again rather than fail."""
+    import shutil
+
     monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
     built = []
 
@@ -138,7 +141,14 @@ def test_functions_compiled_by_a_key_load_again_without_being_built(monkeypatch,
         assert np.array_equal(out, expected)
     jit.compiled_by(("probe", 2), build("probe_by_key"))
     assert built == ["probe_by_key"] * 2
+    moved = tmp_path.parent / f"{tmp_path.name}_moved"  # the cache folder mounted elsewhere
+    shutil.copytree(tmp_path, moved)
+    monkeypatch.setenv("GEOPLAN_CACHE", str(moved))
     for library in tmp_path.glob("probe_by_key_*.so"):
+        library.unlink()
+    (loaded,) = jit.compiled_by(("probe", 1), build("never built"))
+    assert built == ["probe_by_key"] * 2 and jit._LIBRARY_OF[id(loaded)][1].parent == moved
+    for library in moved.glob("probe_by_key_*.so"):
         library.unlink()
     (rebuilt,) = jit.compiled_by(("probe", 1), build("probe_by_key"))
     assert built == ["probe_by_key"] * 3 and id(rebuilt) in jit._LIBRARY_OF
