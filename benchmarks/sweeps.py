@@ -62,8 +62,9 @@ def main() -> None:
     count, sweeps, repeats = (100, 1, 5) if quick else (1000, 3, 20)
     rows = []
 
-    def row(name, value, unit, target):
-        met = "yes" if value <= target else f"no, {value / target:.2g} x the target"
+    def row(name, value, unit, target, why=""):
+        """A table row; ``why``: what the time goes to, said where the target is missed."""
+        met = "yes" if value <= target else f"no, {value / target:.2g} x the target" + (f": {why}" if why else "")
         rows.append(f"| {name} | {value:.4g} {unit} | <= {target:g} {unit} | {met} |")
         print(rows[-1], flush=True)
 
@@ -74,25 +75,31 @@ def main() -> None:
         out = work / f"out{i}"
         firsts.append(wall(["run", str(problems), "--out", str(out), "--jobs", "2"]))
         resumes.append(wall(["run", str(problems), "--out", str(out), "--jobs", "2", "--resume"]))
+    budget = 2 * (20 if count == 1000 else 2) / count * 1e3  # [ms] of CPU a problem, on 2 cores
     row(f"geoplan run DIR, {count} random problems, a problem file's defaults, --jobs 2 (median of "
         f"{sweeps}: {', '.join(f'{t:.1f}' for t in firsts)} s)", statistics.median(firsts), "s",
-        20 if count == 1000 else 2)
+        20 if count == 1000 else 2, f"the target allows {budget:.0f} ms of CPU a problem; IPOPT's coarse and "
+        "fine solves alone take more (run.py's stage rows), then the shooting comparison")
     row("the same with --resume on the finished folder (skips all), share of the first run",
         100 * statistics.median(resumes) / statistics.median(firsts), "%", 10)
     local = wall(["run", str(problems), "--out", str(work / "dask"), "--scheduler", "local", "--jobs", "2"])
     row("the same on a local dask cluster, --scheduler local --jobs 2 (one run)", local, "s",
-        20 if count == 1000 else 2)
+        20 if count == 1000 else 2, "the pool's work, and the scheduler's work for each task")
 
     paper = geoplan.load_problem(PAPER)
-    geoplan.plan(paper)
+    summary = geoplan.plan(paper).summary()
     row("geoplan.plan() of the paper example (collocation, shooting, torque retiming)",
-        1e3 * median_time(lambda: geoplan.plan(paper), repeats), "ms", 20)
+        1e3 * median_time(lambda: geoplan.plan(paper), repeats), "ms", 20,
+        f"of one plan, IPOPT's solve {1e3 * summary['solve_time_s']:.1f} ms, the shooting comparison's "
+        f"{1e3 * summary['methods']['shooting']['solve_time_s']:.1f} ms, the plan's retiming "
+        f"{1e3 * summary['timing']['retime_time_s']:.1f} ms and the two comparisons' retimings")
     doc = yaml.safe_load(PAPER.read_text())
     doc.pop("timing")
     bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
-    geoplan.plan(bare)
+    ipopt = geoplan.plan(bare).planned.solve_time_s
     row("geoplan.plan() of the paper example with compare [] and no timing",
-        1e3 * median_time(lambda: geoplan.plan(bare), repeats), "ms", 5)
+        1e3 * median_time(lambda: geoplan.plan(bare), repeats), "ms", 5,
+        f"IPOPT's solve alone takes {1e3 * ipopt:.1f} ms of it")
     row("warm-cache geoplan run problems/youbot_paper.yaml, a fresh process (median of 5)",
         statistics.median(wall(["run", str(PAPER), "--out", str(work / "warm")]) for _ in range(5)), "s", 0.5)
 
@@ -116,14 +123,16 @@ def obstacle_rows(row, work: Path) -> None:
     p = geoplan.problem_from_dict(doc, file=str(OBSTACLE))
     nlp = build_nlp(*nlp_structure(p))
     guess = initial_guesses(p, nlp)["straight_line_ik"]
-    solve_clear(nlp, p, guess, p.regularization, None)
+    solution = solve_clear(nlp, p, guess, p.regularization, None)[0]
     row("one obstacle start (youbot_obstacle at 50 intervals, from the straight line's IK; median of 5)",
-        1e3 * median_time(lambda: solve_clear(nlp, p, guess, p.regularization, None), 5), "ms", 50)
+        1e3 * median_time(lambda: solve_clear(nlp, p, guess, p.regularization, None), 5), "ms", 50,
+        f"{solution.iterations} IPOPT iterations, from a start through the sphere")
     multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
                                       file=str(OBSTACLE))
-    geoplan.plan_path(multi)
+    starts = geoplan.plan_path(multi).starts
     row("youbot_obstacle with multistart on (plan_path; median of 3)",
-        median_time(lambda: geoplan.plan_path(multi), 3), "s", 1)
+        median_time(lambda: geoplan.plan_path(multi), 3), "s", 1,
+        f"{len(starts)} starts, {sum(start.iterations for start in starts)} IPOPT iterations in all")
 
 
 def first_run_rows(row, work: Path, quick: bool) -> None:
@@ -151,7 +160,8 @@ def first_run_rows(row, work: Path, quick: bool) -> None:
         "run interpreted while one background process compiles them; the builder then worked on for "
         f"{', '.join(f'{n} {b:.0f}' for n, b in sorted(building.items()))} s)", 0.0, "s", 5)
     row(f"longest extra time of a shipped problem's first run over a warm run ({worst}; all: "
-        f"{', '.join(f'{n} {w:.1f}' for n, w in sorted(extra.items()))} s)", extra[worst], "s", 5)
+        f"{', '.join(f'{n} {w:.1f}' for n, w in sorted(extra.items()))} s)", extra[worst], "s", 5,
+        "the run goes on interpreted, 10-15 times slower, while the builder compiles")
 
 
 def builder_running(cache: Path) -> bool:
