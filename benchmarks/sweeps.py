@@ -64,7 +64,7 @@ def main() -> None:
 
     def row(name, value, unit, target, why=""):
         """A table row; ``why``: what the time goes to, said where the target is missed."""
-        met = "yes" if value <= target else f"no, {value / target:.2g} x the target" + (f": {why}" if why else "")
+        met = "yes" if value <= target else f"no, {value / target:.3g} x the target" + (f": {why}" if why else "")
         rows.append(f"| {name} | {value:.4g} {unit} | <= {target:g} {unit} | {met} |")
         print(rows[-1], flush=True)
 
