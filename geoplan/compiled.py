@@ -99,12 +99,17 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
         what = _source(functions, differentiable, extra_source)
         job, make = {"source": what}, lambda: what
     library = _built(functions[0].name(), make, what, job)
+    externals = _loaded([f.name() for f in functions], library) if library else None
+    return functions if externals is None else externals
+
+
+def _loaded(names: list[str], library: Path) -> tuple[ca.Function, ...] | None:
+    """The functions ``names`` of ``library``, registered for :func:`native_call`, or None where
+    the library cannot give them."""
     try:
-        externals = tuple(ca.external(f.name(), str(library)) for f in functions) if library else None
+        externals = tuple(ca.external(name, str(library)) for name in names)
     except RuntimeError:
-        externals = None
-    if externals is None:
-        return functions
+        return None
     for external in externals:
         _LIBRARY_OF[id(external)] = (external, library)
     return externals
@@ -125,14 +130,11 @@ def compiled_by(key: tuple | None, build, differentiable: tuple[str, ...] = (),
         try:
             names, name = index.read_text().split("\n")
             library = index.with_name(name)
-            if not library.exists():  # (a library still loaded in this process would load)
-                raise OSError(library)
-            externals = tuple(ca.external(function, str(library)) for function in names.split(","))
-        except (OSError, ValueError, RuntimeError):  # not indexed yet, or its library is gone
-            pass
-        else:
-            for external in externals:
-                _LIBRARY_OF[id(external)] = (external, library)
+        except (OSError, ValueError):  # not indexed yet, or an index that names no file
+            library = None
+        # the file itself: a library still loaded in this process would load after it is gone
+        externals = _loaded(names.split(","), library) if library and library.exists() else None
+        if externals is not None:
             return externals
     functions = compiled(*build(), differentiable=differentiable, extra_source=extra_source)
     if id(functions[0]) in _LIBRARY_OF:  # compiled (not interpreted while built in the background)
