@@ -183,9 +183,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     # The rows measure compiled code: a function not yet in the compile cache is compiled before
-    # it is timed, not run interpreted while the background builder compiles it (the shooting
-    # row of the unregularised metric read 67 ms instead of 1.7 ms on a new machine's cache).
-    # The first-run rows set their own empty cache and the default behaviour.
+    # it is timed, not run interpreted while the background builder compiles it (on a new
+    # machine's cache the shooting row timed the interpreted integrator). The first-run rows set
+    # their own empty cache and the default behaviour.
     os.environ["GEOPLAN_COMPILE"] = "wait"
     repeats = 5 if args.quick else 20
     rows = []

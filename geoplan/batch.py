@@ -75,7 +75,7 @@ def solve_all(tasks: list[tuple], jobs: int):
         for task in tasks:
             yield solve(*task)
         return
-    import multiprocessing  # here: a run of one problem does without them (30 ms of imports)
+    import multiprocessing  # here, not at the top: a run of one problem does without the pool's imports
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 

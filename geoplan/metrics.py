@@ -153,8 +153,8 @@ def metric_batch(robot: Robot, metric, active: tuple[int, ...]):
 @cache
 def structural_rank(robot: Robot, metric, active: tuple[int, ...]) -> int:
     """The largest rank of G at 8 quasi-random configurations inside the limits (a Kronecker
-    sequence, frac(i sqrt(p_j)) for joint j's prime p_j: no numpy.random, 12 ms of every
-    problem's reading): the rank G has almost everywhere (3 for the youBot's arc length with any
+    sequence, frac(i sqrt(p_j)) for joint j's prime p_j, so that reading a problem does not
+    import numpy.random): the rank G has almost everywhere (3 for the youBot's arc length with any
     number of active joints). G is evaluated interpreted: reading a problem compiles nothing."""
     q = ca.SX.sym("q", robot.dof)
     g = ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
