@@ -68,6 +68,25 @@ METHODS = {"shooting": shooting, "shooting_from_collocation": shooting_from_coll
 DEFAULT_METHODS = ("shooting", "joint_linear")
 
 
+def prepare(problem) -> None:
+    """Build the shooting's compiled steps before the plan is computed, where ``problem``
+    compares with shooting. On a machine's first run this queues them for the background
+    compiler first, so that it builds them while collocation runs. Their metric is G + eps I
+    with eps as the planner will leave it (a plan that fails leaves another, and its shooting
+    then builds its own steps)."""
+    if not any(METHODS[name] in (shooting, shooting_from_collocation) for name in problem.compare):
+        return
+    from .geodesic import equation_for
+    from .integrator import steps_of
+    from .metrics import Regularized
+    from .planner import POLISHED_REGULARIZATION
+
+    p = problem
+    eps = min(p.regularization, POLISHED_REGULARIZATION)
+    steps = steps_of(equation_for(p.robot, Regularized(p.metric, eps), p.active, p.start, p.goal))
+    steps.native(True)  # Newton's: the step without sensitivities is built when it is used
+
+
 def compare_methods(problem, plan) -> Comparison:
     """collocation's row for the PathPlan ``plan``, and a row for each method in ``problem.compare``."""
     rows = {"collocation": CollocationMethod(plan.status, plan.path_length_m, plan.solve_time_s,

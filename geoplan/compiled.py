@@ -16,7 +16,10 @@ interpreted and those calls go through CasADi: slower, never different. A librar
 cache is built by a detached background process, and the run that asked for it stays
 interpreted, so no run waits for the compiler (the paper example's first run: about 2 s instead
 of 7; the full-pose metric's waited 26 s for it); ``GEOPLAN_COMPILE=wait`` compiles it first, as
-the tests do.
+the tests do. A large source (the full-pose metric's) is built twice: at -O0 first, in
+seconds, which runs 3 times faster than the interpreter, then at full optimisation, which takes
+the compiler 20 s; :func:`upgraded` swaps a function for its library once that is built, so a
+long computation (an integration) gains from it while it runs.
 
 :func:`compiled_by` goes one step further for geoplan's builders: a key of what they build from
 (robot, metric, joints) and a digest of geoplan's source index the library, so a process loads
@@ -49,7 +52,13 @@ FLAGS = ("-O2", "-ffp-contract=off", "-shared", "-fPIC")
 # sensitivity steps) are compiled at -O1: -O2 took twice as long to compile them and ran the
 # same instructions. Smaller sources, such as the paper example's, run faster at -O2.
 LARGE_SOURCE, LARGE_FLAGS = 1_000_000, ("-O1", "-ffp-contract=off", "-shared", "-fPIC")
+# The background builder's first build of a large source: -O0, as its optimised build takes cc
+# 20 s (see the module docstring); the same IEEE operations, so the same numbers.
+QUICK_FLAGS = ("-O0", "-ffp-contract=off", "-shared", "-fPIC")
 _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled function -> its library
+# id of a function interpreted, or built at QUICK_FLAGS, while its library is being built ->
+# (the function, its position, the names of its library's functions, the library)
+_PENDING: dict[int, tuple[ca.Function, int, list[str], Path]] = {}
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at
 # in_base[i] + k * in_stride[i] (stride 0: shared by all points), outputs likewise.
@@ -98,9 +107,31 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     except RuntimeError:  # a function CasADi cannot serialise: key it by its source, made once
         what = _source(functions, differentiable, extra_source)
         job, make = {"source": what}, lambda: what
-    library = _built(functions[0].name(), make, what, job)
-    externals = _loaded([f.name() for f in functions], library) if library else None
+    names, library = [f.name() for f in functions], _library(functions[0].name(), what)
+    built = _built(library, make, job)
+    externals = _loaded(names, built) if built else None
+    if built != library and _compiler() is not None and not _waits():  # upgraded() later
+        for i, function in enumerate(functions if externals is None else externals):
+            _PENDING[id(function)] = (function, i, names, library)
     return functions if externals is None else externals
+
+
+def upgraded(function: ca.Function) -> ca.Function:
+    """``function`` itself, or where :func:`compiled` gave it interpreted (or built at
+    QUICK_FLAGS) while its library was being built, the library's function once it is there:
+    the same numbers, faster. A stat of the cache per call while it is pending."""
+    entry = _PENDING.get(id(function))
+    if entry is None:
+        return function
+    _, i, names, library = entry
+    candidates = [library] if id(function) in _LIBRARY_OF else [library, _quick(library)]
+    for candidate in candidates:
+        if candidate.exists() and (externals := _loaded(names, candidate)) is not None:
+            del _PENDING[id(function)]
+            if candidate != library:
+                _PENDING[id(externals[i])] = (externals[i], i, names, library)
+            return externals[i]
+    return function
 
 
 def _loaded(names: list[str], library: Path) -> tuple[ca.Function, ...] | None:
@@ -137,7 +168,7 @@ def compiled_by(key: tuple | None, build, differentiable: tuple[str, ...] = (),
         if externals is not None:
             return externals
     functions = compiled(*build(), differentiable=differentiable, extra_source=extra_source)
-    if id(functions[0]) in _LIBRARY_OF:  # compiled (not interpreted while built in the background)
+    if id(functions[0]) in _LIBRARY_OF and id(functions[0]) not in _PENDING:  # its final library
         try:
             tmp = index.with_name(f".{index.name}.{os.getpid()}")
             tmp.write_text(",".join(f.name() for f in functions) + "\n" + _LIBRARY_OF[id(functions[0])][1].name)
@@ -196,7 +227,7 @@ def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     """A hand-written C ``source`` compiled and loaded (cached like the rest), or None without
     a compiler, with an unwritable cache, with GEOPLAN_JIT=0 or while it is built in the
     background."""
-    library = _built(name, lambda: source, source, {"source": source})
+    library = _built(_library(name, source), lambda: source, {"source": source})
     try:
         return ctypes.CDLL(str(library)) if library else None
     except OSError:
@@ -210,27 +241,43 @@ def _compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc")
 
 
-def _built(name: str, source, what: str, job: dict) -> Path | None:
-    """The cached shared library of the C ``source()``, keyed by ``what`` (text that determines
-    it); None when it cannot be, or is not yet. A missing library is compiled here and now with
-    GEOPLAN_COMPILE=wait; by default it is built by a background process from ``job`` (the
-    serialised functions, or the source) for the next run, and this one stays interpreted."""
+def _library(name: str, what: str) -> Path:
+    """Where the library named ``name`` (its first function's) and keyed by ``what`` (text that
+    determines its source) is cached."""
+    return cache_dir() / f"{name}_{_key(what)}.so"
+
+
+def _quick(library: Path) -> Path:
+    """Where ``library``'s build at QUICK_FLAGS is cached, while its own is being built."""
+    return library.with_suffix(".quick.so")
+
+
+def _built(library: Path, source, job: dict) -> Path | None:
+    """``library``, the C ``source()`` compiled, or while the background builder builds it its
+    quick build (QUICK_FLAGS) if that is there; None when it cannot be, or is not yet. A missing
+    library is compiled here and now with GEOPLAN_COMPILE=wait; by default it is built by a
+    background process from ``job`` (the serialised functions, or the source) for the next run,
+    and this one stays interpreted."""
     compiler = _compiler()
     if compiler is None:
         return None
-    library = cache_dir() / f"{name}_{_key(what)}.so"
     if library.exists():
         return library
     try:
-        if os.environ.get("GEOPLAN_COMPILE", "background") != "wait":
+        if not _waits():
             _build_later(compiler, library, job)
-            return None
+            return _quick(library) if _quick(library).exists() else None
         with _compiling(library):  # another process compiling it: wait for its library
             if not library.exists():
                 _compile(compiler, source(), library)
     except (OSError, subprocess.SubprocessError):
         return None
     return library
+
+
+def _waits() -> bool:
+    """Whether a missing library is compiled at once (GEOPLAN_COMPILE=wait), not in the background."""
+    return os.environ.get("GEOPLAN_COMPILE", "background") == "wait"
 
 
 def _build_later(compiler: str, library: Path, job: dict) -> None:
@@ -261,29 +308,61 @@ def _builder_running(cache: Path) -> bool:
 
 def _build_queue(cache: Path) -> None:
     """The builder: holding the builder lock, build every queued job until none is left (jobs
-    queued meanwhile included); another builder already at it: leave."""
-    import json
-
+    queued meanwhile included); another builder already at it: leave. Jobs are built in the
+    order they were queued, the order a run needs them in; a large source is built at
+    QUICK_FLAGS first, and optimised after every other job's first build."""
     with _locked(cache / "builder.lock", wait=False) as held:
         if not held:
             return
-        while jobs := sorted(cache.glob("*.job")):
-            for marker in jobs:
-                try:
-                    job = json.loads(marker.read_text())
-                    if "source" in job:
-                        source = job["source"]
-                    else:
-                        functions = [ca.Function.deserialize(text) for text in job["functions"]]
-                        source = _source(functions, tuple(job["differentiable"]), job["extra_source"])
-                    library = Path(job["library"])
-                    with _compiling(library):
-                        if not library.exists():
-                            _compile(job["compiler"], source, library)
-                except (OSError, ValueError, KeyError, RuntimeError, subprocess.SubprocessError):
-                    pass  # a broken job: dropped (its library stays interpreted)
-                finally:
-                    marker.unlink(missing_ok=True)
+        jobs: dict[Path, SimpleNamespace] = {}  # queued job -> what it asks, and its source once made
+        while (marker := _next_job(cache, jobs)) is not None:
+            job = jobs[marker]
+            try:
+                library = Path(job.asked["library"])
+                if not library.exists():
+                    job.source = job.source or _job_source(job.asked)
+                    quick = not job.started and len(job.source) >= LARGE_SOURCE and not _quick(library).exists()
+                    job.started = True
+                    target = _quick(library) if quick else library
+                    with _compiling(target):
+                        if not library.exists() and not target.exists():
+                            _compile(job.asked["compiler"], job.source, target, QUICK_FLAGS if quick else None)
+                    if quick:
+                        continue  # queued still, for its optimised build
+            except (OSError, ValueError, KeyError, RuntimeError, subprocess.SubprocessError):
+                pass  # a broken job: dropped (its library stays interpreted)
+            del jobs[marker]
+            marker.unlink(missing_ok=True)
+
+
+def _next_job(cache: Path, jobs: dict) -> Path | None:
+    """The queued job to build next (read into ``jobs``): the first queued that is not started,
+    else the first queued; None when the queue is empty."""
+    import json
+
+    queued = []
+    for marker in cache.glob("*.job"):
+        try:
+            queued.append((marker.stat().st_mtime_ns, marker.name, marker))
+        except OSError:  # gone since the glob
+            continue
+    queued = [marker for *_, marker in sorted(queued)]
+    for marker in queued:
+        if marker not in jobs:
+            try:
+                jobs[marker] = SimpleNamespace(asked=json.loads(marker.read_text()), source="", started=False)
+            except (OSError, ValueError):  # unreadable: dropped
+                marker.unlink(missing_ok=True)
+    queued = [marker for marker in queued if marker in jobs]
+    return next((m for m in queued if not jobs[m].started), queued[0] if queued else None)
+
+
+def _job_source(asked: dict) -> str:
+    """The C source a queued job asks for: given, or generated from its serialised functions."""
+    if "source" in asked:
+        return asked["source"]
+    functions = [ca.Function.deserialize(text) for text in asked["functions"]]
+    return _source(functions, tuple(asked["differentiable"]), asked["extra_source"])
 
 
 def _compiling(library: Path):
@@ -452,13 +531,14 @@ def _key(what: str) -> str:
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
 
 
-def _compile(compiler: str, source: str, library: Path) -> None:
-    """Compile ``source`` into ``library``, atomically (parallel processes may race to it)."""
+def _compile(compiler: str, source: str, library: Path, flags: tuple[str, ...] | None = None) -> None:
+    """Compile ``source`` into ``library`` with ``flags`` (default: :func:`_flags`), atomically
+    (parallel processes may race to it)."""
     library.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=library.parent) as work:
         c_file, so_file = Path(work) / "source.c", Path(work) / library.name
         c_file.write_text(source)
-        subprocess.run([compiler, *_flags(source), "-o", str(so_file), str(c_file)], check=True,
+        subprocess.run([compiler, *(flags or _flags(source)), "-o", str(so_file), str(c_file)], check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
         os.replace(so_file, library)
 

@@ -41,14 +41,18 @@ def _matrix_derivative(g: ca.SX, x: ca.SX) -> ca.SX:
 class GeodesicEquation:
     """Numeric functions of one robot, metric and set of active joints (see :func:`geodesic_equation`).
 
-    ``rhs(y (2k,), s, start (n,), goal (n,)) -> y'`` is built at once, compiled (see
-    geoplan.compiled); the Christoffel symbols and the variational equation when first used. With
+    ``rhs(y (2k,), s, start (n,), goal (n,)) -> y'``, compiled (see geoplan.compiled), the
+    Christoffel symbols and the variational equation are built when first used. With
     ``moving`` False the inactive joints stay at ``start`` whatever ``goal`` says: the equation of
     eq. 1 itself, a third cheaper (see :func:`equation_for`)."""
 
     def __init__(self, robot: Robot, metric, active: tuple[int, ...], moving: bool = True):
         self.robot, self.metric, self.active, self.moving = robot, metric, tuple(active), moving
-        self.rhs = compiled_by(self.key("rhs"), lambda: (self.rhs_expression,))[0]
+
+    @cached_property
+    def rhs(self) -> ca.Function:
+        """The right-hand side, compiled where it can be."""
+        return compiled_by(self.key("rhs"), lambda: (self.rhs_expression,))[0]
 
     def key(self, *what) -> tuple | None:
         """The geoplan.compiled.compiled_by key of functions built from this equation."""

@@ -18,12 +18,12 @@ from __future__ import annotations
 import ctypes
 import math
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cache
 
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled_by, native_call, point_function
+from .compiled import compiled_by, native_call, point_function, upgraded
 
 # Dormand & Prince (1980) RK5(4)7M; dense output coefficients of Shampine (1986), as in scipy.
 _C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1])
@@ -105,25 +105,62 @@ CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casad
 
 
 _STEP_NAME = {False: "dopri_step", True: "dopri_sensitivity_step"}  # by sensitivity
+UPGRADE_EVERY = 16  # steps of the Python loop between looks for the step's library
 
 
 class Steps:
-    """The compiled Dormand-Prince steps of one GeodesicEquation (see :func:`steps_of`)."""
+    """The compiled Dormand-Prince steps of one GeodesicEquation (see :func:`steps_of`). A step
+    still interpreted (or built fast, not optimised) while the compiler builds its library is
+    swapped for the library's once it is there (geoplan.compiled.upgraded), at the next access."""
 
     def __init__(self, eq):
         self.eq = eq
+        self._functions: dict[bool, ca.Function] = {}
+        self._calls: dict[bool, tuple] = {}  # sensitivity -> (native call or None, point call)
 
-    @cached_property
+    @property
     def step(self) -> ca.Function:
         """(y, first, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince
         step; ``first`` is y' at (y, s), the last stage of the step before (first same as last)."""
-        return self._compiled(sensitivity=False)
+        return self._current(False)
 
-    @cached_property
+    @property
     def sensitivity_step(self) -> ca.Function:
         """(y, S, first, first_S, s, h, start, goal) -> (y_new, S_new, error, stages, last_S):
         the step and dy/dv0's, ``first_S`` (dy'/dy) S at (y, s), ``last_S`` that at the end."""
-        return self._compiled(sensitivity=True)
+        return self._current(True)
+
+    @property
+    def native_steps(self) -> dict:
+        """{sensitivity: the compiled step's native call, or None}: the adaptive loop in C."""
+        return {flag: self.native(flag) for flag in (False, True)}
+
+    def native(self, sensitivity: bool):
+        """The step's (``sensitivity``: the sensitivity step's) native call, or None."""
+        return self._calls_of(sensitivity)[0]
+
+    @property
+    def step_call(self):
+        """:attr:`step` as a fast numpy call (geoplan.compiled.point_function)."""
+        return self._calls_of(False)[1]
+
+    @property
+    def sensitivity_step_call(self):
+        """:attr:`sensitivity_step` as a fast numpy call."""
+        return self._calls_of(True)[1]
+
+    def _current(self, sensitivity: bool) -> ca.Function:
+        """The step, built on first use, upgraded to its library when that has been built."""
+        function = self._functions.get(sensitivity)
+        newer = self._compiled(sensitivity) if function is None else upgraded(function)
+        if newer is not function:
+            self._functions[sensitivity] = newer
+            self._calls[sensitivity] = (native_call(newer), point_function(newer))
+        return newer
+
+    def _calls_of(self, sensitivity: bool) -> tuple:
+        self._current(sensitivity)
+        return self._calls[sensitivity]
 
     def _compiled(self, sensitivity: bool) -> ca.Function:
         def build():
@@ -133,21 +170,6 @@ class Steps:
         loop = _ADAPTIVE_LOOP.format(name=_STEP_NAME[sensitivity], dim=2 * k, ns=2 * k * k if sensitivity else 0,
                                      args=_LOOP_ARGS[sensitivity])
         return compiled_by(self.eq.key("dormand_prince", sensitivity), build, extra_source=loop)[0]
-
-    @cached_property
-    def native_steps(self) -> dict:
-        """{sensitivity: the compiled step's native call, or None}: the adaptive loop in C."""
-        return {flag: native_call(self.sensitivity_step if flag else self.step) for flag in (False, True)}
-
-    @cached_property
-    def step_call(self):
-        """:attr:`step` as a fast numpy call (geoplan.compiled.point_function)."""
-        return point_function(self.step)
-
-    @cached_property
-    def sensitivity_step_call(self):
-        """:attr:`sensitivity_step` as a fast numpy call."""
-        return point_function(self.sensitivity_step)
 
 
 @cache
@@ -252,7 +274,7 @@ def integrate(eq, start: np.ndarray, velocity: np.ndarray,
     k = len(a)
     y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
     sens = np.vstack([np.zeros((k, k)), np.eye(k)])
-    native = steps_of(eq).native_steps[sensitivity]
+    native = steps_of(eq).native(sensitivity)
     first, first_s = _first_stages(eq, y, sens, start, goal, sensitivity, native is not None)
     h = _initial_step(y, first, rtol, atol)
     run = _integrate_natively if native is not None else _integrate_in_python
@@ -278,20 +300,25 @@ def _first_stages(eq, y, sens, start, goal, sensitivity: bool, native: bool) -> 
 
 def _integrate_in_python(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,
                          sensitivity) -> Flow:
-    """:func:`integrate`'s adaptive loop in Python, around the compiled step (no native loop)."""
+    """:func:`integrate`'s adaptive loop in Python, around the step (no native loop): an
+    interpreted step, which every UPGRADE_EVERY steps is swapped for its library if the
+    background compiler has built it meanwhile (the same numbers, 3 to 8 times faster)."""
     steps, k = steps_of(eq), len(eq.active)
     s, knots, states, stages = 0.0, [0.0], [y], []
     success, message = True, "reached s = 1"
+    tries = 0
     while s < 1.0:
         if len(stages) >= max_steps:
             success, message = False, f"more than {max_steps} steps before s = 1 (stopped at s = {s:.6g})"
             break
+        if tries % UPGRADE_EVERY == 0:
+            call = steps.sensitivity_step_call if sensitivity else steps.step_call
+        tries += 1
         h = min(h, 1.0 - s)
         if sensitivity:
-            y_new, s_new, error, kk, last_s = steps.sensitivity_step_call(y, sens, first, first_s, s, h,
-                                                                          start, goal)
+            y_new, s_new, error, kk, last_s = call(y, sens, first, first_s, s, h, start, goal)
         else:
-            (y_new, error, kk), s_new, last_s = steps.step_call(y, first, s, h, start, goal), None, None
+            (y_new, error, kk), s_new, last_s = call(y, first, s, h, start, goal), None, None
         y_new = y_new.ravel()
         scaled = error.ravel() / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
         norm = math.sqrt(scaled @ scaled / len(scaled))

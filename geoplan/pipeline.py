@@ -10,7 +10,7 @@ obstacle. A failed comparison never fails the run.
 
 from __future__ import annotations
 
-from .compare import compare_methods
+from .compare import compare_methods, prepare
 from .planner import plan_path
 from .problem import Problem
 from .result import Result
@@ -19,6 +19,7 @@ from .result import Result
 def plan(problem: Problem) -> Result:
     """Plan, compare and (with a ``timing`` section) retime ``problem``, as its file asks: a Result
     with status "solved" or "failed", never an exception for numerical failure."""
+    prepare(problem)
     planned = plan_path(problem)
     comparison = compare_methods(problem, planned)
     status, message = planned.status, planned.message

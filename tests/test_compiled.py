@@ -1,5 +1,7 @@
 """Compiled functions: the same numbers as CasADi's own evaluation, one point or many."""
 
+import json
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -292,3 +294,77 @@ def test_a_missing_library_is_built_in_the_background(monkeypatch, tmp_path):
         for out, expected in zip(jit.point_function(loaded)(point, ones), _by_numpy(point, ones)):
             assert np.array_equal(out, expected)
         assert np.array_equal(np.asarray(interpreted(point, ones)[1]), _by_numpy(point, ones)[1])
+
+
+def _large_function(name):
+    """A function whose generated source is long (a chain of distinct operations, as in the
+    NLP's Hessians): 'large' once LARGE_SOURCE is lowered to 10 000 characters."""
+    x = ca.SX.sym("x", 6)
+    y = x
+    for i in range(40):
+        y = ca.sin(y * (1 + i / 1000)) + ca.vertcat(y[1:], y[0]) * ca.cos(y[i % 6])
+    return ca.Function(name, [x], [y])
+
+
+@pytest.fixture
+def queue_only(monkeypatch, tmp_path):
+    """Background compiling into tmp_path, with no builder process started: the test builds the
+    queue itself (jit._build_queue), when it wants to."""
+    monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
+    monkeypatch.delenv("GEOPLAN_COMPILE")
+    monkeypatch.setattr(jit, "LARGE_SOURCE", 10_000)
+    monkeypatch.setattr(jit, "_builder_running", lambda cache: True)  # so none is started
+    return tmp_path
+
+
+@needs_compiler
+def test_a_large_library_is_built_quick_first_and_upgraded_to_its_optimised_build(queue_only):
+    """A large source, queued, is built at QUICK_FLAGS first: compiled() then loads that quick
+    library (and compiled_by does not index it), upgraded() swaps it for the optimised library
+    once built; interpreted, quick and optimised give the same numbers, to the bit."""
+    cache = queue_only
+    (interpreted,) = jit.compiled(_large_function("probe_quick"))
+    assert id(interpreted) not in jit._LIBRARY_OF and jit.upgraded(interpreted) is interpreted
+    library = jit._PENDING[id(interpreted)][3]
+    marker = library.with_suffix(".job")
+    job = json.loads(marker.read_text())
+    jit._compile(job["compiler"], jit._job_source(job), jit._quick(library), jit.QUICK_FLAGS)
+    quick = jit.upgraded(interpreted)
+    assert jit._LIBRARY_OF[id(quick)][1] == jit._quick(library) and jit.upgraded(quick) is quick
+    (keyed,) = jit.compiled_by(("probe_quick",), lambda: (_large_function("probe_quick"),))
+    assert jit._LIBRARY_OF[id(keyed)][1] == jit._quick(library) and not list(cache.glob("*.index"))
+    jit._build_queue(cache)  # the quick build is there: the optimised one, and the queue is empty
+    assert library.exists() and not marker.exists()
+    final = jit.upgraded(quick)
+    assert jit._LIBRARY_OF[id(final)][1] == library and jit.upgraded(final) is final
+    (indexed,) = jit.compiled_by(("probe_quick",), lambda: (_large_function("probe_quick"),))
+    assert jit._LIBRARY_OF[id(indexed)][1] == library and len(list(cache.glob("*.index"))) == 1
+    for point in np.random.default_rng(2).normal(size=(10, 6)):
+        expected = np.asarray(interpreted(point))
+        for function in (quick, final, indexed):
+            assert np.array_equal(jit.point_function(function)(point)[0], expected)
+
+
+@needs_compiler
+def test_the_builder_builds_in_queue_order_every_first_build_before_an_optimised_one(queue_only, monkeypatch):
+    """Queued: a large source, then a small one. The builder builds the large one's quick
+    library, then the small one, then the large one optimised, each at its flags."""
+    import os
+
+    cache, built = queue_only, []
+    real_compile = jit._compile
+
+    def recording(compiler, source, library, flags=None):
+        built.append((library.name.split("_")[1], flags or jit._flags(source)))
+        real_compile(compiler, source, library, flags)
+
+    monkeypatch.setattr(jit, "_compile", recording)
+    jit.compiled(_large_function("probe_large_order"))
+    jit.compiled(_function("probe_small_order"))
+    large, small = [*cache.glob("probe_large_order_*.job"), *cache.glob("probe_small_order_*.job")]
+    os.utime(large, ns=(10**18, 10**18))  # queued first, whatever the file system's clock says
+    os.utime(small, ns=(2 * 10**18, 2 * 10**18))
+    jit._build_queue(cache)
+    assert [name for name, _ in built] == ["large", "small", "large"], built
+    assert [flags for _, flags in built] == [jit.QUICK_FLAGS, jit.FLAGS, jit.LARGE_FLAGS]
+    assert not list(cache.glob("*.job")) and len(list(cache.glob("probe_*_order_*.so"))) == 3

@@ -6,7 +6,7 @@ import pytest
 
 import geoplan
 import oracle
-from conftest import ROOT, MatrixOnly, paper_document
+from conftest import ROOT, MatrixOnly, needs_compiler, paper_document
 from geoplan.cli import main
 from geoplan.compare import geodesic_residual
 from geoplan.geodesic import equation_for, geodesic_equation
@@ -205,13 +205,13 @@ def test_native_loop_integrates_like_the_python_loop(monkeypatch, sensitivity):
     from geoplan.integrator import integrate, steps_of
 
     eq = geodesic_equation(YOUBOT, ArcLength(), (0, 1, 2))
-    if steps_of(eq).native_steps[sensitivity] is None:
+    if steps_of(eq).native(sensitivity) is None:
         pytest.skip("no C compiler (or GEOPLAN_JIT=0): only the Python loop exists")
     kin, start = kinematics(YOUBOT), oracle.PAPER_START
     dp = np.diff(kin.position_many(np.stack([start, oracle.PAPER_GOAL])), axis=0)[0]
     v0 = np.linalg.solve(kin.jacobian_many(start)[0][:, :3], dp)  # the line's initial velocity
     native = integrate(eq, start, v0, sensitivity=sensitivity)
-    monkeypatch.setitem(steps_of(eq).__dict__, "native_steps", {False: None, True: None})
+    monkeypatch.setattr(steps_of(eq), "native", lambda sensitivity: None)  # no native loop
     python = integrate(eq, start, v0, sensitivity=sensitivity)
     assert native.success and python.success and abs(len(native.knots) - len(python.knots)) <= 1
     s = np.linspace(0, 1, 201)
@@ -219,6 +219,46 @@ def test_native_loop_integrates_like_the_python_loop(monkeypatch, sensitivity):
         assert np.abs(native(s, order) - python(s, order)).max() <= 1e-9
     if sensitivity:
         assert np.abs(native.sensitivity - python.sensitivity).max() <= 1e-8
+
+
+@needs_compiler
+def test_a_flow_swaps_to_the_compiled_step_built_while_it_runs(monkeypatch, tmp_path):
+    """On a machine's first use the step runs interpreted while the background compiler builds
+    it; the Python loop takes the library when it appears (here: built after 3 looks, so
+    mid-flow) and goes on with it. The flow is the interpreted flow, bit for bit."""
+    from geoplan import compiled as jit
+    from geoplan import integrator
+    from geoplan.geodesic import GeodesicEquation
+
+    monkeypatch.setenv("GEOPLAN_CACHE", str(tmp_path))
+    monkeypatch.delenv("GEOPLAN_COMPILE")
+    monkeypatch.setattr(jit, "_builder_running", lambda cache: True)  # no builder: the test builds
+    kin, start = kinematics(YOUBOT), oracle.PAPER_START
+    dp = np.diff(kin.position_many(np.stack([start, oracle.PAPER_GOAL])), axis=0)[0]
+    v0 = np.linalg.solve(kin.jacobian_many(start)[0][:, :3], dp)
+
+    def flow(after=None):
+        eq = GeodesicEquation(YOUBOT, ArcLength(), (0, 1, 2))  # not cached: steps of its own
+        looks = []  # whether each look found the step compiled
+
+        def upgraded(function):
+            if len(looks) + 1 == after:
+                jit._build_queue(tmp_path)
+            function = jit.upgraded(function)
+            looks.append(id(function) in jit._LIBRARY_OF)
+            return function
+
+        monkeypatch.setattr(integrator, "upgraded", upgraded)
+        return integrator.integrate(eq, start, v0, sensitivity=True), looks
+
+    interpreted, looks = flow()
+    assert not any(looks)  # nothing was built
+    for library in tmp_path.glob("*.so"):
+        library.unlink()
+    swapped, looks = flow(after=3)
+    assert looks == [False, False] + [True] * (len(looks) - 2) and len(looks) >= 4, looks
+    for name in ("knots", "states", "stages", "sensitivity"):
+        assert np.array_equal(getattr(swapped, name), getattr(interpreted, name)), name
 
 
 def test_redundant_arm_shooting_reaches_the_rounding_floor():
