@@ -16,10 +16,10 @@ interpreted and those calls go through CasADi: slower, never different. A librar
 cache is built by a detached background process, and the run that asked for it stays
 interpreted, so no run waits for the compiler (the paper example's first run: about 2 s instead
 of 7; the full-pose metric's waited 26 s for it); ``GEOPLAN_COMPILE=wait`` compiles it first, as
-the tests do. A large source (the full-pose metric's) is built twice: at -O0 first, in
-seconds, which runs 3 times faster than the interpreter, then at full optimisation, which takes
-the compiler 20 s; :func:`upgraded` swaps a function for its library once that is built, so a
-long computation (an integration) gains from it while it runs.
+the tests do. The builder builds a large source (the full-pose metric's) twice: at -O0 first,
+in seconds, code 3 times faster than the interpreter's; then at LARGE_FLAGS, which takes cc 20 s
+for code 3 times faster again. :func:`upgraded` swaps a function for each library once it is
+built, so that a long computation (an integration) gains from it while it runs.
 
 :func:`compiled_by` goes one step further for geoplan's builders: a key of what they build from
 (robot, metric, joints) and a digest of geoplan's source index the library, so a process loads

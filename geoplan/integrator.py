@@ -159,6 +159,7 @@ class Steps:
         return newer
 
     def _calls_of(self, sensitivity: bool) -> tuple:
+        """(native call or None, point call) of the current step."""
         self._current(sensitivity)
         return self._calls[sensitivity]
 

@@ -5,7 +5,8 @@
 Each stage takes what it needs and returns a frozen record (geoplan.result); this function only
 composes them and decides the status of the whole: the path's, unless the path enters an
 obstacle between the NLP's checks, its retiming fails, or the retimed trajectory enters an
-obstacle. A failed comparison never fails the run.
+obstacle. A failed comparison never fails the run. Before the stages, compare.prepare builds
+the comparisons' compiled functions, so that a first run's compiler has them first.
 """
 
 from __future__ import annotations
