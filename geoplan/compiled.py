@@ -329,6 +329,7 @@ def _build_queue(cache: Path) -> None:
                             _compile(job.asked["compiler"], job.source, target, QUICK_FLAGS if quick else None)
                     if quick:
                         continue  # queued still, for its optimised build
+                _quick(library).unlink(missing_ok=True)  # superseded (processes that loaded it keep it)
             except (OSError, ValueError, KeyError, RuntimeError, subprocess.SubprocessError):
                 pass  # a broken job: dropped (its library stays interpreted)
             del jobs[marker]

@@ -334,7 +334,7 @@ def test_a_large_library_is_built_quick_first_and_upgraded_to_its_optimised_buil
     (keyed,) = jit.compiled_by(("probe_quick",), lambda: (_large_function("probe_quick"),))
     assert jit._LIBRARY_OF[id(keyed)][1] == jit._quick(library) and not list(cache.glob("*.index"))
     jit._build_queue(cache)  # the quick build is there: the optimised one, and the queue is empty
-    assert library.exists() and not marker.exists()
+    assert library.exists() and not marker.exists() and not jit._quick(library).exists()
     final = jit.upgraded(quick)
     assert jit._LIBRARY_OF[id(final)][1] == library and jit.upgraded(final) is final
     (indexed,) = jit.compiled_by(("probe_quick",), lambda: (_large_function("probe_quick"),))
@@ -367,4 +367,4 @@ def test_the_builder_builds_in_queue_order_every_first_build_before_an_optimised
     jit._build_queue(cache)
     assert [name for name, _ in built] == ["large", "small", "large"], built
     assert [flags for _, flags in built] == [jit.QUICK_FLAGS, jit.FLAGS, jit.LARGE_FLAGS]
-    assert not list(cache.glob("*.job")) and len(list(cache.glob("probe_*_order_*.so"))) == 3
+    assert not list(cache.glob("*.job")) and len(list(cache.glob("probe_*_order_*.so"))) == 2  # quick removed
