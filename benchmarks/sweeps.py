@@ -161,7 +161,10 @@ def first_run_rows(row, work: Path, quick: bool) -> None:
         f"{', '.join(f'{n} {b:.0f}' for n, b in sorted(building.items()))} s)", 0.0, "s", 5)
     row(f"longest extra time of a shipped problem's first run over a warm run ({worst}; all: "
         f"{', '.join(f'{n} {w:.1f}' for n, w in sorted(extra.items()))} s)", extra[worst], "s", 5,
-        "the run goes on interpreted, 10-15 times slower, while the builder compiles")
+        "the run goes on interpreted while the builder compiles; the full-pose metric's large functions "
+        "come at -O0 first (3 s of cc, code 3 times slower than optimised, 3 times faster than interpreted): "
+        "its IPOPT solves end interpreted before theirs is built, its shooting comparison takes up its step "
+        "in the middle of its 4000 steps")
 
 
 def builder_running(cache: Path) -> bool:
