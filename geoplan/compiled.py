@@ -59,6 +59,7 @@ _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled functi
 # id of a function interpreted, or built at QUICK_FLAGS, while its library is being built ->
 # (the function, its position, the names of its library's functions, the library)
 _PENDING: dict[int, tuple[ca.Function, int, list[str], Path]] = {}
+_SUCCESSOR: dict[int, tuple[ca.Function, ca.Function]] = {}  # id of one -> (it, what upgraded() gave)
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at
 # in_base[i] + k * in_stride[i] (stride 0: shared by all points), outputs likewise.
@@ -118,8 +119,11 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
 
 def upgraded(function: ca.Function) -> ca.Function:
     """``function`` itself, or where :func:`compiled` gave it interpreted (or built at
-    QUICK_FLAGS) while its library was being built, the library's function once it is there:
-    the same numbers, faster. A stat of the cache per call while it is pending."""
+    QUICK_FLAGS) while its library was being built, the library's function once it is there
+    (the same each time): the same numbers, faster. A stat of the cache per call while it is
+    pending."""
+    while id(function) in _SUCCESSOR:
+        function = _SUCCESSOR[id(function)][1]
     entry = _PENDING.get(id(function))
     if entry is None:
         return function
@@ -128,6 +132,7 @@ def upgraded(function: ca.Function) -> ca.Function:
     for candidate in candidates:
         if candidate.exists() and (externals := _loaded(names, candidate)) is not None:
             del _PENDING[id(function)]
+            _SUCCESSOR[id(function)] = (function, externals[i])
             if candidate != library:
                 _PENDING[id(externals[i])] = (externals[i], i, names, library)
             return externals[i]

@@ -321,7 +321,8 @@ def queue_only(monkeypatch, tmp_path):
 def test_a_large_library_is_built_quick_first_and_upgraded_to_its_optimised_build(queue_only):
     """A large source, queued, is built at QUICK_FLAGS first: compiled() then loads that quick
     library (and compiled_by does not index it), upgraded() swaps it for the optimised library
-    once built; interpreted, quick and optimised give the same numbers, to the bit."""
+    once built (and gives that for the interpreted function too); interpreted, quick and
+    optimised give the same numbers, to the bit."""
     cache = queue_only
     (interpreted,) = jit.compiled(_large_function("probe_quick"))
     assert id(interpreted) not in jit._LIBRARY_OF and jit.upgraded(interpreted) is interpreted
@@ -337,6 +338,7 @@ def test_a_large_library_is_built_quick_first_and_upgraded_to_its_optimised_buil
     assert library.exists() and not marker.exists() and not jit._quick(library).exists()
     final = jit.upgraded(quick)
     assert jit._LIBRARY_OF[id(final)][1] == library and jit.upgraded(final) is final
+    assert jit.upgraded(interpreted) is final  # each upgrade is remembered
     (indexed,) = jit.compiled_by(("probe_quick",), lambda: (_large_function("probe_quick"),))
     assert jit._LIBRARY_OF[id(indexed)][1] == library and len(list(cache.glob("*.index"))) == 1
     for point in np.random.default_rng(2).normal(size=(10, 6)):
@@ -368,3 +370,35 @@ def test_the_builder_builds_in_queue_order_every_first_build_before_an_optimised
     assert [name for name, _ in built] == ["large", "small", "large"], built
     assert [flags for _, flags in built] == [jit.QUICK_FLAGS, jit.FLAGS, jit.LARGE_FLAGS]
     assert not list(cache.glob("*.job")) and len(list(cache.glob("probe_*_order_*.so"))) == 2  # quick removed
+
+
+@needs_compiler
+def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled(queue_only):
+    """A sweep's worker builds its NLP while the background compiler builds the NLP's functions:
+    build_nlp gives it interpreted until then, then the NLP built from the quick build, then
+    from the optimised one (a worker keeps its NLP for all its problems). IPOPT's solves are
+    the same from each, iteration for iteration and to the bit."""
+    from geoplan import collocation
+    from geoplan.metrics import ArcLength, Regularized
+    from geoplan.path import joint_linear
+    from geoplan.robot import YOUBOT
+    from oracle import PAPER_GOAL, PAPER_START
+
+    cache = queue_only
+    structure = (YOUBOT, Regularized(ArcLength(), 0.25), (0, 1, 2), 8, 3)  # functions of its own
+    nlps = [collocation.build_nlp(*structure)]
+    assert collocation.build_nlp(*structure) is nlps[0] and not nlps[0].superseded()
+    library = jit._PENDING[id(nlps[0]._functions[0])][3]
+    job = json.loads(library.with_suffix(".job").read_text())
+    jit._compile(job["compiler"], jit._job_source(job), jit._quick(library), jit.QUICK_FLAGS)
+    nlps.append(collocation.build_nlp(*structure))
+    jit._build_queue(cache)
+    nlps.append(collocation.build_nlp(*structure))
+    assert len({id(nlp) for nlp in nlps}) == 3 and collocation.build_nlp(*structure) is nlps[2]
+    assert [jit._LIBRARY_OF.get(id(nlp._functions[0]), (None, None))[1] for nlp in nlps] == [
+        None, jit._quick(library), library]
+    guess = nlps[0].resample(joint_linear(PAPER_START, PAPER_GOAL))
+    solutions = [nlp.solve(PAPER_START, PAPER_GOAL, guess, 1e-10) for nlp in nlps]
+    for solution in solutions:
+        assert solution.success and solution.iterations == solutions[0].iterations
+        assert np.array_equal(solution.path.control, solutions[0].path.control)

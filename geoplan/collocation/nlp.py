@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from ..collision import link_spheres
+from ..compiled import upgraded
 from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
@@ -117,6 +118,7 @@ class CollocationNLP:
         self.rows = every_row if rows is None else np.asarray(rows, dtype=int)
         self.obstacle_constraints = len(self.rows) if self.n_conditions else 0
         sym = self._symbols()
+        self._functions: list[ca.Function] = []  # the compiled functions it is built from (superseded)
         energy, grad, energy_hessian = self._energy_terms(sym)
         constraints, jacobians, hessians = self._end_rows(sym)
         for parts, more in zip((constraints, jacobians, hessians), self._clearance_rows(sym, rows is not None)):
@@ -136,6 +138,17 @@ class CollocationNLP:
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
         self._lbx = np.repeat(lower[:, None], self.columns, axis=1)
         self._ubx = np.repeat(upper[:, None], self.columns, axis=1)
+
+    def _compiled(self, functions) -> list:
+        """``functions`` as compiled as they are now (geoplan.compiled.upgraded), remembered."""
+        functions = [upgraded(f) for f in functions]
+        self._functions.extend(functions)
+        return functions
+
+    def superseded(self) -> bool:
+        """Whether a function this NLP was built from has been compiled since (on a machine's
+        first use, it was built interpreted while the background compiler built them)."""
+        return any(upgraded(f) is not f for f in self._functions)
 
     def _symbols(self) -> SimpleNamespace:
         """The NLP's symbols: variables x = vec(control), parameters p and multipliers."""
@@ -158,8 +171,8 @@ class CollocationNLP:
         mesh = self.mesh
         h = np.diff(mesh)
         s_points = (mesh[:-1, None] + h[:, None] * tau[None, :]).ravel()
-        value_of, gradient_of, hessian_of = interval_functions(self.robot, self.metric, self.active, d,
-                                                               self.moving)
+        value_of, gradient_of, hessian_of = self._compiled(interval_functions(self.robot, self.metric, self.active,
+                                                                              d, self.moving))
         blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
         args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points),
                 ca.repmat(sym.eps, 1, intervals), ca.DM(h[None, :]))
@@ -180,7 +193,7 @@ class CollocationNLP:
         constraints, jacobians, hessians = [], [], []
         if not any(self.free_ends):
             return constraints, jacobians, hessians
-        end_position, end_hessian = end_functions(self.robot, self.active)
+        end_position, end_hessian = self._compiled(end_functions(self.robot, self.active))
         for end, (column, fixed) in enumerate(((0, sym.start), (self.columns - 1, sym.goal))):
             if not self.free_ends[end]:
                 continue
@@ -199,8 +212,8 @@ class CollocationNLP:
         if not self.n_conditions:
             return [], [], []
         k, d, intervals, n_conditions = len(self.active), self.degree, self.intervals, self.n_conditions
-        clear_value, clear_jacobian, clear_hessian, entries = clearance_functions(
-            self.robot, self.active, *self.obstacle_structure)
+        *functions, entries = clearance_functions(self.robot, self.active, *self.obstacle_structure)
+        clear_value, clear_jacobian, clear_hessian = self._compiled(functions)
         check_value, s_check = check_points(intervals, d)
         checks = np.unique(self.rows // n_conditions) if subset else np.arange(len(s_check))
         m = len(checks)
@@ -414,16 +427,29 @@ class CollocationNLP:
                                        self.mesh_breaks)
 
 
-@cache
 def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, degree: int,
               free_ends: tuple[bool, bool] = (False, False),
               obstacles: tuple[int, bool] = (0, False), moving: bool = False,
               mesh: tuple[float, ...] | None = None) -> CollocationNLP:
     """The NLP for this robot, metric, active joints, mesh (``intervals``, uniform, or the
     breakpoints ``mesh``), Cartesian ends, number of obstacles (and floor) and whether inactive
-    joints move, built once and then reused for every start, goal and obstacle place."""
+    joints move, built once and then reused for every start, goal and obstacle place; built
+    again once, where it was built interpreted and its functions have been compiled since."""
+    structure = (robot, metric, active, intervals, degree, free_ends, obstacles, moving, mesh)
+    nlp = _built_nlp(*structure)
+    if nlp.superseded():
+        _built_nlp.cache_clear()  # the others were built in the same minutes: interpreted too
+        nlp = _built_nlp(*structure)
+    return nlp
+
+
+@cache
+def _built_nlp(robot, metric, active, intervals, degree, free_ends, obstacles, moving, mesh) -> CollocationNLP:
     return CollocationNLP(robot, metric, active, intervals, degree, free_ends, obstacles, moving=moving,
                           mesh=mesh)
+
+
+build_nlp.cache_clear = _built_nlp.cache_clear  # as when build_nlp itself was the cached function
 
 
 @lru_cache(maxsize=64)
