@@ -105,6 +105,8 @@ def main() -> None:
 
     obstacle_rows(row, work)
     first_run_rows(row, work, quick)
+    rows.append(cold_sweep_row(work, 20 if quick else 200))
+    print(rows[-1], flush=True)
     shutil.rmtree(work)
     header = ("## Sweeps and waits (targets of the sweeps issue; "
               f"{platform.processor() or platform.machine()}, {platform.system()}, {os.cpu_count()} cores; "
@@ -165,6 +167,21 @@ def first_run_rows(row, work: Path, quick: bool) -> None:
         "come at -O0 first (3 s of cc, code 3 times slower than optimised, 3 times faster than interpreted): "
         "its IPOPT solves end interpreted before theirs is built, its shooting comparison takes up its step "
         "in the middle of its 4000 steps")
+
+
+def cold_sweep_row(work: Path, count: int) -> str:
+    """A row without a target: a sweep of ``count`` random problems on an empty compile cache
+    (its workers start interpreted and take up the libraries as the builder makes them), and
+    the same sweep warm."""
+    problems, cache = random_files(work / f"cold-{count}", count), work / "cache-cold-sweep"
+    cold = wall(["run", str(problems), "--out", str(work / "cold-out"), "--jobs", "2"], {"GEOPLAN_CACHE": str(cache)})
+    while list(cache.glob("*.job")) or builder_running(cache):
+        time.sleep(0.1)
+    shutil.rmtree(work / "cold-out")
+    warm = wall(["run", str(problems), "--out", str(work / "cold-out"), "--jobs", "2"], {"GEOPLAN_CACHE": str(cache)})
+    shutil.rmtree(cache, ignore_errors=True)
+    return (f"| geoplan run DIR, {count} of the random problems, --jobs 2, on an empty compile cache "
+            f"(the same on a warm cache: {warm:.1f} s) | {cold:.4g} s |  |  |")
 
 
 def builder_running(cache: Path) -> bool:
