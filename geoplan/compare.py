@@ -84,7 +84,7 @@ def prepare(problem) -> None:
     p = problem
     eps = min(p.regularization, POLISHED_REGULARIZATION)
     steps = steps_of(equation_for(p.robot, Regularized(p.metric, eps), p.active, p.start, p.goal))
-    steps.native(True)  # Newton's: the step without sensitivities is built when it is used
+    steps.native(True)  # the sensitivity step, Newton's; the plain step is built when first used
 
 
 def compare_methods(problem, plan) -> Comparison:
