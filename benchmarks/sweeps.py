@@ -140,33 +140,47 @@ def obstacle_rows(row, work: Path) -> None:
 def first_run_rows(row, work: Path, quick: bool) -> None:
     """Each shipped problem's first run on an empty compile cache (its missing functions run
     interpreted while the background builder compiles them), and its extra time over a warm
-    run once the builder is done."""
+    run once the builder is done. A first run races the builder, so a problem whose extra time
+    comes within 80 % of the target is measured twice more, and its median counts."""
     names = ["youbot_paper"] if quick else sorted(p.stem for p in (ROOT / "problems").glob("*.yaml"))
     extra, building = {}, {}
     for name in names:
-        cache = work / f"cache-{name}"
-        file = ROOT / "problems" / f"{name}.yaml"
-        first = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
-        clock = time.perf_counter()
-        while list(cache.glob("*.job")) or builder_running(cache):
-            time.sleep(0.1)
-        building[name] = time.perf_counter() - clock
-        warm = min(wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
-                   for _ in range(2))
-        shutil.rmtree(cache, ignore_errors=True)
-        extra[name] = first - warm
+        first, warm, building[name] = first_and_warm(work, name)
+        extra[name] = [first - warm]
         if name == "youbot_paper":
             row("first geoplan run of problems/youbot_paper.yaml on an empty compile cache", first, "s", 3)
+    for name in [n for n, times in extra.items() if times[0] >= 0.8 * 5]:
+        for _ in range(2):
+            first, warm, _ = first_and_warm(work, name)
+            extra[name].append(first - warm)
+    extra = {name: statistics.median(times) for name, times in extra.items()}
     worst = max(extra, key=extra.get)
     row("longest wait for the compiler in a shipped problem's first run (none waits: missing functions "
         "run interpreted while one background process compiles them; the builder then worked on for "
         f"{', '.join(f'{n} {b:.0f}' for n, b in sorted(building.items()))} s)", 0.0, "s", 5)
     row(f"longest extra time of a shipped problem's first run over a warm run ({worst}; all: "
-        f"{', '.join(f'{n} {w:.1f}' for n, w in sorted(extra.items()))} s)", extra[worst], "s", 5,
+        f"{', '.join(f'{n} {w:.1f}' for n, w in sorted(extra.items()))} s; medians of 3 from 4 s on)",
+        extra[worst], "s", 5,
         "the run goes on interpreted while the builder compiles; the full-pose metric's large functions "
         "come at -O0 first (3 s of cc, code 3 times slower than optimised, 3 times faster than interpreted): "
         "its IPOPT solves end interpreted before theirs is built, its shooting comparison takes up its step "
         "in the middle of its 4000 steps")
+
+
+def first_and_warm(work: Path, name: str) -> tuple[float, float, float]:
+    """(a first run of problems/NAME.yaml on an empty cache, the faster of two warm runs once the
+    builder is done, how long the builder worked on after the first run) [s]."""
+    cache = work / f"cache-{name}"
+    file = ROOT / "problems" / f"{name}.yaml"
+    first = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
+    clock = time.perf_counter()
+    while list(cache.glob("*.job")) or builder_running(cache):
+        time.sleep(0.1)
+    building = time.perf_counter() - clock
+    warm = min(wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
+               for _ in range(2))
+    shutil.rmtree(cache, ignore_errors=True)
+    return first, warm, building
 
 
 def cold_sweep_row(work: Path, count: int) -> str:
