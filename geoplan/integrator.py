@@ -155,6 +155,7 @@ class Steps:
         newer = self._compiled(sensitivity) if function is None else upgraded(function)
         if newer is not function:
             self._functions[sensitivity] = newer
+            # two calls with buffers of their own: the adaptive loop repoints the first's arg and res
             self._calls[sensitivity] = (native_call(newer), point_function(newer))
         return newer
 
@@ -357,8 +358,7 @@ def _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rto
     first_s = np.asfortranarray(first_s if sensitivity else np.zeros(1))
     taken, s_end = ctypes.c_longlong(), ctypes.c_double()
     work = native.work()
-    steps = steps_of(eq)
-    loop = getattr(native.library, "geoplan_integrate_" + (steps.sensitivity_step if sensitivity else steps.step).name())
+    loop = getattr(native.library, "geoplan_integrate_" + _STEP_NAME[sensitivity])
     loop.restype = ctypes.c_int
     code = loop(work.arg, work.res, ctypes.c_void_p(work.iw.ctypes.data), ctypes.c_void_p(work.w.ctypes.data),
                 ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(sens.ctypes.data),
