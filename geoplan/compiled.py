@@ -111,7 +111,7 @@ def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
     names, library = [f.name() for f in functions], _library(functions[0].name(), what)
     built = _built(library, make, job)
     externals = _loaded(names, built) if built else None
-    if built != library and _compiler() is not None and not _waits():  # upgraded() later
+    if built != library and not _waits():  # upgraded() later
         for i, function in enumerate(functions if externals is None else externals):
             _PENDING[id(function)] = (function, i, names, library)
     return functions if externals is None else externals
