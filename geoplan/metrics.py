@@ -134,12 +134,13 @@ def metric_function(robot: Robot, metric, active: tuple[int, ...]) -> ca.Functio
     """Numeric G: full configuration q (n,) -> (k, k) matrix, built once and compiled."""
     from .compiled import compiled_by, key_of
 
-    def build():
-        q = ca.SX.sym("q", robot.dof)
-        return (ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)]),)
+    return compiled_by(key_of("G", robot, metric, active), lambda: (_metric_expression(robot, metric, active),))[0]
 
-    return compiled_by(key_of("G", robot, metric, active), build)[0]
 
+def _metric_expression(robot: Robot, metric, active: tuple[int, ...]) -> ca.Function:
+    """G as an SX function of the full configuration q (n,), interpreted."""
+    q = ca.SX.sym("q", robot.dof)
+    return ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
 
 
 @cache
@@ -156,8 +157,7 @@ def structural_rank(robot: Robot, metric, active: tuple[int, ...]) -> int:
     sequence, frac(i sqrt(p_j)) for joint j's prime p_j, so that reading a problem does not
     import numpy.random): the rank G has almost everywhere (3 for the youBot's arc length with any
     number of active joints). G is evaluated interpreted: reading a problem compiles nothing."""
-    q = ca.SX.sym("q", robot.dof)
-    g = ca.Function("G", [q], [metric.inner_product_matrix(robot, q, active)])
+    g = _metric_expression(robot, metric, active)
     primes = [p for p in range(2, 1000) if all(p % d for d in range(2, int(p**0.5) + 1))][:robot.dof]
     fractions = np.modf(np.arange(1, 9)[:, None] * np.sqrt(primes)[None, :])[0]
     configs = robot.lower + fractions * (robot.upper - robot.lower)
