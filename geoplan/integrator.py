@@ -18,7 +18,7 @@ from __future__ import annotations
 import ctypes
 import math
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 
 import casadi as ca
 import numpy as np
@@ -236,27 +236,37 @@ class Flow:
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), self.knots[0], self.knots[-1])
         a, k = list(self.active), len(self.active)
         step = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
-        h = np.diff(self.knots)[step]
-        x = (s - self.knots[step]) / h
-        stages = self.stages[step]
+        h = self._widths[step][:, None]
+        x = ((s - self.knots[step]) / h[:, 0])[:, None]
+        c1, c2, c3, c4 = self._polynomials.take(step, axis=1)  # y = y0 + h (c1 x + ... + c4 x^4)
         delta = self.goal - self.start
         inactive = [j for j in range(len(self.start)) if j not in a]
         if 0 in orders or 1 in orders:
-            y = self.states[step] + h[:, None] * _dense(stages, np.stack([x, x**2, x**3, x**4], axis=1))
+            y = self.states[step] + h * ((((c4 * x + c3) * x + c2) * x + c1) * x)
         outs = []
         for order in orders:
-            out = np.zeros((len(s), len(self.start)))
+            out = np.empty((len(s), len(self.start)))
             if order == 0:
                 out[:, a] = y[:, :k]
                 out[:, inactive] = self.start[inactive] + s[:, None] * delta[inactive]
             elif order == 1:
                 out[:, a] = y[:, k:]
                 out[:, inactive] = delta[inactive]
-            else:
-                powers = np.stack([np.ones_like(x), 2 * x, 3 * x**2, 4 * x**3], axis=1)
-                out[:, a] = _dense(stages, powers)[:, k:]
+            else:  # d(q')/ds = dy'/dx / h
+                out[:, a] = (((4 * c4[:, k:] * x + 3 * c3[:, k:]) * x + 2 * c2[:, k:]) * x + c1[:, k:])
+                out[:, inactive] = 0.0
             outs.append(out)
         return outs
+
+    @cached_property
+    def _widths(self) -> np.ndarray:
+        return np.diff(self.knots)
+
+    @cached_property
+    def _polynomials(self) -> np.ndarray:
+        """(4, m, 2k): each step's dense output as c1 x + c2 x^2 + c3 x^3 + c4 x^4 (x its share
+        of the step), the stages weighted by Shampine's coefficients once."""
+        return np.ascontiguousarray((self.stages @ _P).transpose(2, 0, 1))
 
 
 def integrate(eq, start: np.ndarray, velocity: np.ndarray,
@@ -375,13 +385,6 @@ def _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rto
                3: f"step size underflow near s = {s:.6g} (singular metric?)"}[code]
     return _flow(eq, start, goal, knots[:n + 1], states[:n + 1], stages[:n].transpose(0, 2, 1),
                  sens if sensitivity else None, code == 0, message)
-
-
-def _dense(stages: np.ndarray, powers: np.ndarray) -> np.ndarray:
-    """sum_r stages[m, :, r] (P powers[m])_r, (m, 2k): the dense output's polynomial at each
-    sample (the stage weights first, which is much cheaper than one three-operand einsum)."""
-    weights = powers @ _P.T
-    return np.matmul(stages, weights[:, :, None])[:, :, 0]
 
 
 def _flow(eq, start, goal, knots, states, stages, sensitivity, success, message) -> Flow:
