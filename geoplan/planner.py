@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
@@ -70,7 +72,7 @@ def plan_path(problem: Problem) -> PathPlan:
     return replace(regular, starts=starts)
 
 
-def _plan_on(problem: Problem, nlp, guesses: dict | None = None) -> PathPlan:
+def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None) -> PathPlan:
     """:func:`plan_path` on ``nlp`` from ``guesses`` (paths by name; None: initial_guesses)."""
     robot, kin = problem.robot, kinematics(problem.robot)
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
@@ -154,7 +156,7 @@ def _seeded_ends(problem: Problem, kin) -> tuple[Problem, np.ndarray]:
     return p, targets
 
 
-def _run_starts(p: Problem, nlp, guesses: dict, targets, bound) -> tuple[list, ...]:
+def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound) -> tuple[list, ...]:
     """Solve from every guess in turn: (starts, paths, clearance margins, path measures, mesh
     refinements already made).
 
@@ -256,19 +258,40 @@ def moves_inactive(problem: Problem) -> bool:
     return bool(np.any(problem.start[inactive] != problem.goal[inactive]))
 
 
-def initial_guesses(problem: Problem, nlp) -> dict:
+def initial_guesses(problem: Problem, nlp) -> Mapping:
     """The starts, in the order tried, as paths on the NLP's mesh: the straight line's inverse
-    kinematics (where it exists), the joint-linear path, and (with multistart) the via points."""
+    kinematics (where it exists), the joint-linear path, and (with multistart) the via points.
+    Each but the line is resampled onto the mesh when first looked up: a plan that reaches the
+    metric's lower bound from the line never looks at the others."""
     p, kin = problem, kinematics(problem.robot)
-    guesses = {}
+    makers = {}
     line = straight_line_ik(kin, p.start, p.goal, p.active, np.linspace(0.0, 1.0, nlp.columns))
     if line is not None:
-        guesses["straight_line_ik"] = BezierPath.from_samples(line, p.degree)
-    guesses["joint_linear"] = nlp.resample(joint_linear(p.start, p.goal))
+        makers["straight_line_ik"] = lambda: BezierPath.from_samples(line, p.degree)
+    paths = {"joint_linear": joint_linear(p.start, p.goal)}
     if p.multistart:
-        vias = via_point_guesses(p.start, p.goal, p.active, p.robot.lower, p.robot.upper)
-        guesses.update({name: nlp.resample(via) for name, via in vias.items()})
-    return guesses
+        paths.update(via_point_guesses(p.start, p.goal, p.active, p.robot.lower, p.robot.upper))
+    makers.update({name: partial(nlp.resample, path) for name, path in paths.items()})
+    return _Made(makers)
+
+
+class _Made(Mapping):
+    """A mapping whose values are made by its ``makers`` (name -> function of no arguments) when
+    first looked up, and kept."""
+
+    def __init__(self, makers: dict):
+        self._makers, self._made = makers, {}
+
+    def __getitem__(self, name):
+        if name not in self._made:
+            self._made[name] = self._makers[name]()
+        return self._made[name]
+
+    def __iter__(self):
+        return iter(self._makers)
+
+    def __len__(self) -> int:
+        return len(self._makers)
 
 
 def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float, tuple | None]:
