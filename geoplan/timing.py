@@ -103,6 +103,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
             break  # as fine as allowed: the message says by how much the limits are exceeded
         grid = _quartered(grid, over)  # the limits hold at the gridpoints only
     times = sample_times(duration, sample_period)
+    positions, velocities, accelerations = evaluate.states(times)
     return Trajectory(
         status="solved",
         message="TOPP-RA: time-optimal under the limits" + (
@@ -111,9 +112,9 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
             f"up to {deviation:.2g} rad where it turns sharply (tolerance {tolerance:g} rad)"),
         duration_s=duration,
         times=times,
-        positions=evaluate(times),
-        velocities=evaluate(times, 1),
-        accelerations=evaluate(times, 2),
+        positions=positions,
+        velocities=velocities,
+        accelerations=accelerations,
         max_velocity_ratio=ratios[0],
         max_acceleration_ratio=ratios[1],
         max_torque_ratio=ratios[2] if limits.torque is not None else None,

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .path import derivatives
 from .problem import PATH_TOLERANCE, Limits
 
 
@@ -83,13 +84,17 @@ class ConstantAcceleration:
         return segment, q, d1 * sd, d2 * sd**2 + d1 * u[:, None]
 
     def __call__(self, t, order: int = 0) -> np.ndarray:
+        return self.states(t, (order,))[0]
+
+    def states(self, t, orders=(0, 1, 2)) -> list[np.ndarray]:
+        """[self(t, order) for order in orders], evaluating the path once at the s of t."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.accel) - 1)
         dt, u = t - self.t[i], self.accel[i]
         s = self.s[i] + dt * self.speed[i] + 0.5 * dt**2 * u
-        if order == 0:
-            return self.path(s)
         sd = (self.speed[i] + dt * u)[:, None]
-        if order == 1:
-            return self.path(s, 1) * sd
-        return self.path(s, 2) * sd**2 + self.path(s, 1) * u[:, None]
+        needs = {0: (0,), 1: (1,), 2: (1, 2)}  # the path's derivatives each order takes
+        needed = sorted({d for order in orders for d in needs[order]})
+        q = dict(zip(needed, derivatives(self.path, s, tuple(needed))))
+        by_order = {0: lambda: q[0], 1: lambda: q[1] * sd, 2: lambda: q[2] * sd**2 + q[1] * u[:, None]}
+        return [by_order[order]() for order in orders]
