@@ -62,10 +62,12 @@ class Kinematics:
     jacobian: ca.Function       # q -> dp/dq, (3, n)
     pose: ca.Function           # q -> g_st, (4, 4)
     chain: ca.Function          # q -> (3, n + 1) joint points then tool point [m], for drawing
+    velocity: ca.Function       # (q, dq) -> Jp(q) dq, (3,) [m per unit of dq's parameter]
 
     def __post_init__(self):
         object.__setattr__(self, "_positions", batch_function(self.position))
         object.__setattr__(self, "_jacobians", batch_function(self.jacobian))
+        object.__setattr__(self, "_velocities", batch_function(self.velocity))
 
     def position_many(self, qs: np.ndarray) -> np.ndarray:
         """End-effector positions (m, 3) [m] of configurations qs (m, n)."""
@@ -76,6 +78,11 @@ class Kinematics:
         qs = np.atleast_2d(qs)
         return self._jacobians(qs)[0].reshape(len(qs), -1, 3).transpose(0, 2, 1)
 
+    def velocity_many(self, qs: np.ndarray, dqs: np.ndarray) -> np.ndarray:
+        """Tool velocities Jp(q) dq (m, 3) at configurations qs (m, n) moving at dqs (m, n): one
+        forward derivative of p each (cheaper than the Jacobian and a product)."""
+        return self._velocities(np.atleast_2d(qs), np.atleast_2d(dqs))[0]
+
     def chain_points(self, q: np.ndarray) -> np.ndarray:
         """(n + 1, 3) positions of every joint's point and of the tool [m] at q."""
         return np.asarray(self.chain(q)).T
@@ -85,7 +92,7 @@ class Kinematics:
 def kinematics(robot: Robot) -> Kinematics:
     """The kinematics functions of ``robot``, built once per robot."""
     def build():
-        q = ca.SX.sym("q", robot.dof)
+        q, dq = ca.SX.sym("q", robot.dof), ca.SX.sym("dq", robot.dof)
         g = tool_pose(robot, q)
         p = g[:3, 3]
         frames = joint_frames(robot, q)
@@ -93,6 +100,7 @@ def kinematics(robot: Robot) -> Kinematics:
         chain = [ca.DM(robot.points[0])] + [apply(frames[i - 1], robot.points[i])
                                             for i in range(1, robot.dof)] + [p]
         return (ca.Function("position", [q], [p]), ca.Function("jacobian", [q], [ca.jacobian(p, q)]),
-                ca.Function("pose", [q], [g]), ca.Function("chain", [q], [ca.horzcat(*chain)]))
+                ca.Function("pose", [q], [g]), ca.Function("chain", [q], [ca.horzcat(*chain)]),
+                ca.Function("tool_velocity", [q, dq], [ca.jtimes(p, q, dq)]))
 
     return Kinematics(robot, *compiled_by(key_of("kinematics", robot), build))

@@ -35,7 +35,7 @@ def quadrature_grid(path, pieces: int = MIN_PIECES) -> tuple[np.ndarray, np.ndar
 
 def tool_speeds(kin: Kinematics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """|Jp(q) dq| for rows of configurations q (m, n) and their derivatives dq (m, n)."""
-    return np.linalg.norm(np.einsum("mij,mj->mi", kin.jacobian_many(q), dq), axis=1)
+    return np.linalg.norm(kin.velocity_many(q, dq), axis=1)
 
 
 def end_effector_speeds(kin: Kinematics, path, s: np.ndarray) -> np.ndarray:

@@ -287,7 +287,7 @@ def _balance(kin, paths: list[BezierPath], axis: np.ndarray) -> float:
     total = 0.0
     for path in paths:
         q, dq = path(1.0)[0], path(1.0, 1)[0]
-        velocity = kin.jacobian_many(q[None])[0] @ dq
+        velocity = kin.velocity_many(q, dq)[0]
         total += float(velocity @ axis / np.linalg.norm(velocity))
     return total
 
