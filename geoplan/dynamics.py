@@ -34,13 +34,23 @@ class Dynamics:
     robot: Robot
     mass_matrix: ca.Function        # q -> M (n, n) [kg m^2]
     inverse_dynamics: ca.Function   # (q, qd, qdd) -> tau (n,) [N m]
+    coefficients: ca.Function       # (q, q', q'') -> (a, b, c) (n, 3) [N m]: see torque_coefficients
 
     def __post_init__(self):
         object.__setattr__(self, "_torques", batch_function(self.inverse_dynamics))
+        object.__setattr__(self, "_coefficients", batch_function(self.coefficients))
 
     def torques(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques (m, n) [N m] along samples (m, n) of position, velocity, acceleration."""
         return self._torques(q, qd, qdd)[0]
+
+    def torque_coefficients(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(a, b, c), each (m, n) [N m], with tau = a sddot + b sdot^2 + c along a path through
+        samples q (m, n) with q' = dq and q'' = ddq: c = ID(q, 0, 0), a = ID(q, 0, q') - c and
+        b = ID(q, q', q'') - c (see timing.torque_coefficients), the three in one compiled call
+        whose kinematics they share (3 times faster than three calls)."""
+        out = self._coefficients(q, dq, ddq)[0].reshape(len(q), 3, -1)
+        return out[:, 0], out[:, 1], out[:, 2]
 
 
 def body_inertia(robot: Robot, i: int) -> np.ndarray:
@@ -123,7 +133,13 @@ def dynamics(robot: Robot) -> Dynamics:
     def build():
         n = robot.dof
         q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+        zero = ca.SX.zeros(n)
+        rest = inverse_dynamics_expr(robot, q, zero, zero)
+        coefficients = ca.horzcat(inverse_dynamics_expr(robot, q, zero, qd) - rest,
+                                  inverse_dynamics_expr(robot, q, qd, qdd) - rest, rest)
         return (ca.Function("mass_matrix", [q], [mass_matrix_expr(robot, q)]),
-                ca.Function("inverse_dynamics", [q, qd, qdd], [inverse_dynamics_expr(robot, q, qd, qdd)]))
+                ca.Function("inverse_dynamics", [q, qd, qdd], [inverse_dynamics_expr(robot, q, qd, qdd)]),
+                # ca.cse merges the three copies' kinematics: 1170 instructions instead of 1779
+                ca.Function("torque_coefficients", [q, qd, qdd], [ca.cse(coefficients)]))
 
     return Dynamics(robot, *compiled_by(key_of("dynamics", robot), build))

@@ -387,7 +387,11 @@ def path_speeds(spline, grid: np.ndarray, limits: Limits, torques=None) -> tuple
 
 def torque_coefficients(torques, q, dq, ddq) -> tuple[np.ndarray, ...]:
     """tau(s) = a(s) sddot + b(s) sdot^2 + c(s) along the path: c = ID(q, 0, 0),
-    a = ID(q, 0, q') - c and b = ID(q, q', q'') - c, from three vectorised calls [N m]."""
+    a = ID(q, 0, q') - c and b = ID(q, q', q'') - c, from three vectorised calls [N m] (one, where
+    ``torques`` is a Dynamics' own: its compiled Dynamics.torque_coefficients)."""
+    compiled = getattr(getattr(torques, "__self__", None), "torque_coefficients", None)
+    if compiled is not None:
+        return compiled(q, dq, ddq)
     zero = np.zeros_like(q)
     c = torques(q, zero, zero)
     return torques(q, zero, dq) - c, torques(q, dq, ddq) - c, c

@@ -42,6 +42,20 @@ def test_newton_euler_equals_lagrangian(name):
     assert np.abs(got - expected).max() <= 1e-12 * np.abs(expected).max()
 
 
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_torque_coefficients_give_the_torques_along_a_path(name):
+    """tau = a sddot + b sdot^2 + c is the inverse dynamics of q, qd = q' sdot, qdd = q'' sdot^2
+    + q' sddot (the chain rule; a and c do not depend on sdot, b is quadratic in it): at 500
+    random path states and path speeds, to 1e-12 of the torques' scale."""
+    robot, dyn = ROBOTS[name], dynamics(ROBOTS[name])
+    rng = np.random.default_rng(4)
+    q, dq, ddq = (rng.uniform(-2, 2, size=(500, robot.dof)) for _ in range(3))
+    sd, sdd = rng.uniform(0, 3, size=(500, 1)), rng.uniform(-5, 5, size=(500, 1))
+    a, b, c = dyn.torque_coefficients(q, dq, ddq)
+    expected = dyn.torques(q, dq * sd, ddq * sd**2 + dq * sdd)
+    assert np.abs(a * sdd + b * sd**2 + c - expected).max() <= 1e-12 * np.abs(expected).max()
+
+
 def test_mass_matrix_columns_are_torques_of_unit_accelerations():
     """M e_j = tau(q, 0, e_j) - tau(q, 0, 0); M symmetric positive definite."""
     robot, dyn = YOUBOT, dynamics(YOUBOT)
