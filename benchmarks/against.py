@@ -17,6 +17,7 @@ folder: each timed call then plans every problem file in it, in turn.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import random
 import statistics
@@ -51,8 +52,11 @@ for _ in sys.stdin:
 
 
 def worker(tree: Path, problem: Path) -> subprocess.Popen:
+    # Libraries missing from the compile cache are built before the warm-up's calls return: no
+    # call is timed while the background builder runs, interpreted functions in its stead.
     process = subprocess.Popen([sys.executable, "-c", WORKER, str(tree), str(problem), str(WARM_PLANS)],
-                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=tree)
+                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=tree,
+                               env=dict(os.environ, GEOPLAN_COMPILE="wait"))
     if process.stdout.readline().strip() != "ready":
         raise SystemExit(f"the worker on {tree} did not start (see its error above)")
     return process
