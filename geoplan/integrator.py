@@ -45,7 +45,8 @@ _P = np.array([
 
 # The adaptive loop of integrate(), in C, around the compiled step: the same steps, without the
 # 20 us of Python each. Codes: 0 reached s = 1, 1 out of steps, 2 not finite, 3 step underflow.
-# ``first`` and ``first_S`` hold the first stage, the last one of the step accepted before.
+# ``first`` and ``first_S`` hold the first stage, the last one of the step accepted before; at
+# s = 0 it is the last stage of a step of length 0, and the first step is _initial_step's.
 _LOOP_ARGS = {
     False: "arg[0] = y; arg[1] = first; arg[2] = &sv; arg[3] = &hh; arg[4] = start; arg[5] = goal; "
            "res[0] = y_new; res[1] = err; res[2] = stage;",
@@ -57,13 +58,26 @@ _ADAPTIVE_LOOP = """
 #include <math.h>
 CASADI_SYMBOL_EXPORT int geoplan_integrate_{name}(const casadi_real** arg, casadi_real** res,
     casadi_int* iw, casadi_real* w, double* y, double* S, double* first, double* first_S,
-    const double* start, const double* goal, double h, double rtol, double atol,
+    const double* start, const double* goal, double rtol, double atol,
     long long max_steps, double* knots, double* states, double* stages, long long* taken,
     double* s_end) {{
   double y_new[{dim}], S_new[{ns} + 1], last_S[{ns} + 1], err[{dim}], stage[{dim} * 7];
-  double s = 0.0, sv, hh;
+  double s = 0.0, sv = 0.0, hh = 0.0, h, d0 = 0.0, d1 = 0.0;
   long long n = 0;
   int i, code = 0;
+  for (i = 0; i < {dim}; ++i) first[i] = 0.0;
+  for (i = 0; i < {ns}; ++i) first_S[i] = 0.0;
+  {args}
+  if ({name}(arg, res, iw, w, 0)) {{ *taken = 0; *s_end = 0.0; return 2; }}
+  for (i = 0; i < {dim}; ++i) {{
+    const double scale = atol + rtol * fabs(y[i]);
+    first[i] = stage[6 * {dim} + i];
+    d0 += (y[i] / scale) * (y[i] / scale);
+    d1 += (first[i] / scale) * (first[i] / scale);
+  }}
+  for (i = 0; i < {ns}; ++i) first_S[i] = last_S[i];
+  d0 = sqrt(d0 / {dim}); d1 = sqrt(d1 / {dim});
+  h = fmin(d0 > 1e-5 && d1 > 1e-5 ? 0.01 * d0 / d1 : 1e-6, 0.1);
   while (s < 1.0) {{
     double norm = 0.0;
     int finite = 1;
@@ -287,30 +301,22 @@ def integrate(eq, start: np.ndarray, velocity: np.ndarray,
     y = np.concatenate([start[a], np.asarray(velocity, dtype=float)])
     sens = np.vstack([np.zeros((k, k)), np.eye(k)])
     native = steps_of(eq).native(sensitivity)
-    first, first_s = _first_stages(eq, y, sens, start, goal, sensitivity, native is not None)
+    if native is not None:  # the first stage and step too are the C loop's
+        return _integrate_natively(eq, native, start, goal, y, sens, rtol, atol, max_steps, sensitivity)
+    first, first_s = _first_stages(eq, y, sens, start, goal, sensitivity)
     h = _initial_step(y, first, rtol, atol)
-    run = _integrate_natively if native is not None else _integrate_in_python
-    return run(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps, sensitivity)
+    return _integrate_in_python(eq, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps, sensitivity)
 
 
-def _first_stages(eq, y, sens, start, goal, sensitivity: bool, native: bool) -> tuple:
-    """(y', (dy'/dy) S or None) at s = 0: the last stages of a compiled step of length 0 (the
-    CasADi call of eq.rhs or eq.tangent took 0.1 to 0.2 ms, 12 a shooting solve), or those calls
-    without a compiler."""
-    steps = steps_of(eq)
-    if sensitivity and native:
-        stages, last_s = steps.sensitivity_step_call(y, sens, np.zeros_like(y), np.zeros_like(sens), 0.0, 0.0,
-                                                     start, goal)[3:]
-        return stages[:, 6].copy(), last_s
-    if native:
-        return steps.step_call(y, np.zeros_like(y), 0.0, 0.0, start, goal)[2][:, 6].copy(), None
+def _first_stages(eq, y, sens, start, goal, sensitivity: bool) -> tuple:
+    """(y', (dy'/dy) S or None) at s = 0, by the equation's CasADi functions."""
     if sensitivity:
         first, first_s = (np.asarray(out) for out in eq.tangent(y, sens, 0.0, start, goal))
         return first.ravel(), first_s
     return np.asarray(eq.rhs(y, 0.0, start, goal)).ravel(), None
 
 
-def _integrate_in_python(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,
+def _integrate_in_python(eq, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,
                          sensitivity) -> Flow:
     """:func:`integrate`'s adaptive loop in Python, around the step (no native loop): an
     interpreted step, which every UPGRADE_EVERY steps is swapped for its library if the
@@ -357,15 +363,14 @@ def _integrate_in_python(eq, native, start, goal, y, sens, first, first_s, h, rt
                  sens if sensitivity else None, success, message)
 
 
-def _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rtol, atol, max_steps,
-                        sensitivity) -> Flow:
+def _integrate_natively(eq, native, start, goal, y, sens, rtol, atol, max_steps, sensitivity) -> Flow:
     """:func:`integrate`'s loop run in C (the _ADAPTIVE_LOOP of the compiled step)."""
     dim = len(y)
     knots, states = np.empty(max_steps + 1), np.empty((max_steps + 1, dim))
     stages = np.empty((max_steps, 7, dim))  # each step's (dim, 7) stages, column-major
     knots[0], states[0] = 0.0, y
-    y, sens, first = y.copy(), np.asfortranarray(sens), first.copy()
-    first_s = np.asfortranarray(first_s if sensitivity else np.zeros(1))
+    y, sens, first = y.copy(), np.asfortranarray(sens), np.empty(dim)
+    first_s = np.empty(sens.size if sensitivity else 1)
     taken, s_end = ctypes.c_longlong(), ctypes.c_double()
     work = native.work()
     loop = getattr(native.library, "geoplan_integrate_" + _STEP_NAME[sensitivity])
@@ -374,7 +379,7 @@ def _integrate_natively(eq, native, start, goal, y, sens, first, first_s, h, rto
                 ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(sens.ctypes.data),
                 ctypes.c_void_p(first.ctypes.data), ctypes.c_void_p(first_s.ctypes.data),
                 ctypes.c_void_p(start.ctypes.data), ctypes.c_void_p(goal.ctypes.data),
-                ctypes.c_double(h), ctypes.c_double(rtol), ctypes.c_double(atol),
+                ctypes.c_double(rtol), ctypes.c_double(atol),
                 ctypes.c_longlong(max_steps), ctypes.c_void_p(knots.ctypes.data),
                 ctypes.c_void_p(states.ctypes.data), ctypes.c_void_p(stages.ctypes.data),
                 ctypes.byref(taken), ctypes.byref(s_end))
