@@ -256,7 +256,7 @@ class Flow:
         delta = self.goal - self.start
         inactive = [j for j in range(len(self.start)) if j not in a]
         if 0 in orders or 1 in orders:
-            y = self.states[step] + h * ((((c4 * x + c3) * x + c2) * x + c1) * x)
+            y = self.states.take(step, axis=0) + h * ((((c4 * x + c3) * x + c2) * x + c1) * x)
         outs = []
         for order in orders:
             out = np.empty((len(s), len(self.start)))
