@@ -259,6 +259,16 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
                           "energy is lower)"}
 
 
+def _passages_hint(summary: dict) -> str:
+    """Where an arc-length plan stopped refining next to a rank loss with collocation.passages
+    off: how to plan the limit, where that is a turn in place on a joint's axis."""
+    if (summary.get("mesh", {}).get("stopped") != "singular" or summary["metric"] != "arc_length"
+            or summary["collocation"].get("passages", True)):
+        return ""
+    return ("; where that limit is a turn in place on a joint's axis, `collocation.passages: true` "
+            "plans it (passages.py)")
+
+
 def _fmt(value, digits=6, unit=""):
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "–"
@@ -335,7 +345,7 @@ def problem_report(folder: Path) -> Path:
                         "estimated relative error of the length")
                      + f" {mesh['error_estimate']:.1e}, "
                      + ("within" if mesh["tolerance_met"] else "**not within**") + " the tolerance"
-                     + STOPPED.get(mesh.get("stopped"), ""))
+                     + STOPPED.get(mesh.get("stopped"), "") + _passages_hint(summary))
     for passage in summary.get("passages", []):
         facts.append(f"- turns in place: joint {passage['joint']} by {passage['turn_rad']:.4f} rad at "
                      f"({', '.join(f'{x:.4f}' for x in passage['point_m'])}) m on its axis, where the "

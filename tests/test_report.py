@@ -121,3 +121,19 @@ def test_csv_text_is_numpys():
     buffer = io.StringIO()
     np.savetxt(buffer, rows, delimiter=",", fmt="%.15g", header="a,b,c,d", comments="")
     assert csv_text(["a", "b", "c", "d"], rows) == buffer.getvalue()
+
+
+def test_a_plan_stopped_next_to_an_axis_says_how_to_plan_the_limit():
+    """youbot_several_minima's refinement stops next to the joint-1 axis (mesh.stopped
+    "singular"; with collocation.passages it turns in place there, 1.8e-4 m shorter): its
+    report names the switch; with the switch on, or at the line's bound, it does not."""
+    from geoplan.report import _passages_hint
+
+    summary = json.loads((ROOT / "results" / "youbot_several_minima" / "summary.json").read_text())
+    assert summary["mesh"]["stopped"] == "singular"
+    assert "`collocation.passages: true`" in _passages_hint(summary)
+    assert "`collocation.passages: true`" in (ROOT / "results" / "youbot_several_minima" / "report.md").read_text()
+    summary["collocation"]["passages"] = True
+    assert _passages_hint(summary) == ""
+    paper = json.loads((ROOT / "results" / "youbot_paper" / "summary.json").read_text())
+    assert paper["mesh"]["stopped"] == "lower_bound" and _passages_hint(paper) == ""
