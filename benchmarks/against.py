@@ -31,7 +31,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 WARM_PLANS = 20  # plan() calls (at least one per problem) before timing: libraries loaded, caches filled
 
-# The worker: plan() of the problems once per line read, its wall time [s] written back.
+# The worker: plan() of the problems once per line read; written back, its wall time [s] and the
+# summaries' solve_time_s summed (IPOPT's, the collocation solve's), each side's own measure.
 WORKER = """
 import pathlib, sys, time
 sys.path.insert(0, sys.argv[1])
@@ -45,9 +46,9 @@ for _ in range(max(1, round(int(sys.argv[3]) / len(problems)))):
 print("ready", flush=True)
 for _ in sys.stdin:
     clock = time.perf_counter()
-    for problem in problems:
-        geoplan.plan(problem)
-    print(time.perf_counter() - clock, flush=True)
+    results = [geoplan.plan(problem) for problem in problems]
+    wall = time.perf_counter() - clock
+    print(wall, sum(result.summary()["solve_time_s"] for result in results), flush=True)
 """
 
 
@@ -62,14 +63,16 @@ def worker(tree: Path, problem: Path) -> subprocess.Popen:
     return process
 
 
-def timed(process: subprocess.Popen) -> float:
+def timed(process: subprocess.Popen) -> tuple[float, float]:
+    """(wall time of a call, its IPOPT solve time) [s]."""
     process.stdin.write("\n")
     process.stdin.flush()
-    return float(process.stdout.readline())
+    wall, solve = process.stdout.readline().split()
+    return float(wall), float(solve)
 
 
 def compare(revision: str, problem: Path, calls: int) -> dict:
-    """{'here': [s], 'there': [s]}: alternating plan() calls of this tree and of ``revision``."""
+    """{'here': [(wall, solve) s], 'there': [...]}: alternating calls of this tree and of ``revision``."""
     with tempfile.TemporaryDirectory(prefix="geoplan-against-") as folder:
         there_tree = Path(folder) / "tree"
         subprocess.run(["git", "worktree", "add", "--detach", "--quiet", str(there_tree), revision],
@@ -103,8 +106,8 @@ def main() -> None:
                             capture_output=True, text=True).stdout.strip()
     here = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, check=True,
                           capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                           capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                            ":!benchmarks/results.md"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     with tempfile.TemporaryDirectory(prefix="geoplan-against-problems-") as folder:
         if args.random:
             from sweeps import random_files
@@ -113,16 +116,20 @@ def main() -> None:
             problem = args.problem.resolve()
             name = problem.relative_to(ROOT) if problem.is_relative_to(ROOT) else problem
         times = compare(args.revision, problem, calls)
-    ratios = [a / b for a, b in zip(times["here"], times["there"])]
     unit, scale = ("s", 1) if args.random else ("ms", 1e3)
-    rows = [
-        f"| a call here ({here}{' with changes' if dirty else ''}): median | {scale * statistics.median(times['here']):.4g} {unit} |",
-        f"| a call at {commit}: median | {scale * statistics.median(times['there']):.4g} {unit} |",
-        f"| the pairs' ratio here / {commit}: median; middle half | {statistics.median(ratios):.3f}; "
-        f"{statistics.quantiles(ratios, n=4)[0]:.3f} to {statistics.quantiles(ratios, n=4)[2]:.3f} |",
-        f"| either side's calls: fastest; slowest (the machine's drift) | "
-        f"{scale * min(min(t) for t in times.values()):.4g} {unit}; {scale * max(max(t) for t in times.values()):.4g} {unit} |",
-    ]
+    label = f"here ({here}{' with changes' if dirty else ''})"
+    rows = []
+    for what, column in (("plan() call", 0), ("IPOPT solve time of a call (summary solve_time_s)", 1)):
+        ours, theirs = ([pair[column] for pair in times[side]] for side in ("here", "there"))
+        ratios = [a / b for a, b in zip(ours, theirs)]
+        quartiles = statistics.quantiles(ratios, n=4)
+        rows += [f"| {what}: median {label}; at {commit} | {scale * statistics.median(ours):.4g} {unit}; "
+                 f"{scale * statistics.median(theirs):.4g} {unit} |",
+                 f"| {what}: the pairs' ratio here / {commit}, median; middle half | "
+                 f"{statistics.median(ratios):.3f}; {quartiles[0]:.3f} to {quartiles[2]:.3f} |"]
+    walls = [pair[0] for side in times.values() for pair in side]
+    rows.append(f"| plan() calls of either side: fastest; slowest (the machine's drift) | "
+                f"{scale * min(walls):.4g} {unit}; {scale * max(walls):.4g} {unit} |")
     text = (f"## plan() of {name} against {commit} ({platform.machine()}, {platform.system()}; "
             f"`python benchmarks/against.py {' '.join(sys.argv[1:])}`, {calls} alternating calls each)\n\n"
             "| measure | value |\n|---|---|\n" + "\n".join(rows) + "\n")
