@@ -130,7 +130,7 @@ def main() -> None:
     walls = [pair[0] for side in times.values() for pair in side]
     rows.append(f"| plan() calls of either side: fastest; slowest (the machine's drift) | "
                 f"{scale * min(walls):.4g} {unit}; {scale * max(walls):.4g} {unit} |")
-    text = (f"## plan() of {name} against {commit} ({platform.machine()}, {platform.system()}; "
+    text = (f"## Against {commit}: {name}, calls alternating ({platform.machine()}, {platform.system()}; "
             f"`python benchmarks/against.py {' '.join(sys.argv[1:])}`, {calls} alternating calls each)\n\n"
             "| measure | value |\n|---|---|\n" + "\n".join(rows) + "\n")
     print(text)
