@@ -7,12 +7,13 @@ starting IPOPT there makes the planner find the straight line whenever it exists
 
 from __future__ import annotations
 
+import ctypes
 from functools import cache
 
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled_by, key_of, point_function
+from .compiled import batch_function, compiled_by, key_of, native_call, point_function
 from .kinematics import Kinematics, tool_pose
 from .measures import quadrature_grid, squared_speeds
 
@@ -25,6 +26,47 @@ STILL_LENGTH = 1e-12      # [m or rad, the metric's unit] a path this short does
 # 200 in 2.2 ms a line where 5 alone took 4.9; the paper example's 1.8 ms instead of 4.3; 200
 # random paper-like lines (most leave the limits) 2.5 ms as before.
 CONTINUATION = (25, 5)
+NEWTON_ITERATIONS = 30    # a sample that needs more has failed
+
+# _knots_in_python's loop in C, around the compiled Newton step ik_newton_step (q, target) ->
+# (q_next, |residual at q|). Codes: 0 every knot solved, 1 Newton failed, 2 outside the limits.
+_CONTINUATION_LOOP = """
+#include <math.h>
+CASADI_SYMBOL_EXPORT int geoplan_continue_ik(const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w, const double* start, const double* goal, const double* p0,
+    const double* p1, const double* knots_s, long long n_knots, const int* moved,
+    const double* lower, const double* upper, double tolerance, int iterations, double* solved) {{
+  double q[{n}], previous[{n}], next[{n}], target[3], residual;
+  long long m;
+  int i, j, it, converged;
+  arg[0] = q; arg[1] = target; res[0] = next; res[1] = &residual;
+  for (j = 0; j < {n}; ++j) q[j] = previous[j] = start[j];
+  for (m = 0; m < n_knots; ++m) {{
+    const double sm = knots_s[m];
+    for (j = 0; j < {n}; ++j) {{
+      const double guess = m > 1 ? 2 * q[j] - previous[j] : q[j];
+      previous[j] = q[j];
+      q[j] = moved[j] ? guess : start[j] + sm * (goal[j] - start[j]);
+    }}
+    for (i = 0; i < 3; ++i) target[i] = p0[i] + sm * (p1[i] - p0[i]);
+    converged = 0;
+    for (it = 0; it < iterations; ++it) {{
+      int finite = 1;
+      if (ik_newton_step(arg, res, iw, w, 0)) return 1;
+      if (residual < tolerance) {{ converged = 1; break; }}
+      for (j = 0; j < {n}; ++j) if (!isfinite(next[j])) finite = 0;
+      if (!finite) return 1;
+      for (j = 0; j < {n}; ++j) q[j] = next[j];
+    }}
+    if (!converged) return 1;
+    for (j = 0; j < {n}; ++j) {{
+      if (q[j] < lower[j] || q[j] > upper[j]) return 2;
+      solved[m * {n} + j] = q[j];
+    }}
+  }}
+  return 0;
+}}
+"""
 
 
 def straight_line_ik(kin: Kinematics, start: np.ndarray, goal: np.ndarray,
@@ -69,22 +111,14 @@ def line_ik(kin: Kinematics, start: np.ndarray, target: np.ndarray, active: tupl
 def _continued(kin: Kinematics, start, target, active: tuple[int, ...], s, goal, spacing: int):
     """:func:`line_ik` continued along every ``spacing``-th sample, or None."""
     robot = kin.robot
-    step, steps = _newton_step(robot, active)
+    step, steps, loop = _newton_step(robot, active)
     p0, p1 = kin.position_many(start[None, :])[0], np.asarray(target, dtype=float)
-    inactive = [j for j in range(robot.dof) if j not in active]
     knots = np.unique(np.append(np.arange(0, len(s), spacing), len(s) - 1))
-    q = np.asarray(start, dtype=float).copy()
-    previous = q.copy()
-    solved = np.empty((len(knots), robot.dof))
-    for m, sm in enumerate(s[knots]):
-        guess = 2 * q - previous if m > 1 else q.copy()
-        previous = q
-        q = guess
-        q[inactive] = start[inactive] + sm * (goal[inactive] - start[inactive])
-        q = _newton(lambda x, t: [out.ravel() for out in step(x, t)], q, p0 + sm * (p1 - p0))
-        if q is None or np.any(q < robot.lower) or np.any(q > robot.upper):
-            return None  # outside the limits here: the check of every sample below would say so
-        solved[m] = q
+    start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    solved = (_knots_natively if loop is not None else _knots_in_python)(
+        loop or step, robot, active, start, goal, p0, p1, s[knots])
+    if solved is None:
+        return None  # outside the limits at a knot: the check of every sample below would say so
     guess = np.column_stack([np.interp(s, s[knots], solved[:, j]) for j in range(robot.dof)])
     out = _newton(lambda x, t: [out.reshape(x.shape[0], -1) for out in steps(x, t)], guess,
                   p0 + s[:, None] * (p1 - p0))
@@ -95,6 +129,42 @@ def _continued(kin: Kinematics, start, target, active: tuple[int, ...], s, goal,
     if np.any(out < robot.lower) or np.any(out > robot.upper):
         return None
     return out
+
+
+def _knots_in_python(step, robot, active, start, goal, p0, p1, knots_s):
+    """The configurations (len(knots_s), n) on the line at ``knots_s``, each Newton's from the
+    last two (extrapolated), inactive joints moving linearly to ``goal``'s; None where Newton
+    fails or a knot leaves the joint limits."""
+    inactive = [j for j in range(robot.dof) if j not in active]
+    q = start.copy()
+    previous = q.copy()
+    solved = np.empty((len(knots_s), robot.dof))
+    for m, sm in enumerate(knots_s):
+        guess = 2 * q - previous if m > 1 else q.copy()
+        previous = q
+        q = guess
+        q[inactive] = start[inactive] + sm * (goal[inactive] - start[inactive])
+        q = _newton(lambda x, t: [out.ravel() for out in step(x, t)], q, p0 + sm * (p1 - p0))
+        if q is None or np.any(q < robot.lower) or np.any(q > robot.upper):
+            return None
+        solved[m] = q
+    return solved
+
+
+def _knots_natively(loop, robot, active, start, goal, p0, p1, knots_s):
+    """:func:`_knots_in_python` in C (_CONTINUATION_LOOP around the compiled Newton step): the
+    same iterations, without two Python calls each (42 on the paper example's line, 1 ms)."""
+    solved = np.empty((len(knots_s), robot.dof))
+    moved = np.array([j in active for j in range(robot.dof)], dtype=np.int32)
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (start, goal, p0, p1, knots_s, robot.lower, robot.upper)]
+    work = loop.work()
+    function = getattr(loop.library, "geoplan_continue_ik")
+    function.restype = ctypes.c_int
+    pointer = lambda a: ctypes.c_void_p(a.ctypes.data)  # noqa: E731
+    code = function(work.arg, work.res, pointer(work.iw), pointer(work.w), *map(pointer, arrays[:5]),
+                    ctypes.c_longlong(len(knots_s)), pointer(moved), *map(pointer, arrays[5:]),
+                    ctypes.c_double(IK_TOLERANCE), ctypes.c_int(NEWTON_ITERATIONS), pointer(solved))
+    return solved if code == 0 else None
 
 
 def _singular_values_at_least(jac: np.ndarray, bound: float) -> bool:
@@ -109,7 +179,7 @@ def _singular_values_at_least(jac: np.ndarray, bound: float) -> bool:
     return not len(rest) or bool(np.linalg.svd(rest, compute_uv=False).min() >= bound)
 
 
-def _newton(step, q: np.ndarray, target: np.ndarray, iterations: int = 30) -> np.ndarray | None:
+def _newton(step, q: np.ndarray, target: np.ndarray, iterations: int = NEWTON_ITERATIONS) -> np.ndarray | None:
     """Iterate step(q, target) -> (q_next, |residual at q|) until every residual is below the
     tolerance; q and target one configuration (n,), (3,) or many (m, n), (m, 3). None if not."""
     for _ in range(iterations):
@@ -144,7 +214,9 @@ def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
 def _newton_step(robot, active: tuple[int, ...]):
     """step(q (n,), target (3,)) -> (q + dq, |target - p(q)|) [rad, m]: a Gauss-Newton step on the
     active joints, the least-norm one when they are redundant; compiled, called natively at one
-    point and (the second function) at many."""
+    point and (the second function) at many; third, the native call whose library holds
+    _CONTINUATION_LOOP (None without a compiler: a call of its own, as the loop repoints its
+    arguments)."""
     def build():
         a = list(active)
         q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
@@ -158,8 +230,9 @@ def _newton_step(robot, active: tuple[int, ...]):
         q_next = ca.vertcat(*[q[j] + dq[a.index(j)] if j in a else q[j] for j in range(robot.dof)])
         return (ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)]),)
 
-    function = compiled_by(key_of("ik_newton_step", robot, active), build)[0]
-    return point_function(function), batch_function(function)
+    loop = _CONTINUATION_LOOP.format(n=robot.dof)
+    function = compiled_by(key_of("ik_newton_step", robot, active), build, extra_source=loop)[0]
+    return point_function(function), batch_function(function), native_call(function)
 
 
 def at_constant_speed(path, robot, metric, active: tuple[int, ...], eps: float, s: np.ndarray,

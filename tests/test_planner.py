@@ -5,7 +5,7 @@ import pytest
 
 import geoplan
 import oracle
-from conftest import ROOT, paper_document
+from conftest import ROOT, needs_compiler, paper_document
 from geoplan.kinematics import kinematics
 from geoplan.measures import end_effector_length
 from geoplan.path import joint_linear
@@ -47,6 +47,34 @@ def test_reachable_straight_line_is_found(start, goal):
     _, _, xyz = result.samples()
     a, b = oracle.position(start), oracle.position(goal)
     assert oracle.distance_to_line(xyz, a, b).max() <= 1e-6
+
+
+@needs_compiler
+def test_the_line_ik_continuation_in_c_is_the_python_one():
+    """guesses._knots_natively (the knots' Newton continuation in C) against _knots_in_python,
+    on 40 reachable lines and 60 uniformly random ones (most leave the limits), knots every 25th
+    and every 5th of 251 samples: the same configurations bit for bit, and None for the same lines."""
+    from geoplan import guesses
+
+    kin = kinematics(YOUBOT)
+    step, _, loop = guesses._newton_step(YOUBOT, (0, 1, 2))
+    rng = np.random.default_rng(11)
+    lines = reachable_pairs(40, seed=3)
+    for _ in range(60):
+        start, goal = (rng.uniform(oracle.LOWER, oracle.UPPER) for _ in range(2))
+        start[3:], goal[3:] = (np.pi / 2, 0.0), (np.pi / 2, 0.0)
+        lines.append((start, goal))
+    failed = 0
+    for start, goal in lines:
+        p0, p1 = kin.position_many(np.stack([start, goal]))
+        for spacing in (25, 5):
+            knots = np.linspace(0, 1, 251)[np.unique(np.append(np.arange(0, 251, spacing), 250))]
+            native = guesses._knots_natively(loop, YOUBOT, (0, 1, 2), start, goal, p0, p1, knots)
+            python = guesses._knots_in_python(step, YOUBOT, (0, 1, 2), start, goal, p0, p1, knots)
+            assert (native is None) == (python is None)
+            failed += native is None
+            assert native is None or np.array_equal(native, python)
+    assert 40 <= failed <= 160  # both outcomes are exercised
 
 
 LIMIT_START = np.array([-1.566, -0.401, 0.139, np.pi / 2, 0.0])
