@@ -60,10 +60,10 @@ class BezierPath:
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
         mesh = None if self.breaks is None else self.breaks.tobytes()
         basis, columns = _evaluation(s.tobytes(), self.intervals, self.degree, order, mesh)
-        # The control points (n, m, d + 1) each sample weights, in the memory order that indexing
-        # by a 2-D array gives (the sum's order, and so its rounding, follows it), 5 times faster.
+        # The control points (m, d + 1, n) each sample weights, by one take (indexing the columns
+        # by a 2-D array took 5 times as long); einsum sums over them in the order it did then.
         points = np.ascontiguousarray(self.control.T).take(columns, axis=0)
-        return np.einsum("mr,nmr->mn", basis, points.reshape(*basis.shape, -1).transpose(2, 0, 1))
+        return np.einsum("mr,mrn->mn", basis, points.reshape(*basis.shape, -1))
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, degree: int, breaks=None) -> "BezierPath":
