@@ -8,6 +8,7 @@ issues need. Units: [m], [rad], [kg], [rad/s], [N m].
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -36,10 +37,12 @@ class Robot:
     joint_names: tuple[str, ...] = ()  # as a controller knows them (URDF); () -> joint1..jointn
     notes: dict = field(default_factory=dict)
 
-    @property
+    @cached_property
     def fingerprint(self) -> tuple:
         """Everything but ``notes``, as plain values (arrays as bytes): what compares and hashes
-        the robot, and keys its compiled functions on disk (geoplan.compiled.compiled_by)."""
+        the robot, and keys its compiled functions on disk (geoplan.compiled.compiled_by). Made
+        once (a robot keys several caches in every plan): a robot is a value, its arrays are not
+        changed in place (dataclasses.replace makes another)."""
         arrays = (self.axes, self.points, self.home, self.lower, self.upper, self.velocity_limits,
                   self.acceleration_limits, self.torque_limits, self.masses, self.centers_of_mass,
                   self.inertias)
