@@ -153,7 +153,8 @@ def _knots_in_python(step, robot, active, start, goal, p0, p1, knots_s):
 
 def _knots_natively(loop, robot, active, start, goal, p0, p1, knots_s):
     """:func:`_knots_in_python` in C (_CONTINUATION_LOOP around the compiled Newton step): the
-    same iterations, without two Python calls each (42 on the paper example's line, 1 ms)."""
+    same iterations, without a Python call for each Newton step (42 steps, about 1 ms, on the
+    paper example's line)."""
     solved = np.empty((len(knots_s), robot.dof))
     moved = np.array([j in active for j in range(robot.dof)], dtype=np.int32)
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (start, goal, p0, p1, knots_s, robot.lower, robot.upper)]
@@ -214,9 +215,8 @@ def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
 def _newton_step(robot, active: tuple[int, ...]):
     """step(q (n,), target (3,)) -> (q + dq, |target - p(q)|) [rad, m]: a Gauss-Newton step on the
     active joints, the least-norm one when they are redundant; compiled, called natively at one
-    point and (the second function) at many; third, the native call whose library holds
-    _CONTINUATION_LOOP (None without a compiler: a call of its own, as the loop repoints its
-    arguments)."""
+    point and (the second function) at many; third, for _CONTINUATION_LOOP, a native call of its
+    own (the loop repoints its arguments), or None while the step is interpreted."""
     def build():
         a = list(active)
         q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
