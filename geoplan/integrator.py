@@ -133,18 +133,6 @@ class Steps:
         self._calls: dict[bool, tuple] = {}  # sensitivity -> (native call or None, point call)
 
     @property
-    def step(self) -> ca.Function:
-        """(y, first, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince
-        step; ``first`` is y' at (y, s), the last stage of the step before (first same as last)."""
-        return self._current(False)
-
-    @property
-    def sensitivity_step(self) -> ca.Function:
-        """(y, S, first, first_S, s, h, start, goal) -> (y_new, S_new, error, stages, last_S):
-        the step and dy/dv0's, ``first_S`` (dy'/dy) S at (y, s), ``last_S`` that at the end."""
-        return self._current(True)
-
-    @property
     def native_steps(self) -> dict:
         """{sensitivity: the compiled step's native call, or None}: the adaptive loop in C."""
         return {flag: self.native(flag) for flag in (False, True)}
@@ -155,27 +143,27 @@ class Steps:
 
     @property
     def step_call(self):
-        """:attr:`step` as a fast numpy call (geoplan.compiled.point_function)."""
+        """(y, first, s, h, start, goal) -> (y_new, error, stages (2k, 7)): one Dormand-Prince
+        step, ``first`` y' at (y, s), the last stage of the step before (first same as last); a
+        fast numpy call (geoplan.compiled.point_function)."""
         return self._calls_of(False)[1]
 
     @property
     def sensitivity_step_call(self):
-        """:attr:`sensitivity_step` as a fast numpy call."""
+        """(y, S, first, first_S, s, h, start, goal) -> (y_new, S_new, error, stages, last_S):
+        the step and dy/dv0's, ``first_S`` (dy'/dy) S at (y, s), ``last_S`` that at the end; a
+        fast numpy call."""
         return self._calls_of(True)[1]
 
-    def _current(self, sensitivity: bool) -> ca.Function:
-        """The step, built on first use, upgraded to its library when that has been built."""
+    def _calls_of(self, sensitivity: bool) -> tuple:
+        """(native call or None, point call) of the step, built on first use, upgraded to its
+        library when that has been built."""
         function = self._functions.get(sensitivity)
         newer = self._compiled(sensitivity) if function is None else upgraded(function)
         if newer is not function:
             self._functions[sensitivity] = newer
             # two calls with buffers of their own: the adaptive loop repoints the first's arg and res
             self._calls[sensitivity] = (native_call(newer), point_function(newer))
-        return newer
-
-    def _calls_of(self, sensitivity: bool) -> tuple:
-        """(native call or None, point call) of the current step."""
-        self._current(sensitivity)
         return self._calls[sensitivity]
 
     def _compiled(self, sensitivity: bool) -> ca.Function:
