@@ -174,8 +174,7 @@ def first_and_warm(work: Path, name: str) -> tuple[float, float, float]:
     file = ROOT / "problems" / f"{name}.yaml"
     first = wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
     clock = time.perf_counter()
-    while list(cache.glob("*.job")) or builder_running(cache):
-        time.sleep(0.1)
+    wait_for_builder(cache)
     building = time.perf_counter() - clock
     warm = min(wall(["run", str(file), "--out", str(work / "first")], {"GEOPLAN_CACHE": str(cache)})
                for _ in range(2))
@@ -189,8 +188,7 @@ def cold_sweep_row(work: Path, count: int) -> str:
     the same sweep warm."""
     problems, cache = random_files(work / f"cold-{count}", count), work / "cache-cold-sweep"
     cold = wall(["run", str(problems), "--out", str(work / "cold-out"), "--jobs", "2"], {"GEOPLAN_CACHE": str(cache)})
-    while list(cache.glob("*.job")) or builder_running(cache):
-        time.sleep(0.1)
+    wait_for_builder(cache)
     shutil.rmtree(work / "cold-out")
     warm = wall(["run", str(problems), "--out", str(work / "cold-out"), "--jobs", "2"], {"GEOPLAN_CACHE": str(cache)})
     shutil.rmtree(cache, ignore_errors=True)
@@ -198,10 +196,12 @@ def cold_sweep_row(work: Path, count: int) -> str:
             f"(the same on a warm cache: {warm:.1f} s) | {cold:.4g} s |  |  |")
 
 
-def builder_running(cache: Path) -> bool:
+def wait_for_builder(cache: Path) -> None:
+    """Until the background builder has built every job queued in ``cache``."""
     from geoplan.compiled import _builder_running
 
-    return cache.exists() and _builder_running(cache)
+    while list(cache.glob("*.job")) or (cache.exists() and _builder_running(cache)):
+        time.sleep(0.1)
 
 
 if __name__ == "__main__":
