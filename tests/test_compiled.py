@@ -317,6 +317,12 @@ def queue_only(monkeypatch, tmp_path):
     return tmp_path
 
 
+def _build_quick(library):
+    """Build ``library``'s queued job at QUICK_FLAGS, as the builder's first build of it does."""
+    job = json.loads(library.with_suffix(".job").read_text())
+    jit._compile(job["compiler"], jit._job_source(job), jit._quick(library), jit.QUICK_FLAGS)
+
+
 @needs_compiler
 def test_a_large_library_is_built_quick_first_and_upgraded_to_its_optimised_build(queue_only):
     """A large source, queued, is built at QUICK_FLAGS first: compiled() then loads that quick
@@ -328,8 +334,7 @@ def test_a_large_library_is_built_quick_first_and_upgraded_to_its_optimised_buil
     assert id(interpreted) not in jit._LIBRARY_OF and jit.upgraded(interpreted) is interpreted
     library = jit._PENDING[id(interpreted)][3]
     marker = library.with_suffix(".job")
-    job = json.loads(marker.read_text())
-    jit._compile(job["compiler"], jit._job_source(job), jit._quick(library), jit.QUICK_FLAGS)
+    _build_quick(library)
     quick = jit.upgraded(interpreted)
     assert jit._LIBRARY_OF[id(quick)][1] == jit._quick(library) and jit.upgraded(quick) is quick
     (keyed,) = jit.compiled_by(("probe_quick",), lambda: (_large_function("probe_quick"),))
@@ -389,8 +394,7 @@ def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled
     nlps = [collocation.build_nlp(*structure)]
     assert collocation.build_nlp(*structure) is nlps[0] and not nlps[0].superseded()
     library = jit._PENDING[id(nlps[0]._functions[0])][3]
-    job = json.loads(library.with_suffix(".job").read_text())
-    jit._compile(job["compiler"], jit._job_source(job), jit._quick(library), jit.QUICK_FLAGS)
+    _build_quick(library)
     nlps.append(collocation.build_nlp(*structure))
     jit._build_queue(cache)
     nlps.append(collocation.build_nlp(*structure))
