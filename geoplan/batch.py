@@ -53,7 +53,7 @@ def solve(problem, folder: Path, report: bool) -> Outcome:
         outcome.stdout.append(
             f"{problem.name}: solved, end-effector path {summary['path_length_m']:.6f} m "
             f"(straight line {summary['straight_line_m']:.6f} m, ratio {summary['length_ratio']:.6f}), "
-            f"IPOPT {1e3 * summary['solve_time_s']:.1f} ms -> {folder}/")
+            f"solve {1e3 * summary['solve_time_s']:.1f} ms -> {folder}/")
     else:
         outcome.stderr.append(f"geoplan: {problem.name}: failed: {result.message} -> {folder}/summary.json")
     shooting = summary.get("methods", {}).get("shooting", {})

@@ -118,8 +118,9 @@ def plan_through(problem, crossing: Crossing, plan_half):
         if not plan.solved:
             return None
         halves.append(Half(plan.path, plan.path_length_m, plan.mesh, plan.chosen.status, plan.chosen.iterations,
-                           plan.solve_time_s, plan.chosen.objective, plan.final_regularization))
-    message = (f"IPOPT: {halves[0].status} on both halves of the straight line, from its inverse "
+                           plan.solve_time_s, plan.chosen.objective, plan.final_regularization,
+                           plan.chosen.solver))
+    message = (f"{_solver_words(halves)}: {halves[0].status} on both halves of the straight line, from its inverse "
                f"kinematics; joint {crossing.joint + 1} turns in place on its axis between them")
     return _joined_plan(problem, halves, crossing, message)
 
@@ -202,7 +203,7 @@ def limit_passage(problem, plan, refine_half):
         solution = solutions[side]
         path, mesh = refine_half(nlp, solution.path, end, solution.path(1.0)[0], j)
         half_plans.append(Half(path, end_effector_length(kin, path), mesh, solution.status, int(spent[side, 0]),
-                               float(spent[side, 1]), solution.objective, p.regularization))
+                               float(spent[side, 1]), solution.objective, p.regularization, solution.solver))
     point = through + z * axis
     fraction, miss = _closest_approach(*kin.position_many(np.stack([p.start, p.goal])), axis, through)
     crossing = Crossing(j, point, fraction, miss, half_plans[0].path(1.0)[0], half_plans[1].path(1.0)[0])
@@ -210,8 +211,8 @@ def limit_passage(problem, plan, refine_half):
              "the last the arm reaches on it within its limits" if at_end else
              f"the shortest of {moves} tried on it")
     refined = _balance(kin, [half.path for half in half_plans], axis)  # d length / dz of the refined halves
-    message = (f"IPOPT: {half_plans[0].status} on both halves to joint {j + 1}'s axis, where it turns "
-               f"in place; the axis point {where} (d length / dz {refined:.1e} once refined)")
+    message = (f"{_solver_words(half_plans)}: {half_plans[0].status} on both halves to joint {j + 1}'s axis, "
+               f"where it turns in place; the axis point {where} (d length / dz {refined:.1e} once refined)")
     through_plan = _joined_plan(p, half_plans, crossing, message)
     if not through_plan.path_length_m < plan.path_length_m:
         return None
@@ -299,11 +300,18 @@ class Half:
     path: BezierPath              # from the problem's start or goal to the axis
     path_length_m: float
     mesh: Mesh
-    status: str                   # IPOPT's
+    status: str                   # IPOPT's (see result.Start)
     iterations: int
     solve_time_s: float
     objective: float
     final_regularization: float   # eps of the path
+    solver: str = "ipopt"         # see result.Start
+
+
+def _solver_words(halves: list[Half]) -> str:
+    """Who solved the halves, in words ("IPOPT", or "IPOPT and projected Newton")."""
+    from .result import SOLVER_NAMES
+    return " and ".join(dict.fromkeys(SOLVER_NAMES[half.solver] for half in halves))
 
 
 def _joined_plan(problem, halves: list[Half], crossing: Crossing, message: str):
@@ -339,7 +347,8 @@ def _joined_plan(problem, halves: list[Half], crossing: Crossing, message: str):
                 next((why for why in stops if why != "tolerance"), stops[0]))  # the halves' worse
     chosen = Start("axis_passage", True, f"{first.status}, {second.status}",
                    sum(h.iterations for h in halves), sum(h.solve_time_s for h in halves),
-                   sum(h.objective for h in halves), measured.end_effector_length)
+                   sum(h.objective for h in halves), measured.end_effector_length,
+                   solver=f"{first.solver}, {second.solver}")
     p0, p1 = kin.position_many(np.stack([problem.start, problem.goal]))
     return PathPlan(
         status="solved", message=message, path=path, start=problem.start, goal=problem.goal,

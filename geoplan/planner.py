@@ -17,7 +17,7 @@ from .passages import axis_crossing, limit_passage, plan_through
 from .path import BezierPath, joint_linear
 from .problem import Problem
 from .refinement import Mesh, refine
-from .result import Clearance, PathPlan, Start
+from .result import SOLVER_NAMES, Clearance, PathPlan, Start
 
 # Relative slack on the energy's lower bound that still counts as reaching it: the collocation's
 # discretisation and regularisation leave the paper example's energy 1.3e-15 above |dp|^2.
@@ -114,7 +114,7 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None) -> PathPlan:
     start = path(0.0)[0] if p.free_ends[0] else p.start  # a Cartesian end: as the planner chose it
     goal = path(1.0)[0] if p.free_ends[1] else p.goal
     if converged:
-        status, message = "solved", f"IPOPT: {chosen.status} from the {chosen.guess} guess"
+        status, message = "solved", f"{SOLVER_NAMES[chosen.solver]}: {chosen.status} from the {chosen.guess} guess"
     else:
         status = "failed"
         message = "IPOPT did not converge from any initial guess: " + ", ".join(
@@ -202,7 +202,7 @@ def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound) -> tuple[list
         measures.append(path_measures(kin, p.metric, p.active, solution.path))
         starts.append(Start(name, solution.success, solution.status, solution.iterations,
                             coarse_time + solution.solve_time_s, solution.objective,
-                            measures[-1].end_effector_length, coarse_iterations))
+                            measures[-1].end_effector_length, coarse_iterations, solver=solution.solver))
         paths.append(solution.path)
         margins.append((margin, clearance_bound))
         rounds.append(0)

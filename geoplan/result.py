@@ -28,8 +28,8 @@ class Start:
 
     guess: str              # "straight_line_ik", "joint_linear" or "via_q<j><+|->"
     success: bool
-    status: str             # IPOPT's return status
-    iterations: int
+    status: str             # IPOPT's return status (Newton's steps: "Solve_Succeeded", IPOPT's test met)
+    iterations: int         # IPOPT's iterations, or Newton's steps
     solve_time_s: float     # [s]
     objective: float        # discrete energy
     path_length_m: float    # end-effector length of this start's solution [m]
@@ -37,6 +37,10 @@ class Start:
     # there together, so they share the count, and each has an equal share of its time
     coarse_iterations: int = 0
     same_as: str | None = None   # its coarse solution was this earlier start's: that solution
+    solver: str = "ipopt"        # on the problem's mesh: "ipopt", or "newton" (collocation.newton)
+
+
+SOLVER_NAMES = {"ipopt": "IPOPT", "newton": "projected Newton"}  # Start.solver -> words
 
 
 @dataclass(frozen=True)
@@ -279,6 +283,7 @@ class Result:
             "solve_time_s": plan.solve_time_s,
             "iterations": plan.chosen.iterations,
             "solver_status": plan.chosen.status,
+            "solver": plan.chosen.solver,
             "initial_guess": plan.chosen.guess,
             "starts_tried": len(plan.starts),
             "starts_converged": sum(start.success for start in plan.starts),

@@ -233,7 +233,10 @@ def test_a_function_that_cannot_be_serialised_is_keyed_by_its_source(monkeypatch
 def test_the_paper_example_interpreted_gives_the_compiled_answers(paper_result, tmp_path):
     """`geoplan run` of the paper example with GEOPLAN_JIT=0 (CasADi's interpreter, TOPP-RA's
     passes in numpy) writes the summary of the compiled run: every number to 1e-9 relative
-    (times and iteration counts aside), every string equal but the messages that quote times."""
+    (times and iteration counts aside; the solutions differ by 1e-11 rad, so the deviations
+    between paths are compared to that and the geodesic residual to 5e-2), every string equal but the messages that quote times and
+    who solved the NLP: the compiled run by Newton's steps (whose band solver is compiled C), the
+    interpreted one by IPOPT."""
     import json
     import os
     import subprocess
@@ -254,14 +257,20 @@ def test_the_paper_example_interpreted_gives_the_compiled_answers(paper_result, 
             path = f"{prefix}.{key}" if prefix else str(key)
             if isinstance(value, (dict, list)):
                 out.update(flat(value, path))
-            elif not str(key).endswith("time_s"):
+            elif not str(key).endswith("time_s") and key not in ("iterations", "solver", "message"):
                 out[path] = value
         return out
 
+    assert (compiled["solver"], interpreted["solver"]) == ("newton", "ipopt")
+    assert compiled["message"].replace("projected Newton", "IPOPT") == interpreted["message"]
     a, b = flat(compiled), flat(interpreted)
     assert a.keys() == b.keys()
     for key in a:
-        if isinstance(a[key], float):
+        if key.endswith("geodesic_residual"):  # rounding-dominated (see test_fresh_results)
+            assert b[key] == pytest.approx(a[key], rel=5e-2), key
+        elif key.endswith("deviation_rad"):  # between two paths that agree to 1e-11 rad
+            assert b[key] == pytest.approx(a[key], abs=1e-11), key
+        elif isinstance(a[key], float):
             assert b[key] == pytest.approx(a[key], rel=1e-9, abs=1e-15), key
         else:
             assert a[key] == b[key], key

@@ -124,11 +124,12 @@ def test_limits_kept_on_the_whole_path(tmp_path):
 
 
 def test_result_on_failure_is_data(monkeypatch):
-    """IPOPT stopped after one iteration: status 'failed' with IPOPT's own status, the last
-    iterate kept as the path, no exception."""
+    """IPOPT stopped after one iteration (and Newton's steps not converging): status 'failed'
+    with IPOPT's own status, the last iterate kept as the path, no exception."""
     from geoplan import collocation
 
     monkeypatch.setitem(collocation.IPOPT_OPTIONS, "ipopt.max_iter", 1)
+    monkeypatch.setattr(collocation.nlp, "projected_newton", lambda *args: None)
     collocation.build_nlp.cache_clear()
     try:
         result = geoplan.plan(problem(oracle.PAPER_START, oracle.PAPER_GOAL, compare=[]))

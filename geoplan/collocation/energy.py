@@ -15,6 +15,7 @@ import numpy as np
 from ..compiled import compiled_by, key_of
 from ..path import bezier_basis, gauss_legendre
 from ..robot import Robot
+from .newton import BAND_SOLVE
 
 # The energy's quadrature has d + QUADRATURE_EXTRA Gauss points per interval: with the d
 # collocation points alone the optimiser exploited the rule where G changes within millimetres
@@ -80,7 +81,7 @@ def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int,
     Gauss points, eps, h its length, and with ``moving`` the inactive joints' rates (n - k,)).
     The Hessian is sum_g h w_g B_g^T H_g B_g with B_g the map
     from c to (q_a, v) at point g: per-interval dense blocks, so the NLP's Hessian is a plain sum
-    of overlapping blocks. Compiled."""
+    of overlapping blocks. Compiled, with .newton's BAND_SOLVE in their library."""
     def build():
         value_of, gradient_of, hessian_of = point_functions(robot, metric, active, moving)
         n, k = robot.dof, len(active)
@@ -102,7 +103,7 @@ def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int,
                 ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(m)(*args), h)]))
 
     return compiled_by(key_of("interval_functions", robot, metric, active, d, moving), build,
-                       differentiable=("interval_value",))
+                       differentiable=("interval_value",), extra_source=BAND_SOLVE)
 
 
 def _interval_sums(k: int, d: int) -> tuple[ca.Function, ca.Function, ca.Function]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import sys
+import time
 from dataclasses import dataclass
 from functools import cache, cached_property, lru_cache
 from types import SimpleNamespace
@@ -25,11 +26,12 @@ import casadi as ca
 import numpy as np
 
 from ..collision import link_spheres
-from ..compiled import upgraded
+from ..compiled import batch_function, native_call, upgraded
 from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
+from .newton import NewtonResult, projected_newton
 from .sparsity import (block_scatter, check_points, clearance_maps, clearance_maps_at, hessian_scatter,
                        sparse_constant, sparse_map)
 
@@ -73,10 +75,11 @@ class CollocationSolution:
 
     path: BezierPath        # full configuration, inactive joints included
     success: bool
-    status: str             # IPOPT's return status
-    iterations: int
-    solve_time_s: float     # IPOPT's wall time [s]
+    status: str             # IPOPT's return status, or where Newton's steps solved it "Solve_Succeeded"
+    iterations: int         # IPOPT's iterations, or Newton's steps
+    solve_time_s: float     # wall time [s], of Newton's attempt too
     objective: float        # discrete energy, regularisation included
+    solver: str = "ipopt"   # "newton" where projected Newton steps met IPOPT's test (see .newton)
 
 
 class CollocationNLP:
@@ -173,6 +176,7 @@ class CollocationNLP:
         s_points = (mesh[:-1, None] + h[:, None] * tau[None, :]).ravel()
         value_of, gradient_of, hessian_of = self._compiled(interval_functions(self.robot, self.metric, self.active,
                                                                               d, self.moving))
+        self._interval_functions = value_of, gradient_of, hessian_of
         blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
         args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points),
                 ca.repmat(sym.eps, 1, intervals), ca.DM(h[None, :]))
@@ -257,6 +261,8 @@ class CollocationNLP:
         monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS). ``refined``: the guess
         is a solution on a coarser mesh, split (see REFINED_OPTIONS). ``loose_goal``: a joint
         whose goal value is free within its limits (the others' are the goal's).
+        From a guess of these three kinds, an NLP without constraint rows is first solved by
+        projected Newton steps (see .newton); IPOPT solves where they do not converge.
         """
         solver = (self._exact_guess_solver if exact_guess else self._refined_solver if refined
                   else self._warm_solver if warm else self.solver)
@@ -265,13 +271,24 @@ class CollocationNLP:
         if loose_goal is not None:
             row = a.index(loose_goal)
             lbx[row, -1], ubx[row, -1] = self.robot.lower[loose_goal], self.robot.upper[loose_goal]
-        x0 = np.clip(guess.control[a], lbx, ubx)
+        x0 = np.clip(guess.control[a], lbx, ubx).ravel(order="F")
+        lbx, ubx = lbx.ravel(order="F"), ubx.ravel(order="F")
+        newton_time = 0.0
+        if (exact_guess or refined or warm) and "g" not in self.problem_definition:
+            # a guess near the solution, box constraints only: Newton's steps first (see .newton)
+            clock = time.perf_counter()
+            newton = self._newton(start, goal, regularization, x0, lbx, ubx)
+            newton_time = time.perf_counter() - clock
+            if newton is not None:
+                stats = {"success": True, "return_status": "Solve_Succeeded", "iter_count": newton.steps,
+                         "t_wall_total": newton_time, "solver": "newton"}
+                return self._solution(newton.x, start, goal, guess, stats, newton.objective)
         ends = 3 * sum(self.free_ends)
         params = self._parameters(start, goal, regularization, targets, obstacles, margin)
         lbg = np.zeros(ends + self.obstacle_constraints)
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
-        out, stats = self._call(solver, x0=x0.ravel(order="F"), p=params, lbx=lbx.ravel(order="F"),
-                                ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+        out, stats = self._call(solver, x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = dict(stats, t_wall_total=stats["t_wall_total"] + newton_time)  # Newton's attempt too
         return self._solution(np.asarray(out["x"]).ravel(), start, goal, guess, stats, float(out["f"]))
 
     def solve_many(self, start: np.ndarray, goal: np.ndarray, guesses: list, regularization: float,
@@ -301,6 +318,53 @@ class CollocationNLP:
         energies = np.asarray(self._energy.map(count)(blocks.T, params)).ravel()
         return [self._solution(x, start, goal, guess, share, float(energy))
                 for x, guess, energy in zip(blocks, guesses, energies)]
+
+    def _newton(self, start: np.ndarray, goal: np.ndarray, eps: float, x0: np.ndarray,
+                lbx: np.ndarray, ubx: np.ndarray) -> NewtonResult | None:
+        """Projected Newton steps from ``x0`` (vec of the active joints' control points) on the
+        box [lbx, ubx], to IPOPT's tolerance (see .newton), or None; without constraint rows,
+        and where the interval functions are compiled (their library holds the band solver)."""
+        if self._newton_layout is None:
+            return None
+        k, d, intervals = len(self.active), self.degree, self.intervals
+        (value_of, gradient_of, hessian_of), library, (windows, rows, cols, upper) = self._newton_layout
+        m = d + QUADRATURE_EXTRA
+        mesh = self.mesh
+        h = np.diff(mesh)
+        s_points = mesh[:-1, None] + h[:, None] * gauss_legendre(m)[0][None, :]  # (intervals, m)
+        rest = [start[j] + s_points * (goal[j] - start[j]) for j in self.inactive]  # each (intervals, m)
+        shared = [np.stack(rest, axis=1).reshape(intervals, -1, order="F") if rest else np.zeros((intervals, 0)),
+                  np.array([eps]), h[:, None]]
+        if self.moving:
+            shared.append(np.array([goal[j] - start[j] for j in self.inactive]))
+        size = k * self.columns
+
+        def terms(x):
+            c = x[windows]  # (intervals, k (d + 1)): each interval's control points, column-major
+            energy = value_of(c, *shared)[0].sum()
+            gradient = np.bincount(windows.ravel(), gradient_of(c, *shared)[0].ravel(), size)
+            return float(energy), gradient, hessian_of(c, *shared)[0][:, upper].ravel()
+
+        return projected_newton(terms, rows, cols, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], library)
+
+    @cached_property
+    def _newton_layout(self) -> tuple[tuple, object, tuple[np.ndarray, ...]] | None:
+        """(the interval functions' batch calls, their library (ctypes), (each interval's
+        variables (intervals, k (d + 1)), the rows and columns (flat) of its Hessian block's
+        upper-triangle entries, and those entries' mask in a column-major block)); None where
+        they are interpreted."""
+        native = native_call(self._interval_functions[0])
+        if native is None:
+            return None
+        k, d, intervals = len(self.active), self.degree, self.intervals
+        m = k * (d + 1)
+        windows = k * d * np.arange(intervals)[:, None] + np.arange(m)[None, :]
+        l1, l2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+        upper = (l1 <= l2).ravel(order="F")
+        rows = windows[:, l1.ravel(order="F")[upper]].ravel()
+        cols = windows[:, l2.ravel(order="F")[upper]].ravel()
+        calls = tuple(batch_function(f) for f in self._interval_functions)
+        return calls, native.library, (windows, rows, cols, upper)
 
     def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The active joints' bounds (k, columns): the limits, the fixed ends pinned [rad]."""
@@ -343,6 +407,7 @@ class CollocationNLP:
             path=BezierPath(control, self.degree, None if self.mesh_breaks is None else self.mesh),
             success=bool(stats["success"]),
             status=str(stats["return_status"]),
+            solver=stats.get("solver", "ipopt"),
             iterations=int(stats["iter_count"]),
             solve_time_s=float(stats["t_wall_total"]),
             objective=objective,
