@@ -47,6 +47,11 @@ def test_box_quadratic_matches_scipy_bounded_least_squares():
     assert np.sum(np.isclose(result.x, lower)) >= 3 and np.sum(np.isclose(result.x, upper)) >= 3
     assert np.abs(result.x - expected).max() <= 1e-12
     assert result.x[7] == 0.25
+    # From the answer with its variables at a limit moved 5e-9 inside (within AT_LIMIT): they
+    # are put back on it, and the rest converges.
+    start = np.where(np.isclose(expected, lower) & (lower < upper), lower + 5e-9, expected)
+    again = projected_newton(terms, rows, cols, start, lower, upper, 1e-12, band_library())
+    assert again is not None and np.abs(again.x - expected).max() <= 1e-12
 
 
 @needs_compiler

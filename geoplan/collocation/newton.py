@@ -6,8 +6,8 @@ mesh's solution split. From them IPOPT takes 2 to 20 iterations, and its fixed c
 and per iteration (MUMPS's factorizations of the KKT system, its bookkeeping) is most of the
 time. Newton's method on the energy with its exact Hessian, which is banded (a banded Cholesky,
 O(n b^2)), converges there in a few steps. The joint limits are the box of Bertsekas' projected
-Newton method: a variable at a limit that the gradient pushes out stays there, the others take
-the Newton step, and every step is projected back onto the box.
+Newton method: a variable at a limit (or within AT_LIMIT of it) that the gradient pushes out is
+held there, the others take the Newton step, and every step is projected back onto the box.
 
 The answer is certified as IPOPT's is: the projected gradient (IPOPT's dual infeasibility and
 complementarity at the same point, with IPOPT's gradient scaling of the objective) is at most
@@ -16,10 +16,10 @@ minimum). Anything else (a Hessian that is not positive definite on the way, a s
 not lower the energy, no convergence within MAX_STEPS) returns None, and the caller solves
 with IPOPT from the same guess. From a cold guess this fails on the first Hessian, which is
 indefinite there: IPOPT's inertia correction is the tool for those. Our own code because it is
-measured worth its lines: the paper example's solve from the line's IK falls from 4.6 to 1.8 ms
-(benchmarks/results.md). The banded Cholesky is BAND_SOLVE, C compiled with the energy's
-interval functions: LAPACK's dpbtrf through scipy cost 110-400 ms of importing scipy.linalg
-per process and 0.4-1.2 ms per factorization (OpenBLAS threads on a 17-wide band).
+measured worth its lines: the paper example's solve from the line's IK takes about half of
+IPOPT's time (benchmarks/results.md). The banded Cholesky is BAND_SOLVE, C compiled with the
+energy's interval functions: LAPACK's dpbtrf through scipy cost 0.27-0.30 s of importing
+scipy.linalg in every process and 0.4-1.2 ms a factorization (OpenBLAS threads on a 17-wide band).
 """
 
 from __future__ import annotations
@@ -106,7 +106,8 @@ def projected_newton(terms, rows: np.ndarray, cols: np.ndarray, x0: np.ndarray, 
             return NewtonResult(x, float(f), steps)
         if steps == MAX_STEPS:
             return None
-        step = np.zeros_like(x)
+        step = np.where(g > 0, lower, upper) - x  # the variables held: onto their limit
+        step[~out] = 0.0
         step[free] = newton
         for _ in range(HALVINGS):  # the full step, else halved: a step that lowers the energy
             trial = np.clip(x + step, lower, upper)
