@@ -119,7 +119,7 @@ def main() -> None:
     unit, scale = ("s", 1) if args.random else ("ms", 1e3)
     label = f"here ({here}{' with changes' if dirty else ''})"
     rows = []
-    for what, column in (("plan() call", 0), ("solve time of a call (summary solve_time_s: IPOPT, or Newton's steps from 576f2cd on)", 1)):
+    for what, column in (("plan() call", 0), ("solve time of a call (summary solve_time_s: IPOPT, or Newton's steps from a4d9eca on)", 1)):
         ours, theirs = ([pair[column] for pair in times[side]] for side in ("here", "there"))
         ratios = [a / b for a, b in zip(ours, theirs)]
         quartiles = statistics.quantiles(ratios, n=4)
