@@ -27,8 +27,8 @@ def banded_least_squares(n=40, seed=3):
     return r, y, terms, rows, cols
 
 
-def band_library():
-    """The compiled library holding the band solver (the paper NLP's interval functions')."""
+def compiled_band_solve():
+    """The compiled band solver (of the paper NLP's interval functions' library)."""
     return paper_nlp()[1]._newton_layout[1]
 
 
@@ -42,7 +42,7 @@ def test_box_quadratic_matches_scipy_bounded_least_squares():
     lower[7] = upper[7] = 0.25  # fixed
     open_lower = np.where(lower == upper, np.nextafter(lower, -np.inf), lower)  # scipy wants lower < upper
     expected = lsq_linear(r, y, bounds=(open_lower, upper), method="bvls", tol=1e-15).x
-    result = projected_newton(terms, rows, cols, np.zeros(40), lower, upper, 1e-12, band_library())
+    result = projected_newton(terms, rows, cols, np.zeros(40), lower, upper, 1e-12, compiled_band_solve())
     assert result is not None
     assert np.sum(np.isclose(result.x, lower)) >= 3 and np.sum(np.isclose(result.x, upper)) >= 3
     assert np.abs(result.x - expected).max() <= 1e-12
@@ -50,7 +50,7 @@ def test_box_quadratic_matches_scipy_bounded_least_squares():
     # From the answer with its variables at a limit moved 5e-9 inside (within AT_LIMIT): they
     # are put back on it, and the rest converges.
     start = np.where(np.isclose(expected, lower) & (lower < upper), lower + 5e-9, expected)
-    again = projected_newton(terms, rows, cols, start, lower, upper, 1e-12, band_library())
+    again = projected_newton(terms, rows, cols, start, lower, upper, 1e-12, compiled_band_solve())
     assert again is not None and np.abs(again.x - expected).max() <= 1e-12
 
 
@@ -63,11 +63,11 @@ def test_not_a_minimum_is_left_to_ipopt():
 
     rows, cols = np.array([0, 0, 1]), np.array([0, 1, 1])
     box = np.full(2, -1.0), np.full(2, 1.0)
-    library = band_library()
-    assert projected_newton(saddle, rows, cols, np.array([0.5, 0.1]), *box, 1e-12, library) is None
+    solve = compiled_band_solve()
+    assert projected_newton(saddle, rows, cols, np.array([0.5, 0.1]), *box, 1e-12, solve) is None
     _, _, terms, rows, cols = banded_least_squares()
     assert projected_newton(terms, rows, cols, np.zeros(40), np.full(40, -1.0), np.full(40, 1.0), 0.0,
-                            library) is None
+                            solve) is None
 
 
 def paper_nlp():

@@ -83,13 +83,12 @@ class NewtonResult:
 
 
 def projected_newton(terms, rows: np.ndarray, cols: np.ndarray, x0: np.ndarray, lower: np.ndarray,
-                     upper: np.ndarray, tol: float, library) -> NewtonResult | None:
+                     upper: np.ndarray, tol: float, band_solve) -> NewtonResult | None:
     """The minimum of f on the box [lower, upper] from ``x0``, or None (see the module docstring).
 
     ``terms(x)`` returns (f, its gradient (n,), its Hessian's upper-triangle entries at
     (``rows``, ``cols``), those at the same place summed); variables whose bounds are equal are
-    fixed. ``library``: a ctypes library holding BAND_SOLVE."""
-    solve = _band_solver(library)
+    fixed. ``band_solve``: see :func:`band_solver`."""
     x = np.clip(x0, lower, upper)
     fixed = lower == upper
     f, g, h = terms(x)
@@ -99,7 +98,7 @@ def projected_newton(terms, rows: np.ndarray, cols: np.ndarray, x0: np.ndarray, 
         near = min(AT_LIMIT, residual)
         out = ((x <= lower + near) & (g > 0)) | ((x >= upper - near) & (g < 0))
         free = ~(fixed | out)
-        newton = solve(_band(h, rows, cols, free), -g[free])
+        newton = band_solve(_band(h, rows, cols, free), -g[free])
         if newton is None:  # not a strict minimum here, or not near one: IPOPT's work
             return None
         if scale * residual <= tol:
@@ -131,8 +130,9 @@ def _band(h: np.ndarray, rows: np.ndarray, cols: np.ndarray, free: np.ndarray) -
     return np.bincount(r * (width + 1) + c - r, h[keep], size * (width + 1)).reshape(size, width + 1)
 
 
-def _band_solver(library):
-    """(band, b) -> the solution of band x = b, or None where band is not positive definite."""
+def band_solver(library):
+    """(band, b) -> the solution of band x = b, or None where band is not positive definite:
+    BAND_SOLVE of ``library`` (ctypes), which holds it."""
     function = library.geoplan_band_solve
     function.restype = ctypes.c_int
 

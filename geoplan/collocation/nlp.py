@@ -31,7 +31,7 @@ from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
-from .newton import NewtonResult, projected_newton
+from .newton import NewtonResult, band_solver, projected_newton
 from .sparsity import (block_scatter, check_points, clearance_maps, clearance_maps_at, hessian_scatter,
                        sparse_constant, sparse_map)
 
@@ -170,15 +170,12 @@ class CollocationNLP:
     def _energy_terms(self, sym) -> tuple:
         """(energy, its gradient in x, its Hessian's upper triangle) from the compiled interval functions."""
         k, d, intervals = len(self.active), self.degree, self.intervals
-        tau = gauss_legendre(d + QUADRATURE_EXTRA)[0]
-        mesh = self.mesh
-        h = np.diff(mesh)
-        s_points = (mesh[:-1, None] + h[:, None] * tau[None, :]).ravel()
+        h, s_points = self._gauss_points
         value_of, gradient_of, hessian_of = self._compiled(interval_functions(self.robot, self.metric, self.active,
                                                                               d, self.moving))
         self._interval_functions = value_of, gradient_of, hessian_of
         blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
-        args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points),
+        args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points.ravel()),
                 ca.repmat(sym.eps, 1, intervals), ca.DM(h[None, :]))
         if self.moving:
             rest = list(self.inactive)
@@ -190,6 +187,13 @@ class CollocationNLP:
         scatter = hessian_scatter(k, d, intervals)[0]
         hess = ca.MX(sym.pattern, ca.mtimes(scatter, ca.vec(hessian_of.map(intervals)(*args))))
         return energy, grad, hess
+
+    @cached_property
+    def _gauss_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the intervals' lengths (N,), the energy quadrature's points s (N, d + QUADRATURE_EXTRA))."""
+        mesh = self.mesh
+        h = np.diff(mesh)
+        return h, mesh[:-1, None] + h[:, None] * gauss_legendre(self.degree + QUADRATURE_EXTRA)[0][None, :]
 
     def _end_rows(self, sym) -> tuple[list, list, list]:
         """(constraints, Jacobians, Hessian terms) of the free ends: each puts the tool at its target."""
@@ -326,12 +330,9 @@ class CollocationNLP:
         and where the interval functions are compiled (their library holds the band solver)."""
         if self._newton_layout is None:
             return None
-        k, d, intervals = len(self.active), self.degree, self.intervals
-        (value_of, gradient_of, hessian_of), library, (windows, rows, cols, upper) = self._newton_layout
-        m = d + QUADRATURE_EXTRA
-        mesh = self.mesh
-        h = np.diff(mesh)
-        s_points = mesh[:-1, None] + h[:, None] * gauss_legendre(m)[0][None, :]  # (intervals, m)
+        k, intervals = len(self.active), self.intervals
+        (value_of, gradient_of, hessian_of), band_solve, (windows, rows, cols, upper) = self._newton_layout
+        h, s_points = self._gauss_points
         rest = [start[j] + s_points * (goal[j] - start[j]) for j in self.inactive]  # each (intervals, m)
         shared = [np.stack(rest, axis=1).reshape(intervals, -1, order="F") if rest else np.zeros((intervals, 0)),
                   np.array([eps]), h[:, None]]
@@ -345,11 +346,11 @@ class CollocationNLP:
             gradient = np.bincount(windows.ravel(), gradient_of(c, *shared)[0].ravel(), size)
             return float(energy), gradient, hessian_of(c, *shared)[0][:, upper].ravel()
 
-        return projected_newton(terms, rows, cols, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], library)
+        return projected_newton(terms, rows, cols, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], band_solve)
 
     @cached_property
     def _newton_layout(self) -> tuple[tuple, object, tuple[np.ndarray, ...]] | None:
-        """(the interval functions' batch calls, their library (ctypes), (each interval's
+        """(the interval functions' batch calls, the band solver of their library, (each interval's
         variables (intervals, k (d + 1)), the rows and columns (flat) of its Hessian block's
         upper-triangle entries, and those entries' mask in a column-major block)); None where
         they are interpreted."""
@@ -364,7 +365,7 @@ class CollocationNLP:
         rows = windows[:, l1.ravel(order="F")[upper]].ravel()
         cols = windows[:, l2.ravel(order="F")[upper]].ravel()
         calls = tuple(batch_function(f) for f in self._interval_functions)
-        return calls, native.library, (windows, rows, cols, upper)
+        return calls, band_solver(native.library), (windows, rows, cols, upper)
 
     def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The active joints' bounds (k, columns): the limits, the fixed ends pinned [rad]."""
