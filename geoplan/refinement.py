@@ -75,7 +75,7 @@ def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, 
     all (N,)), the path's discrete energy E_h), in the NLP's regularised metric, for ``path`` on
     its own mesh (the NLP's robot, metric, active joints and degree are used, not its mesh)."""
     robot, active, d = nlp.robot, list(nlp.active), nlp.degree
-    value_of, gradient_of, hessian_of = _batched(robot, nlp.metric, nlp.active, d, nlp.moving)
+    value_of, _, _, terms_of = _batched(robot, nlp.metric, nlp.active, d, nlp.moving)
     k, n_int, mesh = len(active), path.intervals, path.mesh
     which = np.arange(n_int) if which is None else np.asarray(which, dtype=int)
     count, size, tau = len(which), k * (d + 1), gauss_legendre(d + QUADRATURE_EXTRA)[0]
@@ -88,8 +88,8 @@ def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, 
     lower = np.repeat(mesh[which], 2) + np.tile([0.0, 1.0], count) * width
     args = _arguments(nlp, start, goal, halves.reshape(k, 2 * count, d + 1), lower, width, tau, eps)
     # Per half: the gradient and the Hessian's upper triangle in its control points, joint fastest.
-    grad = gradient_of(*args)[0]
-    hess = hessian_of(*args)[0].reshape(2 * count, size, size).transpose(0, 2, 1)
+    _, grad, hess = terms_of(*args)
+    hess = hess.reshape(2 * count, size, size).transpose(0, 2, 1)
     hess = hess + np.transpose(np.triu(hess, 1), (0, 2, 1))
     full = k * (2 * d + 1)  # both halves' control points, joint fastest
     h_split = np.zeros((count, full, full))

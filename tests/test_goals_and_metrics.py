@@ -178,6 +178,7 @@ def test_energy_from_the_embedding_is_the_metric_one(metric, active):
     k = len(active)
     for _ in range(50):
         args = (rng.uniform(-2, 2, k), rng.uniform(-2, 2, 5 - k), rng.normal(size=k), 1e-3)
-        for got, expected in zip(fast, plain):
-            expected = np.asarray(expected(*args))
-            assert np.abs(np.asarray(got(*args)) - expected).max() <= 1e-13 * np.abs(expected).max()
+        for function, reference in zip(fast, plain):  # each output of each function
+            for got, expected in zip(function.call(args), reference.call(args)):
+                expected = np.asarray(expected)
+                assert np.abs(np.asarray(got) - expected).max() <= 1e-13 * np.abs(expected).max()

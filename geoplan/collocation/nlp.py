@@ -171,9 +171,8 @@ class CollocationNLP:
         """(energy, its gradient in x, its Hessian's upper triangle) from the compiled interval functions."""
         k, d, intervals = len(self.active), self.degree, self.intervals
         h, s_points = self._gauss_points
-        value_of, gradient_of, hessian_of = self._compiled(interval_functions(self.robot, self.metric, self.active,
-                                                                              d, self.moving))
-        self._interval_functions = value_of, gradient_of, hessian_of
+        functions = self._compiled(interval_functions(self.robot, self.metric, self.active, d, self.moving))
+        value_of, gradient_of, hessian_of, self._interval_terms = functions
         blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
         args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points.ravel()),
                 ca.repmat(sym.eps, 1, intervals), ca.DM(h[None, :]))
@@ -331,7 +330,7 @@ class CollocationNLP:
         if self._newton_layout is None:
             return None
         k, intervals = len(self.active), self.intervals
-        (value_of, gradient_of, hessian_of), band_solve, (windows, rows, cols, upper) = self._newton_layout
+        terms_of, band_solve, (windows, rows, cols, upper) = self._newton_layout
         h, s_points = self._gauss_points
         rest = [start[j] + s_points * (goal[j] - start[j]) for j in self.inactive]  # each (intervals, m)
         shared = [np.stack(rest, axis=1).reshape(intervals, -1, order="F") if rest else np.zeros((intervals, 0)),
@@ -341,20 +340,20 @@ class CollocationNLP:
         size = k * self.columns
 
         def terms(x):
-            c = x[windows]  # (intervals, k (d + 1)): each interval's control points, column-major
-            energy = value_of(c, *shared)[0].sum()
-            gradient = np.bincount(windows.ravel(), gradient_of(c, *shared)[0].ravel(), size)
-            return float(energy), gradient, hessian_of(c, *shared)[0][:, upper].ravel()
+            # each interval's control points (intervals, k (d + 1)), column-major
+            energy, gradient, hessian = terms_of(x[windows], *shared)
+            return (float(energy.sum()), np.bincount(windows.ravel(), gradient.ravel(), size),
+                    hessian[:, upper].ravel())
 
         return projected_newton(terms, rows, cols, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], band_solve)
 
     @cached_property
-    def _newton_layout(self) -> tuple[tuple, object, tuple[np.ndarray, ...]] | None:
-        """(the interval functions' batch calls, the band solver of their library, (each interval's
+    def _newton_layout(self) -> tuple[object, object, tuple[np.ndarray, ...]] | None:
+        """(the interval terms' batch call, the band solver of their library, (each interval's
         variables (intervals, k (d + 1)), the rows and columns (flat) of its Hessian block's
         upper-triangle entries, and those entries' mask in a column-major block)); None where
         they are interpreted."""
-        native = native_call(self._interval_functions[0])
+        native = native_call(self._interval_terms)
         if native is None:
             return None
         k, d, intervals = len(self.active), self.degree, self.intervals
@@ -364,8 +363,7 @@ class CollocationNLP:
         upper = (l1 <= l2).ravel(order="F")
         rows = windows[:, l1.ravel(order="F")[upper]].ravel()
         cols = windows[:, l2.ravel(order="F")[upper]].ravel()
-        calls = tuple(batch_function(f) for f in self._interval_functions)
-        return calls, band_solver(native.library), (windows, rows, cols, upper)
+        return batch_function(self._interval_terms), band_solver(native.library), (windows, rows, cols, upper)
 
     def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The active joints' bounds (k, columns): the limits, the fixed ends pinned [rad]."""
