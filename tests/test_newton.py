@@ -8,7 +8,7 @@ from scipy.optimize import lsq_linear
 import geoplan
 from conftest import needs_compiler, paper_document
 from geoplan import collocation
-from geoplan.collocation.newton import projected_newton
+from geoplan.collocation.newton import BandPattern, projected_newton
 from geoplan.planner import nlp_structure, plan_path
 
 
@@ -24,7 +24,7 @@ def banded_least_squares(n=40, seed=3):
         residual = r @ x - y
         return 0.5 * residual @ residual, r.T @ residual, hessian[rows, cols]
 
-    return r, y, terms, rows, cols
+    return r, y, terms, BandPattern(rows, cols)
 
 
 def compiled_band_solve():
@@ -37,12 +37,12 @@ def test_box_quadratic_matches_scipy_bounded_least_squares():
     """On a banded least-squares problem whose box cuts off the unconstrained minimum (limits
     active at both sides, one variable fixed), the answer is scipy's BVLS one to 1e-12: the
     active set is found, and the free variables solve the reduced normal equations."""
-    r, y, terms, rows, cols = banded_least_squares()
+    r, y, terms, pattern = banded_least_squares()
     lower, upper = np.full(40, -1.0), np.full(40, 1.0)
     lower[7] = upper[7] = 0.25  # fixed
     open_lower = np.where(lower == upper, np.nextafter(lower, -np.inf), lower)  # scipy wants lower < upper
     expected = lsq_linear(r, y, bounds=(open_lower, upper), method="bvls", tol=1e-15).x
-    result = projected_newton(terms, rows, cols, np.zeros(40), lower, upper, 1e-12, compiled_band_solve())
+    result = projected_newton(terms, pattern, np.zeros(40), lower, upper, 1e-12, compiled_band_solve())
     assert result is not None
     assert np.sum(np.isclose(result.x, lower)) >= 3 and np.sum(np.isclose(result.x, upper)) >= 3
     assert np.abs(result.x - expected).max() <= 1e-12
@@ -50,7 +50,7 @@ def test_box_quadratic_matches_scipy_bounded_least_squares():
     # From the answer with its variables at a limit moved 5e-9 inside (within AT_LIMIT): they
     # are put back on it, and the rest converges.
     start = np.where(np.isclose(expected, lower) & (lower < upper), lower + 5e-9, expected)
-    again = projected_newton(terms, rows, cols, start, lower, upper, 1e-12, compiled_band_solve())
+    again = projected_newton(terms, pattern, start, lower, upper, 1e-12, compiled_band_solve())
     assert again is not None and np.abs(again.x - expected).max() <= 1e-12
 
 
@@ -61,13 +61,33 @@ def test_not_a_minimum_is_left_to_ipopt():
     def saddle(x):
         return x[0] ** 2 - x[1] ** 2, np.array([2 * x[0], -2 * x[1]]), np.array([2.0, 0.0, -2.0])
 
-    rows, cols = np.array([0, 0, 1]), np.array([0, 1, 1])
+    pattern = BandPattern(np.array([0, 0, 1]), np.array([0, 1, 1]))
     box = np.full(2, -1.0), np.full(2, 1.0)
     solve = compiled_band_solve()
-    assert projected_newton(saddle, rows, cols, np.array([0.5, 0.1]), *box, 1e-12, solve) is None
-    _, _, terms, rows, cols = banded_least_squares()
-    assert projected_newton(terms, rows, cols, np.zeros(40), np.full(40, -1.0), np.full(40, 1.0), 0.0,
+    assert projected_newton(saddle, pattern, np.array([0.5, 0.1]), *box, 1e-12, solve) is None
+    _, _, terms, pattern = banded_least_squares()
+    assert projected_newton(terms, pattern, np.zeros(40), np.full(40, -1.0), np.full(40, 1.0), 0.0,
                             solve) is None
+
+
+@needs_compiler
+def test_band_solves_as_numpy_on_each_free_set():
+    """The band of a banded SPD matrix on a set of free variables, solved, is numpy's dense
+    solve of that submatrix to 1e-12, for free sets changing and coming back (the pattern keeps
+    the last set's layout): entries given twice at one place (overlapping blocks) are summed."""
+    r, _, terms, pattern = banded_least_squares()
+    matrix, entries = r.T @ r, terms(np.zeros(40))[2]
+    diagonal = pattern.rows == pattern.cols
+    halved = np.concatenate([np.where(diagonal, 0.5, 1.0) * entries, 0.5 * entries[diagonal]])
+    doubled = BandPattern(np.concatenate([pattern.rows, pattern.rows[diagonal]]),
+                          np.concatenate([pattern.cols, pattern.cols[diagonal]]))
+    rng, solve = np.random.default_rng(5), compiled_band_solve()
+    masks = [np.ones(40, bool), rng.uniform(size=40) < 0.7, rng.uniform(size=40) < 0.4]
+    for free in masks + masks[::-1]:
+        b = rng.normal(size=free.sum())
+        expected = np.linalg.solve(matrix[np.ix_(free, free)], b)
+        got = solve(doubled.band(halved, free), b)
+        assert np.abs(got - expected).max() <= 1e-12 * np.abs(expected).max()
 
 
 def paper_nlp():
@@ -119,8 +139,8 @@ def test_newton_terms_are_ipopts():
     g = np.asarray(g).ravel()
     assert abs(energy - float(f)) <= 1e-15 * float(f)
     assert np.abs(gradient - g).max() <= 1e-13 * np.abs(g).max() and np.abs(g).max() > 1e-3
-    rows, cols = nlp._newton_layout[2][1:3]
+    pattern = nlp._newton_layout[2][1]
     hessian = np.zeros((x.size, x.size))
-    np.add.at(hessian, (rows, cols), entries)
+    np.add.at(hessian, (pattern.rows, pattern.cols), entries)
     expected = np.triu(np.asarray(nlp.options["hess_lag"](x, params, 1.0, []).full()))
     assert np.abs(hessian - expected).max() <= 1e-13 * np.abs(expected).max()

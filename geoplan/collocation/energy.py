@@ -26,9 +26,10 @@ QUADRATURE_EXTRA = 3
 def point_functions(robot: Robot, metric, active: tuple[int, ...],
                     moving: bool = False) -> tuple[ca.Function, ...]:
     """phi = q'^T G q' + eps |v|^2 at one point, its gradient and its Hessian in (q_a, v), and
-    the three at once (``point_terms``), each a function of (q_a, q_rest, v, eps), and with ``moving`` of the inactive joints' rates too
-    (q_rest' = goal - start: the metric sees the whole joint velocity q' = (v, rate)). Without
-    ``moving`` the inactive joints are at rest and phi = v^T (G_aa + eps I) v."""
+    the three at once (``point_terms``), each a function of (q_a, q_rest, v, eps), and with
+    ``moving`` of the inactive joints' rates too (q_rest' = goal - start: the metric sees the
+    whole joint velocity q' = (v, rate)). Without ``moving`` the inactive joints are at rest
+    and phi = v^T (G_aa + eps I) v."""
     n, k = robot.dof, len(active)
     q_a, q_rest, v, eps = ca.SX.sym("q_a", k), ca.SX.sym("q_rest", n - k), ca.SX.sym("v", k), ca.SX.sym("eps")
     q = full_configuration(q_a, q_rest, active, n)
@@ -107,7 +108,8 @@ def interval_functions(robot: Robot, metric, active: tuple[int, ...], d: int,
         return (ca.Function("interval_value", inputs, [weigh(value_of.map(m)(*args))]),
                 ca.Function("interval_gradient", inputs, [gradient_sum(gradient_of.map(m)(*args), h)]),
                 ca.Function("interval_hessian", inputs, [hessian_sum(hessian_of.map(m)(*args), h)]),
-                ca.Function("interval_terms", inputs, [weigh(value), gradient_sum(gradient, h), hessian_sum(hessian, h)]))
+                ca.Function("interval_terms", inputs,
+                            [weigh(value), gradient_sum(gradient, h), hessian_sum(hessian, h)]))
 
     return compiled_by(key_of("interval_functions", robot, metric, active, d, moving), build,
                        differentiable=("interval_value",), extra_source=BAND_SOLVE)

@@ -82,12 +82,12 @@ class NewtonResult:
     steps: int          # Newton steps taken
 
 
-def projected_newton(terms, rows: np.ndarray, cols: np.ndarray, x0: np.ndarray, lower: np.ndarray,
+def projected_newton(terms, pattern: BandPattern, x0: np.ndarray, lower: np.ndarray,
                      upper: np.ndarray, tol: float, band_solve) -> NewtonResult | None:
     """The minimum of f on the box [lower, upper] from ``x0``, or None (see the module docstring).
 
-    ``terms(x)`` returns (f, its gradient (n,), its Hessian's upper-triangle entries at
-    (``rows``, ``cols``), those at the same place summed); variables whose bounds are equal are
+    ``terms(x)`` returns (f, its gradient (n,), its Hessian's upper-triangle entries at the
+    places of ``pattern``, those at the same place summed); variables whose bounds are equal are
     fixed. ``band_solve``: see :func:`band_solver`."""
     x = np.clip(x0, lower, upper)
     fixed = lower == upper
@@ -98,7 +98,7 @@ def projected_newton(terms, rows: np.ndarray, cols: np.ndarray, x0: np.ndarray, 
         near = min(AT_LIMIT, residual)
         out = ((x <= lower + near) & (g > 0)) | ((x >= upper - near) & (g < 0))
         free = ~(fixed | out)
-        newton = band_solve(_band(h, rows, cols, free), -g[free])
+        newton = band_solve(pattern.band(h, free), -g[free])
         if newton is None:  # not a strict minimum here, or not near one: IPOPT's work
             return None
         if scale * residual <= tol:
@@ -120,14 +120,26 @@ def projected_newton(terms, rows: np.ndarray, cols: np.ndarray, x0: np.ndarray, 
     return None
 
 
-def _band(h: np.ndarray, rows: np.ndarray, cols: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """The Hessian on the ``free`` variables as BAND_SOLVE takes it, entries at one place
-    (overlapping blocks) summed."""
-    index, size = np.cumsum(free) - 1, int(free.sum())
-    keep = free[rows] & free[cols]
-    r, c = index[rows[keep]], index[cols[keep]]
-    width = int((c - r).max(initial=0))
-    return np.bincount(r * (width + 1) + c - r, h[keep], size * (width + 1)).reshape(size, width + 1)
+class BandPattern:
+    """Where a Hessian's upper-triangle entries (``rows``, ``cols``: flat) go in BAND_SOLVE's band
+    of the free variables, entries at one place (overlapping blocks) summed. The layout of the
+    last set of free variables is kept: it seldom changes between steps, nor between solves."""
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray):
+        self.rows, self.cols = rows, cols
+        self._last = None  # (free, layout): one attribute, so that threads never see a mixed pair
+
+    def band(self, h: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """The band (free variables, width + 1) of the entries ``h`` on the ``free`` variables."""
+        last = self._last
+        if last is None or not np.array_equal(last[0], free):
+            index, size = np.cumsum(free) - 1, int(free.sum())
+            keep = free[self.rows] & free[self.cols]
+            r, c = index[self.rows[keep]], index[self.cols[keep]]
+            width = int((c - r).max(initial=0))
+            last = self._last = (free.copy(), (keep, r * (width + 1) + c - r, size, width))
+        keep, place, size, width = last[1]
+        return np.bincount(place, h[keep], size * (width + 1)).reshape(size, width + 1)
 
 
 def band_solver(library):
@@ -137,7 +149,9 @@ def band_solver(library):
     function.restype = ctypes.c_int
 
     def solve(band: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-        band, x = np.ascontiguousarray(band), np.array(b, dtype=float)
+        band, x = np.ascontiguousarray(band, dtype=float), np.array(b, dtype=float)
+        if band.ndim != 2 or band.shape[0] != x.shape[0]:  # the C would read past the arrays
+            raise ValueError(f"band of shape {band.shape} for a right-hand side of {x.shape[0]}")
         code = function(ctypes.c_void_p(band.ctypes.data), ctypes.c_longlong(band.shape[0]),
                         ctypes.c_longlong(band.shape[1] - 1), ctypes.c_void_p(x.ctypes.data))
         return x if code == 0 else None

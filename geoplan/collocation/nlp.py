@@ -31,7 +31,7 @@ from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
-from .newton import NewtonResult, band_solver, projected_newton
+from .newton import BandPattern, NewtonResult, band_solver, projected_newton
 from .sparsity import (block_scatter, check_points, clearance_maps, clearance_maps_at, hessian_scatter,
                        sparse_constant, sparse_map)
 
@@ -330,7 +330,7 @@ class CollocationNLP:
         if self._newton_layout is None:
             return None
         k, intervals = len(self.active), self.intervals
-        terms_of, band_solve, (windows, rows, cols, upper) = self._newton_layout
+        terms_of, band_solve, (windows, pattern, upper) = self._newton_layout
         h, s_points = self._gauss_points
         rest = [start[j] + s_points * (goal[j] - start[j]) for j in self.inactive]  # each (intervals, m)
         shared = [np.stack(rest, axis=1).reshape(intervals, -1, order="F") if rest else np.zeros((intervals, 0)),
@@ -345,13 +345,13 @@ class CollocationNLP:
             return (float(energy.sum()), np.bincount(windows.ravel(), gradient.ravel(), size),
                     hessian[:, upper].ravel())
 
-        return projected_newton(terms, rows, cols, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], band_solve)
+        return projected_newton(terms, pattern, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], band_solve)
 
     @cached_property
     def _newton_layout(self) -> tuple[object, object, tuple[np.ndarray, ...]] | None:
         """(the interval terms' batch call, the band solver of their library, (each interval's
-        variables (intervals, k (d + 1)), the rows and columns (flat) of its Hessian block's
-        upper-triangle entries, and those entries' mask in a column-major block)); None where
+        variables (intervals, k (d + 1)), the BandPattern of the Hessian blocks' upper-triangle
+        entries, and those entries' mask in a column-major block)); None where
         they are interpreted."""
         native = native_call(self._interval_terms)
         if native is None:
@@ -363,7 +363,8 @@ class CollocationNLP:
         upper = (l1 <= l2).ravel(order="F")
         rows = windows[:, l1.ravel(order="F")[upper]].ravel()
         cols = windows[:, l2.ravel(order="F")[upper]].ravel()
-        return batch_function(self._interval_terms), band_solver(native.library), (windows, rows, cols, upper)
+        return (batch_function(self._interval_terms), band_solver(native.library),
+                (windows, BandPattern(rows, cols), upper))
 
     def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The active joints' bounds (k, columns): the limits, the fixed ends pinned [rad]."""
