@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import batch_function, compiled_by, key_of
+from .path import derivatives
 from .robot import Robot
 
 
@@ -88,9 +89,9 @@ class GeodesicEquation:
     def residual(self, path, s: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """q_a'' - (the geodesic equation's acceleration) along ``path`` at s, (len(s), k)."""
         a = list(self.active)
-        y = np.hstack([path(s)[:, a], path(s, 1)[:, a]])
-        acc = self._rhs_batch(y, s[:, None], start, goal)[0][:, len(a):]
-        return path(s, 2)[:, a] - acc
+        q, dq, ddq = derivatives(path, s, (0, 1, 2))
+        acc = self._rhs_batch(np.hstack([q[:, a], dq[:, a]]), s[:, None], start, goal)[0][:, len(a):]
+        return ddq[:, a] - acc
 
     @cached_property
     def _rhs_batch(self):

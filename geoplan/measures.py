@@ -65,7 +65,7 @@ def squared_speeds(robot, metric, active, q: np.ndarray, dq: np.ndarray) -> np.n
 def energy(robot, metric, active: tuple[int, ...], path) -> float:
     """int q'^T G(q) q' ds, the path energy in the metric (no regularisation; see squared_speeds)."""
     s, w = quadrature_grid(path)
-    return float(w @ squared_speeds(robot, metric, active, path(s), path(s, 1)))
+    return float(w @ squared_speeds(robot, metric, active, *derivatives(path, s, (0, 1))))
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class PathMeasures:
 def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> PathMeasures:
     """:func:`end_effector_length`, :func:`energy` and the metric length of ``path`` at once."""
     s, w = quadrature_grid(path)
-    q, dq = path(s), path(s, 1)
+    q, dq = derivatives(path, s, (0, 1))
     speeds = tool_speeds(kin, q, dq)
     # arc length: q'^T Jp^T Jp q' is the tool's speed squared (no second evaluation of G)
     squared = speeds**2 if isinstance(metric, ArcLength) else squared_speeds(kin.robot, metric, active, q, dq)

@@ -57,13 +57,21 @@ class BezierPath:
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
         """d^order q / ds^order at s (scalar or array in [0, 1]), shape (len(s), n)."""
+        return self.derivatives(s, (order,))[0]
+
+    def derivatives(self, s, orders=(0, 1, 2)) -> list[np.ndarray]:
+        """[path(s, order) for order in orders], gathering the control points once."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
         mesh = None if self.breaks is None else self.breaks.tobytes()
-        basis, columns = _evaluation(s.tobytes(), self.intervals, self.degree, order, mesh)
-        # The control points (m, d + 1, n) each sample weights, by one take (indexing the columns
-        # by a 2-D array took 5 times as long); einsum sums over them in the order it did then.
-        points = np.ascontiguousarray(self.control.T).take(columns, axis=0)
-        return np.einsum("mr,mrn->mn", basis, points.reshape(*basis.shape, -1))
+        out, points = [], None
+        for order in orders:
+            basis, columns = _evaluation(s.tobytes(), self.intervals, self.degree, order, mesh)
+            if points is None:  # the samples' pieces, so their columns, are the same for every order
+                # The control points (m, d + 1, n) each sample weights, by one take (indexing the
+                # columns by a 2-D array took 5 times as long).
+                points = np.ascontiguousarray(self.control.T).take(columns, axis=0).reshape(*basis.shape, -1)
+            out.append(np.einsum("mr,mrn->mn", basis, points))
+        return out
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, degree: int, breaks=None) -> "BezierPath":
@@ -97,7 +105,8 @@ class BezierPath:
 
 def derivatives(path, s: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
     """[path(s, order) for order in orders], at once where ``path`` can (its ``derivatives``:
-    timing.Spline, integrator.Flow; toppra's SplineInterpolator, which tests pass, cannot)."""
+    BezierPath, timing.Spline, integrator.Flow; toppra's SplineInterpolator, which tests pass,
+    cannot)."""
     if hasattr(path, "derivatives"):
         return path.derivatives(s, orders)
     return [path(s, order) for order in orders]

@@ -22,6 +22,16 @@ def test_a_path_through_samples_of_a_cubic_is_the_cubic(intervals, degree):
         assert np.abs(path(s, order) - exact).max() < 1e-11 * (1 + np.abs(exact).max())
 
 
+def test_derivatives_at_once_are_the_cubic_on_a_refined_mesh():
+    """derivatives(s, orders) (the control points gathered once for all orders) gives the cubic
+    and its derivatives on a non-uniform mesh too (a split path), in the order asked."""
+    path = BezierPath.from_samples(cubic(np.linspace(0, 1, 4 * 3 + 1))[0], 3).split(np.array([1, 2]))
+    s = np.random.default_rng(1).uniform(0, 1, 50)
+    q, dq, ddq = cubic(s)
+    for got, exact in zip(path.derivatives(s, (2, 0, 1)), (ddq, q, dq)):
+        assert np.abs(got - exact).max() < 1e-11 * (1 + np.abs(exact).max())
+
+
 def test_paths_of_other_meshes_on_one_grid_keep_their_own_values():
     s = np.linspace(0, 1, 33)
     paths = [BezierPath.from_samples(cubic(np.linspace(0, 1, n * d + 1))[0], d)
