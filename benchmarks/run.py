@@ -138,7 +138,8 @@ def stage_times(robot, count: int) -> dict:
     problems = [geoplan.problem_from_dict(dict(template, name=f"random_{i:04d}", start=s.tolist(),
                                                goal=g.tolist()), file=str(PAPER))
                 for i, (s, g) in enumerate(random_ends(robot, count, seed=2))]
-    spent = dict.fromkeys(("coarse IPOPT solves", "fine IPOPT solves", "shooting", "retiming",
+    fine = "fine solves (IPOPT, or Newton's steps)"
+    spent = dict.fromkeys(("coarse IPOPT solves", fine, "shooting", "retiming",
                            "writing the files", "total"), 0.0)
 
     inside = []  # a timed call running: calls within it (solve_many's one-by-one solves) are its own
@@ -159,7 +160,7 @@ def stage_times(robot, count: int) -> dict:
     nlp_class = collocation.CollocationNLP
     saved = (nlp_class.solve, nlp_class.solve_many, shooting.solve_shooting, timing.retime_for)
     nlp_class.solve = timed(saved[0], lambda nlp, *_: (
-        "coarse IPOPT solves" if nlp.intervals == planner.COARSE_INTERVALS else "fine IPOPT solves"))
+        "coarse IPOPT solves" if nlp.intervals == planner.COARSE_INTERVALS else fine))
     nlp_class.solve_many = timed(saved[1], lambda *_: "coarse IPOPT solves")
     shooting.solve_shooting = timed(saved[2], lambda *_: "shooting")
     timing.retime_for = timed(saved[3], lambda *_: "retiming")
@@ -213,9 +214,11 @@ def paper_rows(row, repeats: int) -> None:
     guess = nlp.resample(joint_linear(problem.start, problem.goal))
     result = geoplan.plan(problem)
     line = initial_guesses(problem, nlp)["straight_line_ik"]  # the planner's first start, as it runs it
-    ipopt = [nlp.solve(problem.start, problem.goal, line, problem.regularization,
-                       exact_guess=True).solve_time_s for _ in range(repeats)]
-    row("IPOPT solve, paper example, 50 intervals (IK guess)", 1e3 * statistics.median(ipopt), "ms", 5)
+    solves = [nlp.solve(problem.start, problem.goal, line, problem.regularization, exact_guess=True)
+              for _ in range(repeats)]
+    row(f"collocation solve, paper example, 50 intervals (IK guess; solved by {solves[0].solver}: "
+        "projected Newton steps where they converge, else IPOPT)",
+        1e3 * statistics.median(s.solve_time_s for s in solves), "ms", 5)
     cold = [nlp.solve(problem.start, problem.goal, guess, problem.regularization).solve_time_s
             for _ in range(repeats)]
     row("IPOPT solve, paper example, 50 intervals (joint-linear guess)", 1e3 * statistics.median(cold), "ms")
