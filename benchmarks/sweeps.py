@@ -90,16 +90,17 @@ def main() -> None:
     summary = geoplan.plan(paper).summary()
     row("geoplan.plan() of the paper example (collocation, shooting, torque retiming)",
         1e3 * median_time(lambda: geoplan.plan(paper), repeats), "ms", 20,
-        f"of one plan, IPOPT's solve {1e3 * summary['solve_time_s']:.1f} ms, the shooting comparison's "
+        f"of one plan, the collocation solve {1e3 * summary['solve_time_s']:.1f} ms ({summary['solver']}), "
+        f"the shooting comparison's "
         f"{1e3 * summary['methods']['shooting']['solve_time_s']:.1f} ms, the plan's retiming "
         f"{1e3 * summary['timing']['retime_time_s']:.1f} ms and the two comparisons' retimings")
     doc = yaml.safe_load(PAPER.read_text())
     doc.pop("timing")
     bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
-    ipopt = geoplan.plan(bare).planned.solve_time_s
+    solve = geoplan.plan(bare).planned
     row("geoplan.plan() of the paper example with compare [] and no timing",
         1e3 * median_time(lambda: geoplan.plan(bare), repeats), "ms", 5,
-        f"IPOPT's solve alone takes {1e3 * ipopt:.1f} ms of it")
+        f"the collocation solve ({solve.chosen.solver}) alone takes {1e3 * solve.solve_time_s:.1f} ms of it")
     row("warm-cache geoplan run problems/youbot_paper.yaml, a fresh process (median of 5)",
         statistics.median(wall(["run", str(PAPER), "--out", str(work / "warm")]) for _ in range(5)), "s", 0.5)
 

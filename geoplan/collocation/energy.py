@@ -69,8 +69,8 @@ def point_functions(robot: Robot, metric, active: tuple[int, ...],
         grad = ca.gradient(phi, z)
         hess = 2 * ca.mtimes(du.T, du) + 2 * curvature + 2 * eps * ca.diag(on_v)
     hess = ca.densify(hess)
-    # ca.cse merges the expressions' repeated subexpressions: 9 % fewer operations in the Hessian
-    # alone, and the three together cost 22 % more than the Hessian alone, not 57 %
+    # ca.cse merges repeated subexpressions (the youBot's 3 joints: 9 % fewer operations in the
+    # Hessian); point_terms takes 22 % more operations than the Hessian alone, three calls 45 %
     return (ca.Function("point_value", inputs, [ca.cse(phi)]),
             ca.Function("point_gradient", inputs, [ca.cse(grad)]),
             ca.Function("point_hessian", inputs, [ca.cse(hess)]),
