@@ -31,8 +31,8 @@ from functools import cache
 import numpy as np
 
 from .compiled import batch_function
-from .collocation.energy import QUADRATURE_EXTRA, interval_functions
-from .path import BezierPath, gauss_legendre, halving
+from .collocation.energy import interval_functions
+from .path import BezierPath, halving
 
 MARKED_SHARE = 0.5    # Doerfler's theta: split the fewest intervals holding this share of the estimate
 AT_LIMIT = 1e-9       # [rad] a control point this close to a joint limit is held there
@@ -78,15 +78,15 @@ def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, 
     value_of, _, _, terms_of = _batched(robot, nlp.metric, nlp.active, d, nlp.moving)
     k, n_int, mesh = len(active), path.intervals, path.mesh
     which = np.arange(n_int) if which is None else np.asarray(which, dtype=int)
-    count, size, tau = len(which), k * (d + 1), gauss_legendre(d + QUADRATURE_EXTRA)[0]
+    count, size = len(which), k * (d + 1)
     blocks = path.control[active][:, np.arange(n_int)[:, None] * d + np.arange(d + 1)]  # (k, N, d + 1)
-    energy = float(np.sum(value_of(*_arguments(nlp, start, goal, blocks, mesh[:-1], np.diff(mesh), tau, eps))[0]))
+    energy = float(np.sum(value_of(*_arguments(nlp, start, goal, blocks, mesh[:-1], np.diff(mesh), eps))[0]))
 
     left, right = halving(d)
     halves = np.stack([blocks[:, which] @ left.T, blocks[:, which] @ right.T], axis=2)  # (k, n, 2, d + 1)
     width = np.repeat(np.diff(mesh)[which] / 2, 2)
     lower = np.repeat(mesh[which], 2) + np.tile([0.0, 1.0], count) * width
-    args = _arguments(nlp, start, goal, halves.reshape(k, 2 * count, d + 1), lower, width, tau, eps)
+    args = _arguments(nlp, start, goal, halves.reshape(k, 2 * count, d + 1), lower, width, eps)
     # Per half: the gradient and the Hessian's upper triangle in its control points, joint fastest.
     _, grad, hess = terms_of(*args)
     hess = hess.reshape(2 * count, size, size).transpose(0, 2, 1)
@@ -236,16 +236,8 @@ def _batched(robot, metric, active: tuple[int, ...], degree: int, moving: bool) 
     return tuple(batch_function(f) for f in interval_functions(robot, metric, active, degree, moving))
 
 
-def _arguments(nlp, start, goal, control, lower, width, tau, eps) -> tuple:
+def _arguments(nlp, start, goal, control, lower, width, eps) -> tuple:
     """The interval functions' batch inputs (one row per interval, see compiled.batch_function)
-    for intervals [lower, lower + width] with ``control`` (k, intervals, d + 1): the inactive
-    joints (moving linearly) at their Gauss points."""
-    inactive = list(nlp.inactive)
-    s = lower[:, None] + width[:, None] * tau[None, :]  # (intervals, m)
-    rest = start[inactive, None, None] + (goal - start)[inactive, None, None] * s[None]  # (n - k, intervals, m)
-    count = len(width)
-    args = [control.transpose(1, 2, 0).reshape(count, -1), rest.transpose(1, 2, 0).reshape(count, -1),
-            np.array([eps]), width[:, None]]
-    if nlp.moving:
-        args.append((goal - start)[inactive])
-    return tuple(args)
+    for intervals [lower, lower + width] with ``control`` (k, intervals, d + 1)."""
+    inputs = nlp.interval_inputs(start, goal, lower, width, eps)
+    return (control.transpose(1, 2, 0).reshape(len(width), -1), *inputs)

@@ -329,15 +329,9 @@ class CollocationNLP:
         and where the interval functions are compiled (their library holds the band solver)."""
         if self._newton_layout is None:
             return None
-        k, intervals = len(self.active), self.intervals
         terms_of, band_solve, (windows, pattern, upper) = self._newton_layout
-        h, s_points = self._gauss_points
-        rest = [start[j] + s_points * (goal[j] - start[j]) for j in self.inactive]  # each (intervals, m)
-        shared = [np.stack(rest, axis=1).reshape(intervals, -1, order="F") if rest else np.zeros((intervals, 0)),
-                  np.array([eps]), h[:, None]]
-        if self.moving:
-            shared.append(np.array([goal[j] - start[j] for j in self.inactive]))
-        size = k * self.columns
+        shared = self.interval_inputs(start, goal, self.mesh[:-1], self._gauss_points[0], eps)
+        size = len(self.active) * self.columns
 
         def terms(x):
             # each interval's control points (intervals, k (d + 1)), column-major
@@ -346,6 +340,20 @@ class CollocationNLP:
                     hessian[:, upper].ravel())
 
         return projected_newton(terms, pattern, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], band_solve)
+
+    def interval_inputs(self, start: np.ndarray, goal: np.ndarray, lower: np.ndarray, width: np.ndarray,
+                        eps: float) -> list[np.ndarray]:
+        """The interval functions' batch inputs after the control points (see
+        .energy.interval_functions, compiled.batch_function), one row per interval [lower, lower +
+        width]: the inactive joints, moving linearly from ``start`` to ``goal``, at its Gauss
+        points, eps, the width, and where they move, their rates."""
+        inactive = list(self.inactive)
+        s = lower[:, None] + width[:, None] * gauss_legendre(self.degree + QUADRATURE_EXTRA)[0][None, :]
+        rest = start[inactive, None, None] + (goal - start)[inactive, None, None] * s[None]  # (n - k, N, m)
+        inputs = [rest.transpose(1, 2, 0).reshape(len(width), -1), np.array([eps]), width[:, None]]
+        if self.moving:
+            inputs.append((goal - start)[inactive])
+        return inputs
 
     @cached_property
     def _newton_layout(self) -> tuple[object, object, tuple[np.ndarray, ...]] | None:
