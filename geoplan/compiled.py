@@ -400,8 +400,8 @@ def _locked(path: Path, wait: bool):
 
 
 def native_call(function: ca.Function) -> "_NativeCall | None":
-    """The direct call of a function from :func:`compiled` (its ``library`` and per-thread
-    ``work()`` buffers serve the extra C), or None when it is interpreted."""
+    """The direct call of a function from :func:`compiled` (its ``extra(name)`` functions and
+    per-thread ``work()`` buffers serve the extra C), or None when it is interpreted."""
     if id(function) in _LIBRARY_OF:
         return _NativeCall(function, _LIBRARY_OF[id(function)][1])
     return None
@@ -446,6 +446,13 @@ class _NativeCall:
         self._batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_longlong]
         self._batch.restype = ctypes.c_int
         self._local = threading.local()
+
+    def extra(self, name: str):
+        """The function ``name`` of the hand-written C compiled with this one (``extra_source``),
+        returning int, as ctypes calls it."""
+        function = getattr(self.library, name)
+        function.restype = ctypes.c_int
+        return function
 
     def work(self) -> SimpleNamespace:
         """This thread's buffers: ``arg``, ``res`` (pointer arrays), ``iw``, ``w``, and the

@@ -159,8 +159,7 @@ def _knots_natively(loop, robot, active, start, goal, p0, p1, knots_s):
     moved = np.array([j in active for j in range(robot.dof)], dtype=np.int32)
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (start, goal, p0, p1, knots_s, robot.lower, robot.upper)]
     work = loop.work()
-    function = getattr(loop.library, "geoplan_continue_ik")
-    function.restype = ctypes.c_int
+    function = loop.extra("geoplan_continue_ik")
     pointer = lambda a: ctypes.c_void_p(a.ctypes.data)  # noqa: E731
     code = function(work.arg, work.res, pointer(work.iw), pointer(work.w), *map(pointer, arrays[:5]),
                     ctypes.c_longlong(len(knots_s)), pointer(moved), *map(pointer, arrays[5:]),

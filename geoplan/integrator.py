@@ -361,8 +361,7 @@ def _integrate_natively(eq, native, start, goal, y, sens, rtol, atol, max_steps,
     first_s = np.empty(sens.size if sensitivity else 1)
     taken, s_end = ctypes.c_longlong(), ctypes.c_double()
     work = native.work()
-    loop = getattr(native.library, "geoplan_integrate_" + _STEP_NAME[sensitivity])
-    loop.restype = ctypes.c_int
+    loop = native.extra("geoplan_integrate_" + _STEP_NAME[sensitivity])
     code = loop(work.arg, work.res, ctypes.c_void_p(work.iw.ctypes.data), ctypes.c_void_p(work.w.ctypes.data),
                 ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(sens.ctypes.data),
                 ctypes.c_void_p(first.ctypes.data), ctypes.c_void_p(first_s.ctypes.data),

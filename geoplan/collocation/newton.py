@@ -142,11 +142,10 @@ class BandPattern:
         return np.bincount(place, h[keep], size * (width + 1)).reshape(size, width + 1)
 
 
-def band_solver(library):
+def band_solver(native):
     """(band, b) -> the solution of band x = b, or None where band is not positive definite:
-    BAND_SOLVE of ``library`` (ctypes), which holds it."""
-    function = library.geoplan_band_solve
-    function.restype = ctypes.c_int
+    the BAND_SOLVE compiled with ``native`` (a compiled.native_call)."""
+    function = native.extra("geoplan_band_solve")
 
     def solve(band: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         band, x = np.ascontiguousarray(band, dtype=float), np.array(b, dtype=float)

@@ -371,7 +371,7 @@ class CollocationNLP:
         upper = (l1 <= l2).ravel(order="F")
         rows = windows[:, l1.ravel(order="F")[upper]].ravel()
         cols = windows[:, l2.ravel(order="F")[upper]].ravel()
-        return (batch_function(self._interval_terms), band_solver(native.library),
+        return (batch_function(self._interval_terms), band_solver(native),
                 (windows, BandPattern(rows, cols), upper))
 
     def _bounds(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
