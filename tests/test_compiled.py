@@ -234,9 +234,9 @@ def test_the_paper_example_interpreted_gives_the_compiled_answers(paper_result, 
     """`geoplan run` of the paper example with GEOPLAN_JIT=0 (CasADi's interpreter, TOPP-RA's
     passes in numpy) writes the summary of the compiled run: every number to 1e-9 relative
     (times and iteration counts aside; the solutions differ by 1e-11 rad, so the deviations
-    between paths are compared to that and the geodesic residual to 5e-2), every string equal but the messages that quote times and
-    who solved the NLP: the compiled run by Newton's steps (whose band solver is compiled C), the
-    interpreted one by IPOPT."""
+    between paths are compared to that and the geodesic residual to 5e-2), every string equal but
+    the messages that quote times and who solved the NLP: the compiled run by Newton's steps
+    (whose band solver is compiled C), the interpreted one by IPOPT."""
     import json
     import os
     import subprocess

@@ -1,13 +1,14 @@
 """Projected Newton steps on the joint-limit box: the solve of a collocation NLP without
 constraint rows from a guess that already nearly solves it.
 
-Such guesses are the straight line's IK, a coarse solution set to constant speed and a coarser
-mesh's solution split. From them IPOPT takes 2 to 20 iterations, and its fixed cost per solve
-and per iteration (MUMPS's factorizations of the KKT system, its bookkeeping) is most of the
-time. Newton's method on the energy with its exact Hessian, which is banded (a banded Cholesky,
-O(n b^2)), converges there in a few steps. The joint limits are the box of Bertsekas' projected
-Newton method: a variable at a limit (or within AT_LIMIT of it) that the gradient pushes out is
-held there, the others take the Newton step, and every step is projected back onto the box.
+Such guesses are the straight line's IK, a coarser mesh's solution split, and the solution at a
+larger regularisation (CollocationNLP.solve's exact_guess, refined and warm). From them IPOPT
+takes 2 to 20 iterations, and its fixed cost per solve and per iteration (MUMPS's factorizations
+of the KKT system, its bookkeeping) is most of the time. Newton's method on the energy with its
+exact Hessian, which is banded (a banded Cholesky, O(n b^2)), converges there in a few steps.
+The joint limits are the box of Bertsekas' projected Newton method: a variable at a limit (or
+within AT_LIMIT of it) that the gradient pushes out is held there, the others take the Newton
+step, and every step is projected back onto the box.
 
 The answer is certified as IPOPT's is: the projected gradient (IPOPT's dual infeasibility and
 complementarity at the same point, with IPOPT's gradient scaling of the objective) is at most
