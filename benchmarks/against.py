@@ -64,7 +64,7 @@ def worker(tree: Path, problem: Path) -> subprocess.Popen:
 
 
 def timed(process: subprocess.Popen) -> tuple[float, float]:
-    """(wall time of a call, its IPOPT solve time) [s]."""
+    """(wall time of a call, its collocation solve time: IPOPT's or Newton's steps') [s]."""
     process.stdin.write("\n")
     process.stdin.flush()
     wall, solve = process.stdout.readline().split()
