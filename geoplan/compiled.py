@@ -19,7 +19,8 @@ of 7; the full-pose metric's waited 26 s for it); ``GEOPLAN_COMPILE=wait`` compi
 the tests do. The builder builds a large source (the full-pose metric's) twice: at -O0 first,
 in seconds, code 3 times faster than the interpreter's; then at LARGE_FLAGS, which takes cc 20 s
 for code 3 times faster again. :func:`upgraded` swaps a function for each library once it is
-built, so that a long computation (an integration) gains from it while it runs.
+built, so that a long computation (an integration) gains from it while it runs; the calls of
+:func:`point_function` and :func:`batch_function`, and :func:`compiled_source`, swap themselves.
 
 :func:`compiled_by` goes one step further for geoplan's builders: a key of what they build from
 (robot, metric, joints) and a digest of geoplan's source index the library, so a process loads
@@ -36,6 +37,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+import time
 from contextlib import contextmanager
 from dataclasses import fields, is_dataclass
 from functools import cache
@@ -60,6 +62,9 @@ _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled functi
 # (the function, its position, the names of its library's functions, the library)
 _PENDING: dict[int, tuple[ca.Function, int, list[str], Path]] = {}
 _SUCCESSOR: dict[int, tuple[ca.Function, ca.Function]] = {}  # id of one -> (it, what upgraded() gave)
+LOOK_EVERY = 0.5  # [s] how often a pending function's point or batch call looks for its library
+_SOURCES: dict[Path, ctypes.CDLL] = {}  # compiled_source's libraries, loaded
+_NEXT_LOOK: dict[Path, float] = {}      # compiled_source's libraries being built -> when to look again
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at
 # in_base[i] + k * in_stride[i] (stride 0: shared by all points), outputs likewise.
@@ -231,12 +236,23 @@ def _source(functions, differentiable, extra_source: str) -> str:
 def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     """A hand-written C ``source`` compiled and loaded (cached like the rest), or None without
     a compiler, with an unwritable cache, with GEOPLAN_JIT=0 or while it is built in the
-    background."""
-    library = _built(_library(name, source), lambda: source, {"source": source})
-    try:
-        return ctypes.CDLL(str(library)) if library else None
-    except OSError:
+    background. Ask at each use: while it is built, the cache is looked at again at most every
+    LOOK_EVERY seconds, and once loaded the library is kept."""
+    path = _library(name, source)
+    if path in _SOURCES:
+        return _SOURCES[path]
+    if time.monotonic() < _NEXT_LOOK.get(path, 0.0):
         return None
+    library = _built(path, lambda: source, {"source": source})
+    try:
+        loaded = ctypes.CDLL(str(library)) if library else None
+    except OSError:
+        loaded = None
+    if loaded is not None:
+        _SOURCES[path] = loaded
+    else:
+        _NEXT_LOOK[path] = time.monotonic() + LOOK_EVERY
+    return loaded
 
 
 def _compiler() -> str | None:
@@ -409,21 +425,56 @@ def native_call(function: ca.Function) -> "_NativeCall | None":
 
 def point_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at one point, numpy arrays in and out (outputs shaped
-    as the function's). Thread-safe: each thread gets work arrays of its own."""
-    native = native_call(function)
-    if native is not None:
-        return native
-    return lambda *inputs: [np.asarray(out) for out in function.call(list(inputs))]
+    as the function's). Thread-safe: each thread gets work arrays of its own. The call of a
+    function still waiting for its library goes native once the library is there (see
+    :class:`_Upgrading`)."""
+    return _upgrading(function, _point_call)
 
 
 def batch_function(function: ca.Function):
     """``call(*inputs) -> list of outputs`` at m points: input i is an (m, nnz_i) array, one row
     per point (a matrix input flattened column-major), or a (nnz_i,) array that every point
-    shares; each output comes as (m, nnz) likewise. Thread-safe, like :func:`point_function`."""
+    shares; each output comes as (m, nnz) likewise. Thread-safe, and upgrading, like
+    :func:`point_function`."""
+    return _upgrading(function, _batch_call)
+
+
+def _point_call(function: ca.Function):
     native = native_call(function)
-    if native is not None:
-        return native.batch
-    return lambda *inputs: _casadi_batch(function, inputs)
+    return native if native is not None else lambda *inputs: _casadi_point(function, inputs)
+
+
+def _batch_call(function: ca.Function):
+    native = native_call(function)
+    return native.batch if native is not None else lambda *inputs: _casadi_batch(function, inputs)
+
+
+def _upgrading(function: ca.Function, make):
+    """``make(function)``, the call of ``function`` as compiled as it is now; for a function
+    waiting for its library (see :func:`upgraded`), an :class:`_Upgrading` call."""
+    function = upgraded(function)
+    return _Upgrading(function, make) if id(function) in _PENDING else make(function)
+
+
+class _Upgrading:
+    """The call of a function interpreted (or built at QUICK_FLAGS) while its library is built,
+    which looks for the library at most every LOOK_EVERY seconds and, once it is there, calls
+    the library's function. Kinematics, dynamics and the like keep their calls for the
+    process's life: a sweep's worker that began on a machine's first run would otherwise stay
+    interpreted to its end."""
+
+    def __init__(self, function: ca.Function, make):
+        self.function, self._make = function, make  # function: the one called now
+        self._call, self._next_look = make(function), time.monotonic() + LOOK_EVERY
+
+    def __call__(self, *inputs):
+        if self._next_look is not None and time.monotonic() >= self._next_look:
+            newer = upgraded(self.function)
+            if newer is not self.function:
+                self.function, self._call = newer, self._make(newer)
+            # a quick build waits for the optimised one: keep looking
+            self._next_look = time.monotonic() + LOOK_EVERY if id(newer) in _PENDING else None
+        return self._call(*inputs)
 
 
 class _NativeCall:
@@ -501,6 +552,11 @@ def _points(arrays: list[np.ndarray], nnz_in: list[int]) -> int:
         if a.shape not in ((count, nnz), (nnz,)):
             raise ValueError(f"input of shape {a.shape}: expected ({count}, {nnz}) or ({nnz},)")
     return count
+
+
+def _casadi_point(function: ca.Function, inputs) -> list[np.ndarray]:
+    """:func:`point_function`'s contract through CasADi's own (interpreted) call."""
+    return [np.asarray(out) for out in function.call(list(inputs))]
 
 
 def _casadi_batch(function: ca.Function, inputs) -> list[np.ndarray]:

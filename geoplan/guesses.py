@@ -13,7 +13,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from .compiled import batch_function, compiled_by, key_of, native_call, point_function
+from .compiled import batch_function, compiled_by, key_of, native_call, point_function, upgraded
 from .kinematics import Kinematics, tool_pose
 from .measures import quadrature_grid, squared_speeds
 
@@ -210,12 +210,23 @@ def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,
     return np.asarray(seed, dtype=float)
 
 
-@cache
 def _newton_step(robot, active: tuple[int, ...]):
     """step(q (n,), target (3,)) -> (q + dq, |target - p(q)|) [rad, m]: a Gauss-Newton step on the
     active joints, the least-norm one when they are redundant; compiled, called natively at one
     point and (the second function) at many; third, for _CONTINUATION_LOOP, a native call of its
-    own (the loop repoints its arguments), or None while the step is interpreted."""
+    own (the loop repoints its arguments), or None while the step is interpreted: the calls of
+    the step as compiled as it is now (geoplan.compiled.upgraded)."""
+    return _step_calls(upgraded(_step_function(robot, active)))
+
+
+@cache  # by the function: the calls of its library's function once the library is there
+def _step_calls(function: ca.Function) -> tuple:
+    return point_function(function), batch_function(function), native_call(function)
+
+
+@cache
+def _step_function(robot, active: tuple[int, ...]) -> ca.Function:
+    """The Newton step of :func:`_newton_step` as a function, compiled (or queued for it)."""
     def build():
         a = list(active)
         q, target = ca.SX.sym("q", robot.dof), ca.SX.sym("target", 3)
@@ -230,8 +241,7 @@ def _newton_step(robot, active: tuple[int, ...]):
         return (ca.Function("ik_newton_step", [q, target], [q_next, ca.norm_2(residual)]),)
 
     loop = _CONTINUATION_LOOP.format(n=robot.dof)
-    function = compiled_by(key_of("ik_newton_step", robot, active), build, extra_source=loop)[0]
-    return point_function(function), batch_function(function), native_call(function)
+    return compiled_by(key_of("ik_newton_step", robot, active), build, extra_source=loop)[0]
 
 
 def at_constant_speed(path, robot, metric, active: tuple[int, ...], eps: float, s: np.ndarray,

@@ -15,7 +15,6 @@ the path speed 1e5 times higher than these passes, and the trajectory then excee
 from __future__ import annotations
 
 import ctypes
-from functools import cache
 
 import numpy as np
 
@@ -101,8 +100,8 @@ int geoplan_toppra(int n, int m, const double* a, const double* b, const double*
 """
 
 
-@cache
 def _library():
+    """The passes' library, or None (without a compiler, or while it is built: see compiled_source)."""
     library = compiled_source("geoplan_toppra", SOURCE)
     if library is not None:
         library.geoplan_toppra.restype = ctypes.c_int

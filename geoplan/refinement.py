@@ -75,7 +75,7 @@ def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, 
     all (N,)), the path's discrete energy E_h), in the NLP's regularised metric, for ``path`` on
     its own mesh (the NLP's robot, metric, active joints and degree are used, not its mesh)."""
     robot, active, d = nlp.robot, list(nlp.active), nlp.degree
-    value_of, _, _, terms_of = _batched(robot, nlp.metric, nlp.active, d, nlp.moving)
+    value_of, terms_of = _batched(robot, nlp.metric, nlp.active, d, nlp.moving)
     k, n_int, mesh = len(active), path.intervals, path.mesh
     which = np.arange(n_int) if which is None else np.asarray(which, dtype=int)
     count, size = len(which), k * (d + 1)
@@ -232,8 +232,10 @@ def _graded_split(nlp, path: BezierPath, errors: np.ndarray, start, goal, eps: f
 
 @cache
 def _batched(robot, metric, active: tuple[int, ...], degree: int, moving: bool) -> tuple:
-    """The interval functions' batch calls (see compiled.batch_function)."""
-    return tuple(batch_function(f) for f in interval_functions(robot, metric, active, degree, moving))
+    """The batch calls (see compiled.batch_function) of the interval functions that the error
+    estimate uses: the energy, and the energy, gradient and Hessian at once."""
+    value, _, _, terms = interval_functions(robot, metric, active, degree, moving)
+    return batch_function(value), batch_function(terms)
 
 
 def _arguments(nlp, start, goal, control, lower, width, eps) -> tuple:

@@ -415,3 +415,104 @@ def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled
     for solution in solutions:
         assert solution.success and solution.iterations == solutions[0].iterations
         assert np.array_equal(solution.path.control, solutions[0].path.control)
+
+
+@needs_compiler
+def test_point_and_batch_calls_of_a_queued_function_go_native_once_it_is_built(queue_only, monkeypatch):
+    """Calls made while a function's library is queued are interpreted; once the library is
+    built they call it (no interpreted call more), with the numbers of numpy's evaluation, to
+    the bit. They look for it at most every LOOK_EVERY seconds: with an hour, a call keeps
+    interpreting after the build."""
+    interpreted_calls = []
+    for name in ("_casadi_point", "_casadi_batch"):
+        real = getattr(jit, name)
+        monkeypatch.setattr(jit, name, lambda f, inputs, real=real, name=name: (
+            interpreted_calls.append(name), real(f, inputs))[1])
+    monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
+    (function,), (slow,) = jit.compiled(_function("probe_upgrading")), jit.compiled(_function("probe_slowly"))
+    calls = [jit.point_function(function), jit.batch_function(function)]
+    monkeypatch.setattr(jit, "LOOK_EVERY", 3600.0)
+    calls.append(jit.point_function(slow))  # its first look: in an hour
+    monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
+    x, m = np.array([0.3, -1.2, 2.0]), np.ones((2, 3))
+
+    def check():
+        expected = _by_numpy(x, m)
+        for got, want in zip(calls[0](x, m), expected):
+            assert np.array_equal(got, want)
+        for got, want in zip(calls[1](x[None, :], m.ravel(order="F")), expected):
+            assert np.array_equal(got[0], want.ravel(order="F"))
+        for got, want in zip(calls[2](x, m), expected):
+            assert np.array_equal(got, want)
+
+    check()
+    assert interpreted_calls == ["_casadi_point", "_casadi_batch", "_casadi_point"]
+    jit._build_queue(queue_only)
+    check()
+    assert interpreted_calls == ["_casadi_point", "_casadi_batch", "_casadi_point", "_casadi_point"]
+    assert id(calls[0].function) in jit._LIBRARY_OF and id(calls[1].function) in jit._LIBRARY_OF
+
+
+@needs_compiler
+def test_a_queued_large_function_calls_its_quick_build_then_its_optimised_one(queue_only, monkeypatch):
+    """A batch call made while a large source is queued calls its QUICK_FLAGS build once that is
+    there, and its optimised library once that is: the same numbers from each, to the bit."""
+    monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
+    (interpreted,) = jit.compiled(_large_function("probe_upgrading_large"))
+    library = jit._PENDING[id(interpreted)][3]
+    call = jit.batch_function(interpreted)
+    points = np.random.default_rng(4).normal(size=(5, 6))
+    expected = call(points)[0]
+    _build_quick(library)
+    assert np.array_equal(call(points)[0], expected)
+    assert jit._LIBRARY_OF[id(call.function)][1] == jit._quick(library)
+    jit._build_queue(queue_only)
+    assert np.array_equal(call(points)[0], expected)
+    assert jit._LIBRARY_OF[id(call.function)][1] == library
+
+
+@needs_compiler
+def test_a_hand_written_source_is_loaded_once_built(queue_only, monkeypatch):
+    """compiled_source gives None while its source is queued and, asked again after the build,
+    the library, whose function works."""
+    import ctypes
+
+    monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
+    source = "int geoplan_probe_twice(int x) { return 2 * x; }\n"
+    assert jit.compiled_source("geoplan_probe_twice", source) is None
+    jit._build_queue(queue_only)
+    library = jit.compiled_source("geoplan_probe_twice", source)
+    library.geoplan_probe_twice.restype = ctypes.c_int
+    assert library.geoplan_probe_twice(21) == 42
+
+
+@needs_compiler
+def test_a_process_that_began_on_an_empty_cache_goes_native_once_it_is_built(queue_only, monkeypatch):
+    """The calls a process keeps for its life (a robot's kinematics, the line IK's Newton step
+    and its continuation loop in C, TOPP-RA's passes) start interpreted on an empty cache and
+    call the libraries once the builder has built them: no more interpreted calls, and the same
+    line IK to the bit."""
+    import dataclasses
+
+    from geoplan import guesses, reachability
+    from geoplan.kinematics import kinematics
+    from geoplan.robot import YOUBOT
+    from oracle import PAPER_GOAL, PAPER_START
+
+    monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
+    interpreted_calls = []
+    real = jit._casadi_batch
+    monkeypatch.setattr(jit, "_casadi_batch", lambda f, inputs: (interpreted_calls.append(f.name()), real(f, inputs))[1])
+    robot = dataclasses.replace(YOUBOT, name="probe_empty_cache")  # functions of its own
+    kin = kinematics(robot)
+    s = np.linspace(0.0, 1.0, 51)
+    target = kin.position_many(PAPER_GOAL[None, :])[0]
+    assert guesses._newton_step(robot, (0, 1, 2))[2] is None  # the continuation loop: in Python
+    assert reachability._library() is None  # the passes: in numpy
+    before = guesses.line_ik(kin, PAPER_START, target, (0, 1, 2), s, PAPER_GOAL)
+    assert "position" in interpreted_calls and "ik_newton_step" in interpreted_calls
+    jit._build_queue(queue_only)
+    interpreted_calls.clear()
+    assert guesses._newton_step(robot, (0, 1, 2))[2] is not None and reachability._library() is not None
+    after = guesses.line_ik(kin, PAPER_START, target, (0, 1, 2), s, PAPER_GOAL)
+    assert interpreted_calls == [] and np.array_equal(after, before)
