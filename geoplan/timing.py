@@ -151,7 +151,7 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
     return Trajectory(
         "solved", "; ".join(["TOPP-RA: time-optimal under the limits, at rest at s = "
                              + ", ".join(f"{stop:.4f}" for stop in stops)] + notes),
-        duration, times, evaluate(times), evaluate(times, 1), evaluate(times, 2),
+        duration, times, *evaluate.derivatives(times),
         ratio("max_velocity_ratio"), ratio("max_acceleration_ratio"), ratio("max_torque_ratio"),
         path_deviation_rad=max(part.path_deviation_rad for part in parts), path_tolerance_rad=tolerance,
         retime_time_s=spent, evaluate=evaluate, limits=limits,
@@ -168,20 +168,25 @@ class Sequence:
         self.parts, self.ends, self.scaled = parts, np.asarray(ends, float), scaled
 
     def __call__(self, x, order: int = 0) -> np.ndarray:
+        return self.derivatives(x, (order,))[0]
+
+    def derivatives(self, x, orders=(0, 1, 2)) -> list[np.ndarray]:
+        """[self(x, order) for order in orders], each part evaluated once for all of them."""
         x = np.clip(np.atleast_1d(np.asarray(x, dtype=float)), self.ends[0], self.ends[-1])
         k = np.clip(np.searchsorted(self.ends, x, side="right") - 1, 0, len(self.parts) - 1)
-        out = None
+        outs = None
         for i, part in enumerate(self.parts):
             rows = np.flatnonzero(k == i)
             if not len(rows):
                 continue
             width = self.ends[i + 1] - self.ends[i]
             local = (x[rows] - self.ends[i]) / width if self.scaled else x[rows] - self.ends[i]
-            values = np.asarray(part(local, order)) / (width**order if self.scaled else 1.0)
-            if out is None:
-                out = np.empty((len(x), values.shape[1]))
-            out[rows] = values
-        return out
+            values = derivatives(part, local, tuple(orders))
+            if outs is None:
+                outs = [np.empty((len(x), np.shape(v)[1])) for v in values]
+            for out, v, order in zip(outs, values, orders):
+                out[rows] = np.asarray(v) / (width**order if self.scaled else 1.0)
+        return outs
 
 
 def sample_times(duration: float, sample_period: float) -> np.ndarray:

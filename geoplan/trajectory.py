@@ -98,3 +98,5 @@ class ConstantAcceleration:
         q = dict(zip(needed, derivatives(self.path, s, tuple(needed))))
         by_order = {0: lambda: q[0], 1: lambda: q[1] * sd, 2: lambda: q[2] * sd**2 + q[1] * u[:, None]}
         return [by_order[order]() for order in orders]
+
+    derivatives = states  # the name geoplan.path.derivatives looks for

@@ -514,3 +514,23 @@ def test_the_reported_ratios_are_the_trajectorys_largest(name):
                                    (traj.max_acceleration_ratio, 2, traj.limits.acceleration)):
         sampled = (np.abs(traj.evaluate(t, order)) / limit).max()
         assert sampled - 1e-12 <= reported <= sampled + 1e-6, (reported, sampled)
+
+
+def test_a_sequence_is_its_parts_one_after_another():
+    """timing.Sequence of two random splines on [0, 0.3] and [0.3, 1], scaled: its value and two
+    derivatives at once, at 200 points, are each part's at (x - a) / w divided by w^order, to
+    the bit; unscaled (shifted only), likewise without the division."""
+    from geoplan.timing import Sequence, Spline
+
+    rng = np.random.default_rng(5)
+    parts = [Spline(np.linspace(0, 1, 9), rng.normal(size=(9, 3))) for _ in range(2)]
+    x = np.sort(rng.uniform(0, 1, 200))
+    for scaled in (True, False):
+        ends = np.array([0.0, 0.3, 1.0]) if scaled else np.array([0.0, 0.3, 1.3])
+        got = Sequence(parts, ends, scaled).derivatives(x, (0, 1, 2))
+        for i, part in enumerate(parts):
+            rows = (x >= ends[i]) & (x < ends[i + 1]) if i == 0 else x >= ends[i]
+            w = ends[i + 1] - ends[i] if scaled else 1.0
+            local = (x[rows] - ends[i]) / w if scaled else x[rows] - ends[i]
+            for order, values in enumerate(got):
+                assert np.array_equal(values[rows], part(local, order) / w**order)
