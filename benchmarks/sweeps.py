@@ -96,7 +96,12 @@ def main() -> None:
         f"of one plan, the collocation solve {1e3 * summary['solve_time_s']:.1f} ms ({summary['solver']}), "
         f"the shooting comparison's "
         f"{1e3 * summary['methods']['shooting']['solve_time_s']:.1f} ms, the plan's retiming "
-        f"{1e3 * summary['timing']['retime_time_s']:.1f} ms and the two comparisons' retimings")
+        f"{1e3 * summary['timing']['retime_time_s']:.1f} ms and the two comparisons' retimings (traced: the "
+        "shooting's first flow, from the joint-linear slope, passes a near rank loss of the tool's Jacobian, its "
+        "smallest singular value 1e-4 at s = 0.9007: 831 steps, 655 of them in s 0.9 to 1, joint rates up to "
+        "2e4 rad per unit s; scipy's DOP853 took 638 "
+        "there, and shooting in a thread alongside the retimings lost to the GIL: 20 to 34 ms wall, 29 to 41 "
+        "ms of CPU)")
     doc = yaml.safe_load(PAPER.read_text())
     doc.pop("timing")
     bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
@@ -110,6 +115,7 @@ def main() -> None:
     obstacle_rows(row, work)
     first_run_rows(row, work, quick)
     rows.append(cold_sweep_row(work, 20 if quick else 200))
+    rows.append(cold_process_row(work))
     print(rows[-1], flush=True)
     shutil.rmtree(work)
     header = ("## Sweeps and waits (targets of the sweeps issue; "
@@ -201,6 +207,36 @@ def cold_sweep_row(work: Path, count: int) -> str:
     shutil.rmtree(cache, ignore_errors=True)
     return (f"| geoplan run DIR, {count} of the random problems, --jobs 2, on an empty compile cache "
             f"(the same on a warm cache: {warm:.1f} s) | {cold:.4g} s |  |  |")
+
+
+# A process's first plan on an empty cache, then, once the builder is done, its later plans.
+COLD_PROCESS = """
+import statistics, sys, time
+sys.path.insert(0, sys.argv[1])
+import geoplan
+from sweeps import wait_for_builder, median_time
+from geoplan.compiled import cache_dir
+problem = geoplan.load_problem(sys.argv[2])
+geoplan.plan(problem)
+wait_for_builder(cache_dir())
+time.sleep(1)  # past LOOK_EVERY: every call has looked for its library
+print(median_time(lambda: geoplan.plan(problem), 20))
+"""
+
+
+def cold_process_row(work: Path) -> str:
+    """A row without a target: plan() of the paper example in a process whose first plan ran on
+    an empty compile cache, once the builder has built everything (its calls take the libraries
+    up), against a fresh process on the warm cache."""
+    cache = work / "cache-cold-process"
+    env = dict(os.environ, GEOPLAN_CACHE=str(cache))
+    script = [sys.executable, "-c", COLD_PROCESS, str(ROOT / "benchmarks"), str(PAPER)]
+    times = [float(subprocess.run(script, capture_output=True, text=True, cwd=ROOT, env=env, check=True).stdout)
+             for _ in range(2)]  # the first began on the empty cache, the second on the warm one
+    shutil.rmtree(cache, ignore_errors=True)
+    return (f"| geoplan.plan() of the paper example in a process whose first plan ran on an empty compile "
+            f"cache, once the builder is done (a fresh process on the warm cache: {1e3 * times[1]:.1f} ms) | "
+            f"{1e3 * times[0]:.4g} ms |  |  |")
 
 
 def wait_for_builder(cache: Path) -> None:
