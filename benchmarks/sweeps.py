@@ -224,19 +224,23 @@ print(median_time(lambda: geoplan.plan(problem), 20))
 """
 
 
-def cold_process_row(work: Path) -> str:
+def cold_process_row(work: Path, pairs: int = 3) -> str:
     """A row without a target: plan() of the paper example in a process whose first plan ran on
     an empty compile cache, once the builder has built everything (its calls take the libraries
-    up), against a fresh process on the warm cache."""
-    cache = work / "cache-cold-process"
-    env = dict(os.environ, GEOPLAN_CACHE=str(cache))
+    up), against a fresh process on the warm cache; ``pairs`` of them, alternating (this machine
+    runs for seconds at a time at 24 or at 40 ms a plan)."""
     script = [sys.executable, "-c", COLD_PROCESS, str(ROOT / "benchmarks"), str(PAPER)]
-    times = [float(subprocess.run(script, capture_output=True, text=True, cwd=ROOT, env=env, check=True).stdout)
-             for _ in range(2)]  # the first began on the empty cache, the second on the warm one
-    shutil.rmtree(cache, ignore_errors=True)
+    cold, warm = [], []
+    for i in range(pairs):
+        env = dict(os.environ, GEOPLAN_CACHE=str(work / f"cache-cold-process-{i}"))
+        for times in (cold, warm):  # the first begins on the empty cache, the second on the warm one
+            run = subprocess.run(script, capture_output=True, text=True, cwd=ROOT, env=env, check=True)
+            times.append(1e3 * float(run.stdout))
+        shutil.rmtree(env["GEOPLAN_CACHE"], ignore_errors=True)
     return (f"| geoplan.plan() of the paper example in a process whose first plan ran on an empty compile "
-            f"cache, once the builder is done (a fresh process on the warm cache: {1e3 * times[1]:.1f} ms) | "
-            f"{1e3 * times[0]:.4g} ms |  |  |")
+            f"cache, once the builder is done (medians of 20 plans in {pairs} such processes: "
+            f"{', '.join(f'{t:.1f}' for t in cold)} ms; alternating with fresh processes on the warm cache: "
+            f"{', '.join(f'{t:.1f}' for t in warm)} ms) | {statistics.median(cold):.4g} ms |  |  |")
 
 
 def wait_for_builder(cache: Path) -> None:

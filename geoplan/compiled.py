@@ -63,8 +63,8 @@ _LIBRARY_OF: dict[int, tuple[ca.Function, Path]] = {}  # id of a compiled functi
 _PENDING: dict[int, tuple[ca.Function, int, list[str], Path]] = {}
 _SUCCESSOR: dict[int, tuple[ca.Function, ca.Function]] = {}  # id of one -> (it, what upgraded() gave)
 LOOK_EVERY = 0.5  # [s] how often a pending function's point or batch call looks for its library
-_SOURCES: dict[Path, ctypes.CDLL] = {}  # compiled_source's libraries, loaded
-_NEXT_LOOK: dict[Path, float] = {}      # compiled_source's libraries being built -> when to look again
+_SOURCES: dict[tuple, ctypes.CDLL] = {}  # compiled_source's libraries, loaded, by (cache, name, source)
+_NEXT_LOOK: dict[tuple, float] = {}      # those being built -> when to look again
 
 # Appended to every library: evaluate one function at `count` points, input i of point k at
 # in_base[i] + k * in_stride[i] (stride 0: shared by all points), outputs likewise.
@@ -85,10 +85,14 @@ CASADI_SYMBOL_EXPORT int geoplan_batch_{name}(const casadi_real** arg, casadi_re
 
 def cache_dir() -> Path:
     """Where compiled libraries are kept."""
-    if os.environ.get("GEOPLAN_CACHE"):
-        return Path(os.environ["GEOPLAN_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "geoplan"
+    return _cache_dir(*(os.environ.get(name) for name in ("GEOPLAN_CACHE", "XDG_CACHE_HOME", "HOME")))
+
+
+@cache  # by the variables it is made of: Path.home() alone took 12 us
+def _cache_dir(geoplan_cache: str | None, xdg_cache_home: str | None, home: str | None) -> Path:
+    if geoplan_cache:
+        return Path(geoplan_cache)
+    return Path(xdg_cache_home or Path.home() / ".cache") / "geoplan"
 
 
 def compiled(*functions: ca.Function, differentiable: tuple[str, ...] = (),
@@ -238,20 +242,20 @@ def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     a compiler, with an unwritable cache, with GEOPLAN_JIT=0 or while it is built in the
     background. Ask at each use: while it is built, the cache is looked at again at most every
     LOOK_EVERY seconds, and once loaded the library is kept."""
-    path = _library(name, source)
-    if path in _SOURCES:
-        return _SOURCES[path]
-    if time.monotonic() < _NEXT_LOOK.get(path, 0.0):
+    where = (cache_dir(), name, source)  # not the library's path: hashing the source takes 24 us
+    if where in _SOURCES:
+        return _SOURCES[where]
+    if time.monotonic() < _NEXT_LOOK.get(where, 0.0):
         return None
-    library = _built(path, lambda: source, {"source": source})
+    library = _built(_library(name, source), lambda: source, {"source": source})
     try:
         loaded = ctypes.CDLL(str(library)) if library else None
     except OSError:
         loaded = None
     if loaded is not None:
-        _SOURCES[path] = loaded
+        _SOURCES[where] = loaded
     else:
-        _NEXT_LOOK[path] = time.monotonic() + LOOK_EVERY
+        _NEXT_LOOK[where] = time.monotonic() + LOOK_EVERY
     return loaded
 
 
