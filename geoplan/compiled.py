@@ -88,7 +88,7 @@ def cache_dir() -> Path:
     return _cache_dir(*(os.environ.get(name) for name in ("GEOPLAN_CACHE", "XDG_CACHE_HOME", "HOME")))
 
 
-@cache  # by the variables it is made of: Path.home() alone took 12 us
+@cache  # made once per value of the variables it reads: it is asked for at every use of a library
 def _cache_dir(geoplan_cache: str | None, xdg_cache_home: str | None, home: str | None) -> Path:
     if geoplan_cache:
         return Path(geoplan_cache)
@@ -242,7 +242,7 @@ def compiled_source(name: str, source: str) -> ctypes.CDLL | None:
     a compiler, with an unwritable cache, with GEOPLAN_JIT=0 or while it is built in the
     background. Ask at each use: while it is built, the cache is looked at again at most every
     LOOK_EVERY seconds, and once loaded the library is kept."""
-    where = (cache_dir(), name, source)  # not the library's path: hashing the source takes 24 us
+    where = (cache_dir(), name, source)  # not the library's path, which hashes the whole source
     if where in _SOURCES:
         return _SOURCES[where]
     if time.monotonic() < _NEXT_LOOK.get(where, 0.0):
