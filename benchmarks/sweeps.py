@@ -211,7 +211,7 @@ def cold_sweep_row(work: Path, count: int) -> str:
 
 # A process's first plan on an empty cache, then, once the builder is done, its later plans.
 COLD_PROCESS = """
-import statistics, sys, time
+import sys, time
 sys.path.insert(0, sys.argv[1])
 import geoplan
 from sweeps import wait_for_builder, median_time

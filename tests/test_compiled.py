@@ -417,17 +417,24 @@ def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled
         assert np.array_equal(solution.path.control, solutions[0].path.control)
 
 
+@pytest.fixture
+def interpreted_calls(monkeypatch):
+    """(kind, function name) of every point or batch call that goes through CasADi's interpreter."""
+    calls = []
+    for kind in ("point", "batch"):
+        real = getattr(jit, f"_casadi_{kind}")
+        monkeypatch.setattr(jit, f"_casadi_{kind}", lambda f, inputs, real=real, kind=kind: (
+            calls.append((kind, f.name())), real(f, inputs))[1])
+    return calls
+
+
 @needs_compiler
-def test_point_and_batch_calls_of_a_queued_function_go_native_once_it_is_built(queue_only, monkeypatch):
+def test_point_and_batch_calls_of_a_queued_function_go_native_once_it_is_built(queue_only, monkeypatch,
+                                                                             interpreted_calls):
     """Calls made while a function's library is queued are interpreted; once the library is
     built they call it (no interpreted call more), with the numbers of numpy's evaluation, to
     the bit. They look for it at most every LOOK_EVERY seconds: with an hour, a call keeps
     interpreting after the build."""
-    interpreted_calls = []
-    for name in ("_casadi_point", "_casadi_batch"):
-        real = getattr(jit, name)
-        monkeypatch.setattr(jit, name, lambda f, inputs, real=real, name=name: (
-            interpreted_calls.append(name), real(f, inputs))[1])
     monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
     (function,), (slow,) = jit.compiled(_function("probe_upgrading")), jit.compiled(_function("probe_slowly"))
     calls = [jit.point_function(function), jit.batch_function(function)]
@@ -446,10 +453,10 @@ def test_point_and_batch_calls_of_a_queued_function_go_native_once_it_is_built(q
             assert np.array_equal(got, want)
 
     check()
-    assert interpreted_calls == ["_casadi_point", "_casadi_batch", "_casadi_point"]
+    assert [kind for kind, _ in interpreted_calls] == ["point", "batch", "point"]
     jit._build_queue(queue_only)
     check()
-    assert interpreted_calls == ["_casadi_point", "_casadi_batch", "_casadi_point", "_casadi_point"]
+    assert [kind for kind, _ in interpreted_calls] == ["point", "batch", "point", "point"]
     assert id(calls[0].function) in jit._LIBRARY_OF and id(calls[1].function) in jit._LIBRARY_OF
 
 
@@ -487,7 +494,8 @@ def test_a_hand_written_source_is_loaded_once_built(queue_only, monkeypatch):
 
 
 @needs_compiler
-def test_a_process_that_began_on_an_empty_cache_goes_native_once_it_is_built(queue_only, monkeypatch):
+def test_a_process_that_began_on_an_empty_cache_goes_native_once_it_is_built(queue_only, monkeypatch,
+                                                                           interpreted_calls):
     """The calls a process keeps for its life (a robot's kinematics, the line IK's Newton step
     and its continuation loop in C, TOPP-RA's passes) start interpreted on an empty cache and
     call the libraries once the builder has built them: no more interpreted calls, and the same
@@ -500,9 +508,6 @@ def test_a_process_that_began_on_an_empty_cache_goes_native_once_it_is_built(que
     from oracle import PAPER_GOAL, PAPER_START
 
     monkeypatch.setattr(jit, "LOOK_EVERY", 0.0)
-    interpreted_calls = []
-    real = jit._casadi_batch
-    monkeypatch.setattr(jit, "_casadi_batch", lambda f, inputs: (interpreted_calls.append(f.name()), real(f, inputs))[1])
     robot = dataclasses.replace(YOUBOT, name="probe_empty_cache")  # functions of its own
     kin = kinematics(robot)
     s = np.linspace(0.0, 1.0, 51)
@@ -510,7 +515,7 @@ def test_a_process_that_began_on_an_empty_cache_goes_native_once_it_is_built(que
     assert guesses._newton_step(robot, (0, 1, 2))[2] is None  # the continuation loop: in Python
     assert reachability._library() is None  # the passes: in numpy
     before = guesses.line_ik(kin, PAPER_START, target, (0, 1, 2), s, PAPER_GOAL)
-    assert "position" in interpreted_calls and "ik_newton_step" in interpreted_calls
+    assert {"position", "ik_newton_step"} <= {name for _, name in interpreted_calls}
     jit._build_queue(queue_only)
     interpreted_calls.clear()
     assert guesses._newton_step(robot, (0, 1, 2))[2] is not None and reachability._library() is not None
