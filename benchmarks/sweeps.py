@@ -141,9 +141,9 @@ def obstacle_rows(row, work: Path) -> None:
         f"{solution.iterations} IPOPT iterations, from a start through the sphere (traced at 73: the first "
         "16 with the Hessian shifted by 1e6 to 3e8 for its inertia, 17 more undoing that shift a third at a "
         "time, and half the time in the adaptive barrier's search; options that cut this start's iterations "
-        "left the 60 random obstacle problems' 9000-odd unchanged: IPOPT's first multipliers at 0 and slacks "
-        "pushed 0.1 in took 36 here, and 2 of the 60 then passed through their sphere between two checks; "
-        "sphere rows smooth at the sphere's centre took 43 here, and 10527 on the 60 against 9327)")
+        "did not cut the 60 random obstacle problems' 9000-odd: IPOPT's first multipliers at 0 and slacks "
+        "pushed 0.1 in took 36 here and 9406 on the 60, 2 of which then passed through their sphere between "
+        "two checks; nor did sphere rows smooth at the sphere's centre: 43 here, 10527 on the 60 against 9327)")
     multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
                                       file=str(OBSTACLE))
     starts = geoplan.plan_path(multi).starts
