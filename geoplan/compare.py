@@ -62,6 +62,11 @@ def joint_linear(problem, plan) -> JointLinearMethod:
     return JointLinearMethod(end_effector_length(kinematics(problem.robot), path), path=path)
 
 
+# [rad] a compared path this close to collocation's at every dense sample is the same path: retimed
+# on its own, its duration differs from collocation's by rounding (the paper example's shooting:
+# 2e-11 rad apart, durations 9e-9 relative apart), so it takes collocation's duration.
+SAME_PATH = 1e-9
+
 # The methods a problem's ``compare`` may name, and those it compares when it names none.
 METHODS = {"shooting": shooting, "shooting_from_collocation": shooting_from_collocation,
            "joint_linear": joint_linear}
@@ -94,6 +99,20 @@ def compare_methods(problem, plan) -> Comparison:
     for name in problem.compare:
         rows[name] = METHODS[name](problem, plan)
     return Comparison(rows)
+
+
+def comparison_durations(problem, comparison: Comparison, trajectory, stops=()) -> dict:
+    """The duration [s] of every compared path (name -> duration_s), retimed under the problem's
+    ``timing`` section as collocation's path was into ``trajectory``. Without ``stops`` (rest
+    points of collocation's path), a path within SAME_PATH of collocation's takes its duration."""
+    from .timing import retime_for
+
+    def same_path(name) -> bool:
+        deviation = getattr(comparison.methods[name], "max_deviation_rad", None)
+        return not len(stops) and deviation is not None and deviation <= SAME_PATH
+
+    return {name: trajectory.duration_s if same_path(name) else retime_for(problem, path).duration_s
+            for name, path in comparison.paths.items()}
 
 
 def geodesic_residual(problem, plan) -> float:

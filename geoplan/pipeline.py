@@ -11,7 +11,7 @@ the comparisons' compiled functions, so that a first run's compiler has them fir
 
 from __future__ import annotations
 
-from .compare import compare_methods, prepare
+from .compare import compare_methods, comparison_durations, prepare
 from .planner import plan_path
 from .problem import Problem
 from .result import Result
@@ -30,11 +30,11 @@ def plan(problem: Problem) -> Result:
                                      "on the dense check")
     timing = None
     if problem.timing is not None:
-        from .timing import retime_for, time_path
+        from .timing import time_path
 
         timing = time_path(problem, planned.path, planned.stops)
         trajectory = timing.trajectory
-        durations = {name: retime_for(problem, path).duration_s for name, path in comparison.paths.items()}
+        durations = comparison_durations(problem, comparison, trajectory, planned.stops)
         comparison = comparison.with_durations({**durations, "collocation": trajectory.duration_s})
         if status == "solved" and not trajectory.solved:
             status, message = "failed", f"retiming failed: {trajectory.message}"

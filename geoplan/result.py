@@ -143,7 +143,7 @@ class ShootingMethod(Method):
     max_deviation_rad: float | None = None        # from collocation's path, when solved [rad]
     path_length_m: float | None = None            # [m] when solved
     max_limit_violation_rad: float | None = None  # [rad] shooting ignores the limits
-    duration_s: float | None = None
+    duration_s: float | None = None   # [s] retimed (collocation's, where the same path: compare.SAME_PATH)
     seed: str | None = None                       # "joint_linear_slope" or "collocation"
     seed_velocity: np.ndarray | None = None       # (k,) Newton's first q_a'(0) [rad per unit s]
     path: object = field(default=None, compare=False)

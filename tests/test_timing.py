@@ -14,7 +14,7 @@ from geoplan.cli import main
 from geoplan.dynamics import dynamics
 from geoplan.path import joint_linear
 from geoplan.robot import YOUBOT
-from geoplan.timing import Limits, retime
+from geoplan.timing import Limits, retime, retime_for
 
 VEL = np.full(5, np.pi / 2)
 ACC = np.full(5, 2.0)
@@ -307,6 +307,23 @@ def test_durations_of_every_method(paper_result):
         assert methods[name]["duration_s"] > 0
     assert methods["joint_linear"]["path_length_m"] > methods["collocation"]["path_length_m"]
     assert methods["joint_linear"]["duration_s"] < methods["collocation"]["duration_s"]
+
+
+def test_a_compared_path_that_is_collocations_takes_its_duration(paper_result):
+    """The paper example's shooting geodesic is collocation's path (2e-11 rad apart): it takes
+    collocation's duration, which its own retiming gives to 1e-7; a path apart, or a plan at rest
+    at stops, is retimed on its own."""
+    from geoplan.compare import SAME_PATH, comparison_durations
+
+    problem, comparison, trajectory = paper_result.problem, paper_result.comparison, paper_result.timing.trajectory
+    shooting = comparison.methods["shooting"]
+    assert shooting.max_deviation_rad <= SAME_PATH
+    assert shooting.duration_s == trajectory.duration_s
+    own = retime_for(problem, shooting.path).duration_s
+    assert own == pytest.approx(trajectory.duration_s, rel=1e-7) and own != trajectory.duration_s
+    at_rest = comparison_durations(problem, comparison, trajectory, stops=(0.5,))
+    assert at_rest["shooting"] == own
+    assert at_rest["joint_linear"] == comparison.methods["joint_linear"].duration_s
 
 
 def test_infeasible_torque_limit_exits_3(tmp_path, capsys):
