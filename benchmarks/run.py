@@ -46,6 +46,36 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+# This machine runs for seconds at a time at one of two speeds: a fixed pure-Python loop
+# (reference_loop) took 1.05 to 1.13 ms in one and 1.7 to 2.0 ms in the other, and plan() of the
+# paper example, timed in turn with it, 20.6 to 21.3 ms and 29 to 38 ms (same process and code).
+FULL_SPEED = 1.25  # the loop within this factor of its fastest: the machine runs at full speed
+
+
+def reference_loop() -> int:
+    """A fixed piece of work whose time tells the machine's speed of the moment."""
+    total = 0
+    for i in range(20000):
+        total += i * i
+    return total
+
+
+def full_speed_median(fn, calls: int) -> tuple[float, float, int]:
+    """(median time of ``fn`` [s] over the calls made at full speed, its median over all
+    ``calls``, how many were at full speed): each call follows a timing of reference_loop, and
+    counts as at full speed where that loop took at most FULL_SPEED times its fastest time."""
+    loops, times = [], []
+    for _ in range(calls):
+        clock = time.perf_counter()
+        reference_loop()
+        loops.append(time.perf_counter() - clock)
+        clock = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - clock)
+    fast = [t for t, loop in zip(times, loops) if loop <= FULL_SPEED * min(loops)]
+    return statistics.median(fast), statistics.median(times), len(fast)
+
+
 def paper(**changes):
     """The paper example with ``changes`` to its top-level keys; a key changed to None is left
     out (``timing=None``: no retiming; in a problem file ``timing:`` alone means the defaults)."""

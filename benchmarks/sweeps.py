@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import geoplan  # noqa: E402
-from run import median_time, write_section  # noqa: E402
+from run import full_speed_median, median_time, write_section  # noqa: E402
 
 PAPER = ROOT / "problems" / "youbot_paper.yaml"
 OBSTACLE = ROOT / "problems" / "youbot_obstacle.yaml"
@@ -89,14 +89,24 @@ def main() -> None:
     row("the same on a local dask cluster, --scheduler local --jobs 2 (one run)", local, "s",
         20 if count == 1000 else 2, "the pool's work, and the scheduler's work for each task")
 
+    def at_full_speed(fn):
+        """(median [ms] at full speed, what the row says of it): run.full_speed_median."""
+        fast, every, count = full_speed_median(fn, calls)
+        return 1e3 * fast, (f"median of the {count} of {calls} calls made at the machine's full speed "
+                            f"(run.FULL_SPEED); of all {calls}: {1e3 * every:.3g} ms")
+
+    calls = 50 if quick else 400
     paper = geoplan.load_problem(PAPER)
     summary = geoplan.plan(paper).summary()
-    row("geoplan.plan() of the paper example (collocation, shooting, torque retiming)",
-        1e3 * median_time(lambda: geoplan.plan(paper), repeats), "ms", 20,
+    for _ in range(20):
+        geoplan.plan(paper)
+    median, said = at_full_speed(lambda: geoplan.plan(paper))
+    row(f"geoplan.plan() of the paper example (collocation, shooting, torque retiming; {said})", median, "ms", 20,
         f"of one plan, the collocation solve {1e3 * summary['solve_time_s']:.1f} ms ({summary['solver']}), "
         f"the shooting comparison's "
         f"{1e3 * summary['methods']['shooting']['solve_time_s']:.1f} ms, the plan's retiming "
-        f"{1e3 * summary['timing']['retime_time_s']:.1f} ms and the two comparisons' retimings (traced: the "
+        f"{1e3 * summary['timing']['retime_time_s']:.1f} ms and the joint-linear path's (the shooting "
+        "geodesic, collocation's path to 2e-11 rad, takes collocation's duration; traced: the "
         "shooting's first flow, from the joint-linear slope, passes a near rank loss of the tool's Jacobian, its "
         "smallest singular value 1e-4 at s = 0.9007: 831 steps, 655 of them in s 0.9 to 1, joint rates up to "
         "2e4 rad per unit s; scipy's DOP853 took 638 "
@@ -106,8 +116,10 @@ def main() -> None:
     doc.pop("timing")
     bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
     solve = geoplan.plan(bare).planned
-    row("geoplan.plan() of the paper example with compare [] and no timing",
-        1e3 * median_time(lambda: geoplan.plan(bare), repeats), "ms", 5,
+    for _ in range(20):
+        geoplan.plan(bare)
+    median, said = at_full_speed(lambda: geoplan.plan(bare))
+    row(f"geoplan.plan() of the paper example with compare [] and no timing ({said})", median, "ms", 5,
         f"the collocation solve ({solve.chosen.solver}) alone takes {1e3 * solve.solve_time_s:.1f} ms of it")
     row("warm-cache geoplan run problems/youbot_paper.yaml, a fresh process (median of 5)",
         statistics.median(wall(["run", str(PAPER), "--out", str(work / "warm")]) for _ in range(5)), "s", 0.5)
