@@ -49,7 +49,8 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
                          warm=warm), 0.0, float("inf")
     margin, path, solves, kept = required_margin(problem, guess, nlp), guess, [], None
     for _ in range(MARGIN_ROUNDS):
-        solves += solve_active(nlp, problem, path, eps, targets, margin, warm)
+        solves += solve_active(nlp, problem, path, eps, targets, margin, warm,
+                               solves[-1].multipliers if solves else None)
         if not solves[-1].success:
             break  # keep the last converged round, if any
         path = solves[-1].path
@@ -63,20 +64,23 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
 
 
 def solve_active(nlp, problem, guess, eps: float, targets, margin: float,
-                 warm: bool = False) -> list:
+                 warm: bool = False, multipliers: dict | None = None) -> list:
     """The solves of ``nlp`` from ``guess`` with an active set of clearance rows, the last one
     its solution: the rows within ACTIVE_DISTANCE of their ``margin`` on the current path are
     imposed, and the solve is repeated from its solution with the rows it brought that near,
     until every row left out clears its margin by ACTIVE_DISTANCE / 2 there. Those rows are
     inactive, so the last solution solves the whole NLP (after ACTIVE_ROUNDS repeats it may not,
-    and the caller's dense clearance check still catches a path that enters an obstacle)."""
+    and the caller's dense clearance check still catches a path that enters an obstacle).
+    Each repeat starts from its solution's multipliers, the first from ``multipliers`` (those
+    of ``guess``, a solution at another margin; None: a cold start)."""
     p, path, solves = problem, guess, []
     varies = _varying_rows(nlp)  # the rows of a fixed end are constants: never imposed
     clear = nlp.clearances(p.start, p.goal, guess, p.obstacles, margin)
     rows = np.intersect1d(np.flatnonzero(clear < ACTIVE_DISTANCE), varies)
     for _ in range(ACTIVE_ROUNDS):
         solves.append(subset_nlp(nlp, tuple(rows.tolist())).solve(
-            p.start, p.goal, path, eps, targets, p.obstacles, margin, warm=warm))
+            p.start, p.goal, path, eps, targets, p.obstacles, margin, warm=warm,
+            multipliers=solves[-1].multipliers if solves else multipliers))
         clear = nlp.clearances(p.start, p.goal, solves[-1].path, p.obstacles, margin)
         left_out = np.setdiff1d(np.intersect1d(np.flatnonzero(clear < ACTIVE_DISTANCE / 2), varies), rows)
         if not solves[-1].success or not len(left_out):

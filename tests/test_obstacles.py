@@ -317,6 +317,31 @@ def test_the_active_set_plan_is_the_whole_nlps(monkeypatch):
     assert active.summary()["obstacles"]["min_clearance_m"] >= 0.0
 
 
+def test_a_re_solve_starts_from_the_last_solutions_multipliers():
+    """youbot_obstacle from the straight line's IK, solved at the margin its guess asks for, then
+    at the larger one its solution asks for (a second margin round): from the first solution's
+    multipliers IPOPT reaches the minimum a cold start from the same path reaches (energy to
+    1e-9, joints to 1e-6 rad) in at most half its iterations (14 against 41 here)."""
+    from geoplan import avoidance
+    from geoplan.collocation import build_nlp
+    from geoplan.planner import initial_guesses, nlp_structure
+
+    p = geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml")
+    nlp = build_nlp(*nlp_structure(p))
+    guess = initial_guesses(p, nlp)["straight_line_ik"]
+    first = avoidance.solve_active(nlp, p, guess, p.regularization, None,
+                                   avoidance.required_margin(p, guess, nlp))[-1]
+    margin = avoidance.MARGIN_GROWTH * avoidance.required_margin(p, first.path, nlp)
+    assert first.success and first.multipliers
+    warm, cold = (avoidance.solve_active(nlp, p, first.path, p.regularization, None, margin,
+                                         multipliers=multipliers)
+                  for multipliers in (first.multipliers, None))
+    assert len(warm) == len(cold) == 1 and warm[0].success and cold[0].success
+    assert abs(warm[0].objective / cold[0].objective - 1) <= 1e-9
+    assert np.abs(warm[0].path.control - cold[0].path.control).max() <= 1e-6
+    assert warm[0].iterations <= cold[0].iterations / 2
+
+
 def test_obstacle_avoidance_through_redundancy_is_polished():
     """youbot_obstacle with all five joints (the paper's future work) on 50 intervals: solved at
     eps 1e-4, then continued to 1e-6 from that solution with IPOPT's monotone barrier, in 91

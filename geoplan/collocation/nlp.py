@@ -18,7 +18,7 @@ from __future__ import annotations
 import io
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from functools import cache, cached_property, lru_cache
 from types import SimpleNamespace
 
@@ -67,6 +67,11 @@ IPOPT_OPTIONS = {
 OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
 REFINED_OPTIONS = {"ipopt.mu_init": 1e-9, "ipopt.bound_push": 1e-10, "ipopt.bound_frac": 1e-10}
+# A re-solve from the solution of nearby rows (an active set grown, a margin raised: see
+# avoidance) starts from that solution's multipliers too (solve's ``multipliers``):
+# youbot_obstacle's multistart re-solves took 171 IPOPT iterations instead of 416, to the same
+# minima (within 1e-7 rad). Closer pushes off the bounds (1e-6, 1e-9, 1e-12) took 175, 220, 333.
+MULTIPLIER_OPTIONS = {"ipopt.warm_start_init_point": "yes"}
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,9 @@ class CollocationSolution:
     solve_time_s: float     # wall time [s], of Newton's attempt too
     objective: float        # discrete energy, regularisation included
     solver: str = "ipopt"   # "newton" where projected Newton steps met IPOPT's test (see .newton)
+    # IPOPT's multipliers of the constraint rows, by row (a clearance row's number, the ends'
+    # rows -1, -2, ...), where there are any: a re-solve's start (see CollocationNLP.solve)
+    multipliers: dict | None = field(default=None, compare=False, repr=False)
 
 
 class CollocationNLP:
@@ -251,7 +259,8 @@ class CollocationNLP:
     def solve(self, start: np.ndarray, goal: np.ndarray, guess: BezierPath,
               regularization: float, targets: np.ndarray | None = None,
               obstacles=None, margin: float = 0.0, exact_guess: bool = False,
-              warm: bool = False, refined: bool = False, loose_goal: int | None = None) -> CollocationSolution:
+              warm: bool = False, refined: bool = False, loose_goal: int | None = None,
+              multipliers: dict | None = None) -> CollocationSolution:
         """Solve from ``guess`` (a path of this mesh's intervals and degree) [rad].
 
         A free end (see ``free_ends``) ignores the active joints of its configuration and puts
@@ -266,9 +275,15 @@ class CollocationNLP:
         whose goal value is free within its limits (the others' are the goal's).
         From a guess of these three kinds, an NLP without constraint rows is first solved by
         projected Newton steps (see .newton); IPOPT solves where they do not converge.
+        ``multipliers``: where ``guess`` is the solution of this NLP with other clearance rows or
+        another margin, its CollocationSolution.multipliers: IPOPT starts from them (rows they
+        lack at 0; see MULTIPLIER_OPTIONS), unless one of the three flags above is set.
         """
+        rows = self._row_keys
+        start_multipliers = multipliers is not None and bool(rows) and not (exact_guess or refined or warm)
         solver = (self._exact_guess_solver if exact_guess else self._refined_solver if refined
-                  else self._warm_solver if warm else self.solver)
+                  else self._warm_solver if warm else self._multiplier_solver if start_multipliers
+                  else self.solver)
         a = list(self.active)
         lbx, ubx = self._bounds(start, goal)
         if loose_goal is not None:
@@ -290,9 +305,13 @@ class CollocationNLP:
         params = self._parameters(start, goal, regularization, targets, obstacles, margin)
         lbg = np.zeros(ends + self.obstacle_constraints)
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
-        out, stats = self._call(solver, x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        warm_start = {"lam_g0": [multipliers.get(row, 0.0) for row in rows]} if start_multipliers else {}
+        out, stats = self._call(solver, x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_start)
         stats = dict(stats, t_wall_total=stats["t_wall_total"] + newton_time)  # Newton's attempt too
-        return self._solution(np.asarray(out["x"]).ravel(), start, goal, guess, stats, float(out["f"]))
+        solution = self._solution(np.asarray(out["x"]).ravel(), start, goal, guess, stats, float(out["f"]))
+        if not rows:
+            return solution
+        return replace(solution, multipliers=dict(zip(rows, np.asarray(out["lam_g"]).ravel().tolist())))
 
     def solve_many(self, start: np.ndarray, goal: np.ndarray, guesses: list, regularization: float,
                    targets: np.ndarray | None = None) -> list[CollocationSolution]:
@@ -454,6 +473,18 @@ class CollocationNLP:
             return self.solver  # the same options
         options = dict(self.options, **{key: IPOPT_OPTIONS[key] for key in OBSTACLE_OPTIONS})
         return ca.nlpsol("geodesic_warm", "ipopt", self.problem_definition, options)
+
+    @cached_property
+    def _row_keys(self) -> list[int]:
+        """The constraint rows in order, as CollocationSolution.multipliers names them."""
+        ends = list(range(-1, -3 * sum(self.free_ends) - 1, -1))
+        return ends + (self.rows.tolist() if self.obstacle_constraints else [])
+
+    @cached_property
+    def _multiplier_solver(self):
+        """For a guess that is a solution with nearby rows, from its multipliers (see solve)."""
+        return ca.nlpsol("geodesic_multipliers", "ipopt", self.problem_definition,
+                         dict(self.options, **MULTIPLIER_OPTIONS))
 
     @cached_property
     def _refined_solver(self):
