@@ -153,7 +153,7 @@ def obstacle_rows(row, work: Path) -> None:
         f"{solution.iterations} IPOPT iterations, from a start through the sphere (traced at 73: the first "
         "16 with the Hessian shifted by 1e6 to 3e8 for its inertia, 17 more undoing that shift a third at a "
         "time, and half the time in the adaptive barrier's search; options that cut this start's iterations "
-        "did not cut the 60 random obstacle problems' 9000-odd: IPOPT's first multipliers at 0 and slacks "
+        "did not cut the 60 random obstacle problems' 9000-odd (at b4c3323): IPOPT's first multipliers at 0 and slacks "
         "pushed 0.1 in took 36 here and 9406 on the 60, 2 of which then passed through their sphere between "
         "two checks; nor did sphere rows smooth at the sphere's centre: 43 here, 10527 on the 60 against 9327)")
     multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
@@ -161,7 +161,9 @@ def obstacle_rows(row, work: Path) -> None:
     starts = geoplan.plan_path(multi).starts
     row("youbot_obstacle with multistart on (plan_path; median of 3)",
         median_time(lambda: geoplan.plan_path(multi), 3), "s", 1,
-        f"{len(starts)} starts, {sum(start.iterations for start in starts)} IPOPT iterations in all")
+        f"{len(starts)} starts, {sum(start.iterations for start in starts)} IPOPT iterations in all (677 "
+        "before 29c583f, whose re-solves start from the last solution's multipliers), about 2.7 ms each, 30 % "
+        "of it MUMPS's factorizations; the six via-point starts each end in a longer minimum than the line's")
 
 
 def first_run_rows(row, work: Path, quick: bool) -> None:
