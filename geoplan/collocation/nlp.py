@@ -467,12 +467,15 @@ class CollocationNLP:
     def solver(self):
         return ca.nlpsol("geodesic", "ipopt", self.problem_definition, self.options)
 
+    def _variant(self, name: str, options: dict):
+        """IPOPT on this NLP with ``options`` over its own."""
+        return ca.nlpsol(f"geodesic_{name}", "ipopt", self.problem_definition, dict(self.options, **options))
+
     @cached_property
     def _warm_solver(self):
         if not self.obstacle_structure[0] and not self.obstacle_structure[1]:
             return self.solver  # the same options
-        options = dict(self.options, **{key: IPOPT_OPTIONS[key] for key in OBSTACLE_OPTIONS})
-        return ca.nlpsol("geodesic_warm", "ipopt", self.problem_definition, options)
+        return self._variant("warm", {key: IPOPT_OPTIONS[key] for key in OBSTACLE_OPTIONS})
 
     @cached_property
     def _row_keys(self) -> list[int]:
@@ -483,21 +486,18 @@ class CollocationNLP:
     @cached_property
     def _multiplier_solver(self):
         """For a guess that is a solution with nearby rows, from its multipliers (see solve)."""
-        return ca.nlpsol("geodesic_multipliers", "ipopt", self.problem_definition,
-                         dict(self.options, **MULTIPLIER_OPTIONS))
+        return self._variant("multipliers", MULTIPLIER_OPTIONS)
 
     @cached_property
     def _refined_solver(self):
         """For a guess that is the solution on a coarser mesh, split: the barrier starts small
         and the guess is kept where it is, at its limits too (IPOPT's default pushes it 1 %
         into the box, which undoes the warm start)."""
-        options = dict(self.options, **REFINED_OPTIONS)
-        return ca.nlpsol("geodesic_refined", "ipopt", self.problem_definition, options)
+        return self._variant("refined", REFINED_OPTIONS)
 
     @cached_property
     def _exact_guess_solver(self):
-        options = dict(self.options, **{"ipopt.mu_init": EXACT_GUESS_MU})
-        return ca.nlpsol("geodesic_exact_guess", "ipopt", self.problem_definition, options)
+        return self._variant("exact_guess", {"ipopt.mu_init": EXACT_GUESS_MU})
 
     def _parameters(self, start, goal, regularization: float, targets, obstacles,
                     margin: float) -> np.ndarray:
