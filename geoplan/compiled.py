@@ -501,13 +501,16 @@ class _NativeCall:
         self._batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_longlong]
         self._batch.restype = ctypes.c_int
         self._local = threading.local()
+        self._extras: dict[str, object] = {}
 
     def extra(self, name: str):
         """The function ``name`` of the hand-written C compiled with this one (``extra_source``),
         returning int, as ctypes calls it."""
-        function = getattr(self.library, name)
-        function.restype = ctypes.c_int
-        return function
+        if name not in self._extras:
+            function = getattr(self.library, name)
+            function.restype = ctypes.c_int
+            self._extras[name] = function
+        return self._extras[name]
 
     def work(self) -> SimpleNamespace:
         """This thread's buffers: ``arg``, ``res`` (pointer arrays), ``iw``, ``w``, and the

@@ -15,6 +15,7 @@ the path speed 1e5 times higher than these passes, and the trajectory then excee
 from __future__ import annotations
 
 import ctypes
+from functools import cache
 
 import numpy as np
 
@@ -103,10 +104,14 @@ int geoplan_toppra(int n, int m, const double* a, const double* b, const double*
 def _library():
     """The passes' library, or None (without a compiler, or while it is built: see compiled_source)."""
     library = compiled_source("geoplan_toppra", SOURCE)
-    if library is not None:
-        library.geoplan_toppra.restype = ctypes.c_int
-        library.geoplan_toppra.argtypes = ([ctypes.c_int] * 2 + [ctypes.c_void_p] * 8
-                                           + [ctypes.c_double] + [ctypes.c_void_p] * 4)
+    return None if library is None else _typed(library)
+
+
+@cache  # by the loaded library: its function's signature, set once
+def _typed(library: ctypes.CDLL) -> ctypes.CDLL:
+    library.geoplan_toppra.restype = ctypes.c_int
+    library.geoplan_toppra.argtypes = ([ctypes.c_int] * 2 + [ctypes.c_void_p] * 8
+                                       + [ctypes.c_double] + [ctypes.c_void_p] * 4)
     return library
 
 
