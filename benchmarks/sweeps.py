@@ -59,7 +59,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
     quick = parser.parse_args().quick
-    count, sweeps, repeats = (100, 1, 5) if quick else (1000, 3, 20)
+    count, sweeps = (100, 1) if quick else (1000, 3)
     rows = []
 
     def row(name, value, unit, target, why=""):
@@ -89,17 +89,19 @@ def main() -> None:
     row("the same on a local dask cluster, --scheduler local --jobs 2 (one run)", local, "s",
         20 if count == 1000 else 2, "the pool's work, and the scheduler's work for each task")
 
+    calls = 50 if quick else 400
+
     def at_full_speed(fn):
-        """(median [ms] at full speed, what the row says of it): run.full_speed_median."""
+        """(median [ms] at full speed, what the row says of it): run.full_speed_median, after
+        20 calls that load and fill what a process keeps."""
+        for _ in range(20):
+            fn()
         fast, every, count = full_speed_median(fn, calls)
         return 1e3 * fast, (f"median of the {count} of {calls} calls made at the machine's full speed "
                             f"(run.FULL_SPEED); of all {calls}: {1e3 * every:.3g} ms")
 
-    calls = 50 if quick else 400
     paper = geoplan.load_problem(PAPER)
     summary = geoplan.plan(paper).summary()
-    for _ in range(20):
-        geoplan.plan(paper)
     median, said = at_full_speed(lambda: geoplan.plan(paper))
     row(f"geoplan.plan() of the paper example (collocation, shooting, torque retiming; {said})", median, "ms", 20,
         f"of one plan, the collocation solve {1e3 * summary['solve_time_s']:.1f} ms ({summary['solver']}), "
@@ -116,8 +118,6 @@ def main() -> None:
     doc.pop("timing")
     bare = geoplan.problem_from_dict(dict(doc, compare=[]), file=str(PAPER))
     solve = geoplan.plan(bare).planned
-    for _ in range(20):
-        geoplan.plan(bare)
     median, said = at_full_speed(lambda: geoplan.plan(bare))
     row(f"geoplan.plan() of the paper example with compare [] and no timing ({said})", median, "ms", 5,
         f"the collocation solve ({solve.chosen.solver}) alone takes {1e3 * solve.solve_time_s:.1f} ms of it")
