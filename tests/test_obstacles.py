@@ -255,17 +255,22 @@ def test_constraint_jacobian_and_hessian_match_central_differences():
     assert np.abs(hessian - (reference + reference.T) / 2).max() <= 1e-8 * max(1.0, np.abs(hessian).max())
 
 
-def test_an_active_set_nlp_is_the_whole_nlp_restricted_to_its_rows():
+@pytest.mark.parametrize("step,share", [(7, 1), (5, 3)])
+def test_an_active_set_nlp_is_the_whole_nlp_restricted_to_its_rows(step, share):
     """An NLP imposing only some clearance rows (an active set) has exactly those rows of the
     whole NLP's constraints and Jacobian, and its Lagrangian Hessian is the whole one's with the
-    other rows' multipliers 0 (to 1e-12: the same arithmetic, summed in another order)."""
+    other rows' multipliers 0 (to 1e-12: the same arithmetic, summed in another order). Every
+    ``step``-th row of the first 1 / ``share`` of them: rows at every check (evaluated through
+    the mesh's maps), or at a third of them (through maps of their own)."""
     import casadi as ca
 
-    from geoplan.collocation import build_nlp, subset_nlp
+    from geoplan.collocation import build_nlp, nlp, subset_nlp
     from geoplan.metrics import ArcLength
 
     whole = build_nlp(YOUBOT, ArcLength(), (0, 1, 2), 6, 5, (False, True), (1, True))
-    rows = tuple(range(3, whole.obstacle_constraints, 7))
+    rows = tuple(range(3, whole.obstacle_constraints // share, step))
+    checks = len(np.unique(np.array(rows) // whole.n_conditions)) / whole.check_points
+    assert (checks > nlp.EVERY_CHECK) == (share == 1)
     part = subset_nlp(whole, rows)
     assert part.obstacle_constraints == len(rows) < whole.obstacle_constraints
     rng = np.random.default_rng(1)

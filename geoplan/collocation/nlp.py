@@ -72,6 +72,11 @@ REFINED_OPTIONS = {"ipopt.mu_init": 1e-9, "ipopt.bound_push": 1e-10, "ipopt.boun
 # youbot_obstacle's multistart re-solves took 171 IPOPT iterations instead of 416, to the same
 # minima (within 1e-7 rad). Closer pushes off the bounds (1e-6, 1e-9, 1e-12) took 175, 220, 333.
 MULTIPLIER_OPTIONS = {"ipopt.warm_start_init_point": "yes"}
+# An active set whose rows lie at more than this share of the checks is evaluated at all of them,
+# through the mesh's maps (built once): youbot_obstacle's lie at 146 of 151 checks, and building
+# their own maps took 30 of the 38 ms its NLP took to build (9 ms now), in every process that
+# solves it (the forked workers of plan_path's jobs, too); its solves take the same iterations.
+EVERY_CHECK = 0.75
 
 
 @dataclass(frozen=True)
@@ -234,12 +239,15 @@ class CollocationNLP:
         m = len(checks)
         if not m:
             return [], [], []
+        if m > EVERY_CHECK * len(s_check):  # evaluated at every check: the mesh's maps, built once
+            checks, m = np.arange(len(s_check)), len(s_check)
         q_check = ca.mtimes(sym.control, _check_basis(intervals, d, tuple(checks.tolist())))
         rest_check = moving_linearly(sym.start, sym.goal, self.inactive, s_check[checks])
         shared = (ca.repmat(ca.vec(sym.obstacles), 1, m), ca.repmat(sym.floor, 1, m), ca.repmat(sym.margin, 1, m))
         values = ca.vec(clear_value.map(m)(q_check, rest_check, *shared))
         if not subset:
             self._clearances = ca.Function("clearances", [sym.x, sym.p], [values])
+        if m == len(s_check):
             spread, jacobian_pattern, value_scatter = clearance_maps(k, d, intervals, n_conditions, entries)
         else:
             spread, jacobian_pattern, value_scatter = clearance_maps_at(
