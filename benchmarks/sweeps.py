@@ -158,9 +158,15 @@ def obstacle_rows(row, work: Path) -> None:
         "two checks; nor did sphere rows smooth at the sphere's centre: 43 here, 10527 on the 60 against 9327)")
     multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
                                       file=str(OBSTACLE))
-    starts = geoplan.plan_path(multi).starts
-    row("youbot_obstacle with multistart on (plan_path; median of 3)",
-        median_time(lambda: geoplan.plan_path(multi), 3), "s", 1,
+    jobs = os.cpu_count()  # as geoplan run FILE solves one problem's starts
+    starts = geoplan.plan_path(multi, jobs=jobs).starts
+    # first: the workers' active-set NLPs are built in them and lost, so the parallel calls must
+    # not find this process's cache filled by solves in one process
+    forked = median_time(lambda: geoplan.plan_path(multi, jobs=jobs), 5)
+    alone = median_time(lambda: geoplan.plan_path(multi), 3)
+    row(f"youbot_obstacle with multistart on (plan_path, the starts after the line's in {jobs} forked "
+        f"processes, as `geoplan run` solves them; median of 5; in one process, median of 3: {alone:.3g} s)",
+        forked, "s", 1,
         f"{len(starts)} starts, {sum(start.iterations for start in starts)} IPOPT iterations in all (677 "
         "before 29c583f, whose re-solves start from the last solution's multipliers), about 2.7 ms each, 30 % "
         "of it MUMPS's factorizations; the six via-point starts each end in a longer minimum than the line's")

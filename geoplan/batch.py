@@ -38,12 +38,13 @@ def signals_deferred():
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
-def solve(problem, folder: Path, report: bool) -> Outcome:
-    """Plan ``problem``, write its results into ``folder`` and (with ``report``) its report."""
+def solve(problem, folder: Path, report: bool, jobs: int = 1) -> Outcome:
+    """Plan ``problem`` (its starts in ``jobs`` processes), write its results into ``folder`` and
+    (with ``report``) its report."""
     from .outputs import write_results
     from .pipeline import plan
 
-    result = plan(problem)
+    result = plan(problem, jobs)
     _raise_if_interrupted()  # a solver may have eaten the KeyboardInterrupt: never write then
     with signals_deferred():
         write_results(result, folder)
@@ -69,11 +70,12 @@ def solve(problem, folder: Path, report: bool) -> Outcome:
 
 def solve_all(tasks: list[tuple], jobs: int):
     """Outcomes of ``tasks`` (problem, folder, report), in order with one job, else as they
-    finish in ``jobs`` worker processes. A KeyboardInterrupt (Ctrl-C, or SIGTERM through the
+    finish in min(``jobs``, len(tasks)) worker processes; a single task's planner solves its starts
+    in ``jobs`` processes instead (see plan_path). A KeyboardInterrupt (Ctrl-C, or SIGTERM through the
     caller's handler) stops the workers before they write and is raised again here."""
     if jobs <= 1 or len(tasks) <= 1:
         for task in tasks:
-            yield solve(*task)
+            yield solve(*task, jobs=jobs)
         return
     import multiprocessing  # here, not at the top: a run of one problem does without the pool's imports
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -82,7 +84,7 @@ def solve_all(tasks: list[tuple], jobs: int):
     context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods()
                                           else None)
     stop = context.Event()
-    pool = ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_setup, initargs=(stop,))
+    pool = ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=context, initializer=_worker_setup, initargs=(stop,))
     try:
         for future in as_completed([pool.submit(_worker_solve, task) for task in tasks]):
             outcome = future.result()

@@ -57,7 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--report", action="store_true",
                      help="also write each problem's report.md with figures, and the index")
     run.add_argument("--jobs", type=_positive_int, default=_cores(), metavar="N",
-                     help=f"worker processes for several problems (default: all {_cores()} cores)")
+                     help=f"worker processes for several problems, or for one problem's starts "
+                          f"(default: all {_cores()} cores)")
     run.add_argument("--resume", action="store_true",
                      help="skip every problem whose results are complete and come from the same "
                           "problem file (and robot file) content and geoplan version")
@@ -196,7 +197,7 @@ def _run(args) -> int:
             print(f"geoplan: error: --scheduler {args.scheduler}: {error}", file=sys.stderr)
             return EXIT_INVALID
     else:
-        outcomes = solve_all(tasks, min(args.jobs, len(tasks)))
+        outcomes = solve_all(tasks, args.jobs)
     with Progress(len(tasks) if len(problems) > 1 else 0) as progress:
         for outcome in outcomes:
             failed += not outcome.solved

@@ -17,11 +17,12 @@ from .problem import Problem
 from .result import Result
 
 
-def plan(problem: Problem) -> Result:
+def plan(problem: Problem, jobs: int = 1) -> Result:
     """Plan, compare and (with a ``timing`` section) retime ``problem``, as its file asks: a Result
-    with status "solved" or "failed", never an exception for numerical failure."""
+    with status "solved" or "failed", never an exception for numerical failure. With ``jobs`` > 1
+    the planner's starts are solved in that many forked processes (see plan_path)."""
     prepare(problem)
-    planned = plan_path(problem)
+    planned = plan_path(problem, jobs)
     comparison = compare_methods(problem, planned)
     status, message = planned.status, planned.message
     clearance = planned.clearance

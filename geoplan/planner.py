@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
@@ -11,8 +11,9 @@ import numpy as np
 from .avoidance import dense_clearance, solve_clear
 from .collocation import build_nlp
 from .guesses import at_constant_speed, point_ik, straight_line_ik, via_point_guesses
+from .forked import forked_map
 from .kinematics import kinematics
-from .measures import limit_violation, path_measures
+from .measures import PathMeasures, limit_violation, path_measures
 from .passages import axis_crossing, limit_passage, plan_through
 from .path import BezierPath, joint_linear
 from .problem import Problem
@@ -43,13 +44,14 @@ DIRECT_BELOW = 20  # meshes of fewer intervals are solved directly: a coarse sta
 SAME_COARSE = 1e-4
 
 
-def plan_path(problem: Problem) -> PathPlan:
+def plan_path(problem: Problem, jobs: int = 1) -> PathPlan:
     """The geodesic of ``problem`` by collocation: a PathPlan with status "solved" or "failed"
     (never an exception for numerical failure). Compares nothing and retimes nothing.
 
     Where the arc-length problem's straight line crosses the axis of its first moving joint, the
     passage turning in place there (geoplan.passages) is planned first; the other starts are
-    tried only if it does not reach the line's length."""
+    tried only if it does not reach the line's length. With ``jobs`` > 1 the starts after the
+    line's are solved in that many forked processes, to the same result."""
     nlp = build_nlp(*nlp_structure(problem))
     crossing = axis_crossing(problem, nlp)
     through = None
@@ -57,7 +59,7 @@ def plan_path(problem: Problem) -> PathPlan:
         through = plan_through(problem, crossing, lambda half, line: _plan_on(half, nlp, {"straight_line_ik": line}))
         if through is not None and through.path_length_m <= through.straight_line_m * (1 + _bound_slack(problem)):
             return through
-    regular = _plan_on(problem, nlp)
+    regular = _plan_on(problem, nlp, jobs=jobs)
     if through is None and problem.passages and regular.solved:
         # A half ends on the axis by construction: the rank loss there is no unresolved limit.
         through = limit_passage(problem, regular, lambda half_nlp, path, start, goal, loose: refine(
@@ -72,8 +74,9 @@ def plan_path(problem: Problem) -> PathPlan:
     return replace(regular, starts=starts)
 
 
-def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None) -> PathPlan:
-    """:func:`plan_path` on ``nlp`` from ``guesses`` (paths by name; None: initial_guesses)."""
+def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 1) -> PathPlan:
+    """:func:`plan_path` on ``nlp`` from ``guesses`` (paths by name; None: initial_guesses), its
+    starts' solves in ``jobs`` processes (see _run_starts)."""
     robot, kin = problem.robot, kinematics(problem.robot)
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
     guesses = initial_guesses(p, nlp) if guesses is None else guesses
@@ -81,18 +84,19 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None) -> PathPlan:
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    starts, paths, margins, measures, rounds = _run_starts(p, nlp, guesses, targets, bound)
+    runs = _run_starts(p, nlp, guesses, targets, bound, jobs)
+    starts = [run.start for run in runs]
 
     # The shortest in the metric, measured on a dense quadrature: the NLP's own objective sees
     # the path only at the Gauss points and can underrate one that swings between them.
     converged = [i for i, start in enumerate(starts) if start.success]
     pool = converged or range(len(starts))
-    lengths = {i: measures[i].metric_length if np.isfinite(measures[i].metric_length) else np.inf
+    lengths = {i: runs[i].measures.metric_length if np.isfinite(runs[i].measures.metric_length) else np.inf
                for i in pool}
     shortest = min(lengths.values())
     # Starts that found the same minimum differ in its length by rounding: keep the first of them.
     best = next(i for i in pool if lengths[i] <= shortest * (1 + TIE_SLACK))
-    path, chosen, measured, margin = paths[best], starts[best], measures[best], margins[best]
+    path, chosen, measured, margin = runs[best].path, starts[best], runs[best].measures, runs[best].margin
     final_eps = p.regularization
     if converged and p.regularization > POLISHED_REGULARIZATION:
         path, final_eps, polished = _polish(nlp, p, path, targets)
@@ -101,7 +105,7 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None) -> PathPlan:
     mesh = Mesh(p.intervals, 0, None)  # not estimated: a failed solve, or obstacles
     certified = None if bound is None else bound_gap(measured.energy, bound)
     if converged and p.obstacles is None and p.refine and certified is not None and certified <= p.tolerance:
-        mesh = Mesh(path.intervals, rounds[best], certified, True, "lower_bound")  # nothing to refine
+        mesh = Mesh(path.intervals, runs[best].rounds, certified, True, "lower_bound")  # nothing to refine
     elif converged and p.obstacles is None:
         # Off the straight line, a path next to a rank loss of the metric approximates a limit
         # that no mesh resolves (refinement.NEAR_SINGULAR); the line itself is smooth there.
@@ -110,7 +114,7 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None) -> PathPlan:
                             solve=p.refine, smooth=on_line)
         if mesh.refinements:
             measured = path_measures(kin, p.metric, p.active, path)
-        mesh = replace(mesh, refinements=mesh.refinements + rounds[best])
+        mesh = replace(mesh, refinements=mesh.refinements + runs[best].rounds)
     start = path(0.0)[0] if p.free_ends[0] else p.start  # a Cartesian end: as the planner chose it
     goal = path(1.0)[0] if p.free_ends[1] else p.goal
     if converged:
@@ -156,9 +160,8 @@ def _seeded_ends(problem: Problem, kin) -> tuple[Problem, np.ndarray]:
     return p, targets
 
 
-def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound) -> tuple[list, ...]:
-    """Solve from every guess in turn: (starts, paths, clearance margins, path measures, mesh
-    refinements already made).
+def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound, jobs: int = 1) -> list[_Run]:
+    """Solve from every guess in turn: a _Run per start tried, in the guesses' order.
 
     The straight line's IK is solved on the problem's mesh directly: where the metric's bound is
     the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
@@ -167,56 +170,80 @@ def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound) -> tuple[list
     speed first (_refine_start); a start whose coarse solution is one an earlier start reached
     (to SAME_COARSE) takes that start's refined solution instead of solving again.
     Stops once a start reaches the metric's lower ``bound`` on the energy (None: no bound
-    applies): no other start can do better."""
-    kin = kinematics(p.robot)
-    starts, paths, margins, measures, rounds, seen, firsts = [], [], [], [], [], [], {}
-    for name, guess in guesses.items():
-        first, twin = None, None
-        coarse = _coarse_nlp(p) if name != "straight_line_ik" else None  # built once, when needed
-        if coarse is not None:
-            if name not in firsts:  # the cold starts' coarse solves, all at once
-                cold = [other for other in guesses if other != "straight_line_ik"]
-                resampled = [coarse.resample(guesses[other]) for other in cold]
-                firsts = dict(zip(cold, coarse.solve_many(p.start, p.goal, resampled, p.regularization, targets)))
-            first = firsts[name]
-            if first.success:
-                twin = next((i for control, i in seen
-                             if np.abs(control - first.path.control).max() <= SAME_COARSE), None)
-                if twin is None:
-                    seen.append((first.path.control, len(starts)))
-                    guess = _refine_start(p, nlp, first.path)
-        coarse_iterations = first.iterations if first is not None else 0
-        coarse_time = first.solve_time_s if first is not None else 0.0
-        if twin is not None:  # the same minimum as an earlier start: its refined solution
-            other = starts[twin]
-            starts.append(replace(other, guess=name, iterations=0, solve_time_s=coarse_time,
-                                  coarse_iterations=coarse_iterations, same_as=other.guess))
-            paths.append(paths[twin])
-            margins.append(margins[twin])
-            measures.append(measures[twin])
-            rounds.append(rounds[twin])
-            continue
-        # The straight line's IK is the geodesic itself where the metric's bound is the line's.
-        solution, margin, clearance_bound = solve_clear(nlp, p, guess, p.regularization, targets,
-                                                   exact_guess=name == "straight_line_ik" and bound is not None)
-        measures.append(path_measures(kin, p.metric, p.active, solution.path))
-        starts.append(Start(name, solution.success, solution.status, solution.iterations,
-                            coarse_time + solution.solve_time_s, solution.objective,
-                            measures[-1].end_effector_length, coarse_iterations, solver=solution.solver))
-        paths.append(solution.path)
-        margins.append((margin, clearance_bound))
-        rounds.append(0)
-        if (solution.success and bound is not None and p.refine and p.obstacles is None
-                and p.regularization <= POLISHED_REGULARIZATION  # no polish on the problem's mesh follows
-                and bound * (1 + BOUND_SLACK) < measures[-1].energy <= bound * (1 + NEAR_BOUND)):
-            # Near the bound: refined, a path on the line's IK may reach it (see NEAR_BOUND).
-            paths[-1], mesh = refine(nlp, solution.path, p.start, p.goal, p.regularization, targets,
-                                     p.tolerance, p.max_intervals)
-            rounds[-1] = mesh.refinements
-            measures[-1] = path_measures(kin, p.metric, p.active, paths[-1])
-        if solution.success and bound is not None and measures[-1].energy <= bound * (1 + _bound_slack(p)):
+    applies): no other start can do better. The solves on the problem's mesh after the line's
+    are independent: with ``jobs`` > 1 they run in that many forked processes (forked_map), to
+    the same results; the ones after a start that reaches the bound are then left out."""
+    solve = partial(_solve_start, p, nlp, targets, bound)
+    names, runs = list(guesses), []
+    if names and names[0] == "straight_line_ik":  # first on its own: it may end the search
+        runs.append(solve(("straight_line_ik", guesses[names.pop(0)], None)))
+        if runs[-1].reached_bound:
+            return runs
+    coarse = _coarse_nlp(p) if names else None
+    firsts = dict.fromkeys(names)
+    if coarse is not None:  # the cold starts' coarse solves, all at once
+        resampled = [coarse.resample(guesses[name]) for name in names]
+        firsts = dict(zip(names, coarse.solve_many(p.start, p.goal, resampled, p.regularization, targets)))
+    twins, seen, fine = {}, [], []  # twins: name -> the index (in runs) of the start it repeats
+    for k, (name, first) in enumerate(firsts.items()):
+        guess = guesses[name]
+        if first is not None and first.success:
+            twin = next((i for control, i in seen if np.abs(control - first.path.control).max() <= SAME_COARSE), None)
+            if twin is not None:
+                twins[name] = twin
+                continue
+            seen.append((first.path.control, len(runs) + k))
+            guess = _refine_start(p, nlp, first.path)
+        fine.append((name, guess, first))
+    solved = forked_map(solve, fine, jobs if len(fine) > 1 else 1)
+    for name, first in firsts.items():
+        if name in twins:  # the same minimum as an earlier start: its refined solution
+            other = runs[twins[name]]
+            runs.append(replace(other, start=replace(
+                other.start, guess=name, iterations=0, solve_time_s=first.solve_time_s,
+                coarse_iterations=first.iterations, same_as=other.start.guess)))
+        else:
+            runs.append(next(solved))
+        if runs[-1].reached_bound:
             break  # the lower bound is reached: no other start can do better
-    return starts, paths, margins, measures, rounds
+    return runs
+
+
+@dataclass(frozen=True)
+class _Run:
+    """One start's outcome: its Start, its solution path, (clearance margin, bound) [m], the
+    path's measures, the mesh refinements already made, and whether it reached the bound."""
+
+    start: Start
+    path: BezierPath
+    margin: tuple[float, float]
+    measures: PathMeasures
+    rounds: int = 0
+    reached_bound: bool = False
+
+
+def _solve_start(p: Problem, nlp, targets, bound, job: tuple) -> _Run:
+    """The solve on the problem's mesh of one start, ``job`` = (its name, its guess, its coarse
+    solution or None); see _run_starts."""
+    name, guess, first = job
+    kin = kinematics(p.robot)
+    # The straight line's IK is the geodesic itself where the metric's bound is the line's.
+    solution, margin, clearance_bound = solve_clear(nlp, p, guess, p.regularization, targets,
+                                                    exact_guess=name == "straight_line_ik" and bound is not None)
+    measured = path_measures(kin, p.metric, p.active, solution.path)
+    coarse_iterations, coarse_time = (0, 0.0) if first is None else (first.iterations, first.solve_time_s)
+    start = Start(name, solution.success, solution.status, solution.iterations,
+                  coarse_time + solution.solve_time_s, solution.objective,
+                  measured.end_effector_length, coarse_iterations, solver=solution.solver)
+    path, rounds = solution.path, 0
+    if (solution.success and bound is not None and p.refine and p.obstacles is None
+            and p.regularization <= POLISHED_REGULARIZATION  # no polish on the problem's mesh follows
+            and bound * (1 + BOUND_SLACK) < measured.energy <= bound * (1 + NEAR_BOUND)):
+        # Near the bound: refined, a path on the line's IK may reach it (see NEAR_BOUND).
+        path, mesh = refine(nlp, path, p.start, p.goal, p.regularization, targets, p.tolerance, p.max_intervals)
+        rounds, measured = mesh.refinements, path_measures(kin, p.metric, p.active, path)
+    reached = solution.success and bound is not None and measured.energy <= bound * (1 + _bound_slack(p))
+    return _Run(start, path, (margin, clearance_bound), measured, rounds, reached)
 
 
 def bound_gap(energy: float, bound: float) -> float:

@@ -104,7 +104,8 @@ class PathPlan:
 
     @property
     def solve_time_s(self) -> float:
-        """IPOPT's wall time over all starts [s]."""
+        """IPOPT's wall time, summed over the starts [s] (those solved side by side, with
+        plan_path's ``jobs``, overlap in time)."""
         return sum(start.solve_time_s for start in self.starts)
 
 

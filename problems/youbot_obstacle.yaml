@@ -11,6 +11,6 @@ obstacles:
   - center: [0.26694, 0.035827, 0.175827]   # [m], 70 % along the straight line
     radius: 0.015                           # [m]
 floor: -0.1                            # [m]
-multistart: false                      # the IK and joint-linear starts: all eight take 1.4 s here
+multistart: false                      # the IK and joint-linear starts: all eight take 1.3 s here, 0.75 s on two cores
 collocation:
   intervals: 25

@@ -97,3 +97,124 @@ def test_a_killed_worker_is_one_line_not_a_hang(folder, tmp_path, monkeypatch, c
     assert not (tmp_path / "b2").exists()
     for summary in tmp_path.glob("*/summary.json"):
         json.loads(summary.read_text())
+
+
+def test_forked_map_is_map_in_other_processes():
+    """forked_map gives map's results in order, computed in ``jobs`` forked processes that
+    inherit what cannot be pickled (a lock here; the NLP's CasADi functions in the planner),
+    and raises a worker's exception here; with one job it is map itself, lazily."""
+    import os
+    import threading
+    import time
+
+    from geoplan.forked import forked_map
+
+    lock = threading.Lock()
+
+    def square_where(x):
+        with lock:
+            time.sleep(0.02)  # long enough that both workers take some
+            return x * x, os.getpid()
+
+    out = list(forked_map(square_where, list(range(8)), 2))
+    assert [value for value, _ in out] == [x * x for x in range(8)]
+    assert len({pid for _, pid in out}) == 2 and os.getpid() not in {pid for _, pid in out}
+
+    def fails_on_3(x):
+        if x == 3:
+            raise ValueError("three")
+        return x
+
+    with pytest.raises(ValueError, match="three"):
+        list(forked_map(fails_on_3, list(range(5)), 2))
+    called = []
+    lazy = forked_map(called.append, [1, 2, 3], 1)
+    next(lazy)
+    assert called == [1]
+
+
+def test_an_interrupt_kills_forked_maps_workers_at_once():
+    """A KeyboardInterrupt here (an alarm 0.3 s in) while forked_map's workers are in 30 s tasks:
+    it is raised at once, not after the tasks, and the workers are gone."""
+    import os
+    import signal
+    import time
+
+    from geoplan.forked import forked_map
+
+    def alarm(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, alarm)
+    started = time.monotonic()
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.3)
+        with pytest.raises(KeyboardInterrupt):
+            list(forked_map(lambda x: time.sleep(30), [1, 2, 3], 2))
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert time.monotonic() - started < 10
+    assert _children(os.getpid(), b"") == []
+
+
+def _children(pid, command=b"geoplan.cli"):
+    """The live processes whose parent is ``pid`` and whose command line holds ``command``
+    (geoplan's CLI: forked from it)."""
+    from pathlib import Path
+
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            command_line = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z" and command in command_line:
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.parametrize("ctrl_c", [True, False])
+def test_an_interrupt_stops_one_problems_start_processes(tmp_path, ctrl_c):
+    """geoplan run FILE --jobs 2 solves a multistart obstacle problem's starts in two forked
+    processes. Ctrl-C (SIGINT to the whole process group) or SIGTERM to geoplan alone while
+    they run: exit 130 with one line on stderr, no results written, no process left behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT
+
+    doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
+    (tmp_path / "multi.yaml").write_text(yaml.safe_dump({**doc, "multistart": True}))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "geoplan.cli", "run", str(tmp_path / "multi.yaml"),
+                             "--out", str(out), "--jobs", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while len(children := _children(proc.pid)) < 2 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert len(children) == 2, "the starts' processes never ran"
+    if ctrl_c:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+    assert not (out / "summary.json").exists()
+    deadline = time.monotonic() + 5
+    while any(map(_alive, children)) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not any(map(_alive, children))
+
+
+def _alive(pid) -> bool:
+    """Whether process ``pid`` runs (exists, and is no zombie)."""
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False

@@ -290,3 +290,58 @@ def test_the_singular_value_check_of_the_line_is_numpys_svd():
             for jac in np.einsum("mir,mr,mjr->mij", u, sigma, v)[:, None]:
                 smallest = np.linalg.svd(jac, compute_uv=False).min()
                 assert _singular_values_at_least(jac, bound) == (smallest >= bound), (k, bound, smallest)
+
+
+def _problem_file(name, **changes):
+    """A shipped problem file, with ``changes`` to its keys."""
+    import yaml
+
+    path = ROOT / "problems" / f"{name}.yaml"
+    return geoplan.problem_from_dict({**yaml.safe_load(path.read_text()), **changes}, file=str(path))
+
+
+def _without_times(starts):
+    from dataclasses import replace
+
+    return [replace(start, solve_time_s=0.0) for start in starts]
+
+
+@pytest.mark.parametrize("name", ["youbot_obstacle", "youbot_several_minima"])
+def test_starts_in_two_processes_give_the_one_process_plan(name, monkeypatch):
+    """With multistart, plan_path(jobs=2) solves the starts after the line's in two forked
+    processes (every one of them: forked_map is asked for all) and returns the one-process plan
+    exactly: every start's record but its time, and the chosen path's control points. Obstacles:
+    seven independent solves; several minima: cold starts, some of them twins of earlier ones."""
+    from geoplan import planner
+
+    p = _problem_file(name, multistart=True)
+    one = geoplan.plan_path(p)
+    asked = []
+    real = planner.forked_map
+    monkeypatch.setattr(planner, "forked_map", lambda f, items, jobs: asked.append((len(items), jobs)) or real(f, items, jobs))
+    two = geoplan.plan_path(p, jobs=2)
+    fine = sum(s.same_as is None for s in one.starts if s.guess != "straight_line_ik")
+    assert asked == [(fine, 2)] and fine >= 2
+    assert _without_times(two.starts) == _without_times(one.starts)
+    assert np.array_equal(two.path.control, one.path.control)
+    assert two.path_length_m == one.path_length_m
+
+
+def test_starts_after_one_at_the_bound_are_left_out_in_parallel_too(monkeypatch):
+    """A start that reaches the metric's bound ends the search: solved in parallel, the starts
+    after it are dropped, as in one process, where they are never solved."""
+    from dataclasses import replace
+
+    from geoplan import planner
+
+    real = planner._solve_start
+
+    def at_bound_from_the_second(*args):
+        run = real(*args)
+        return replace(run, reached_bound=run.start.guess == "via_q1+")
+
+    monkeypatch.setattr(planner, "_solve_start", at_bound_from_the_second)
+    p = _problem_file("youbot_obstacle", multistart=True, collocation={"intervals": 10})
+    one, two = geoplan.plan_path(p), geoplan.plan_path(p, jobs=2)
+    assert [s.guess for s in one.starts] == ["straight_line_ik", "joint_linear", "via_q1+"]
+    assert _without_times(two.starts) == _without_times(one.starts)
