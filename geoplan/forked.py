@@ -18,7 +18,7 @@ def forked_map(function, items: list, jobs: int):
     """function(item) for every item, in order: lazily here, or at once in min(jobs, len(items))
     forked processes. An exception in a worker is raised here; one raised here while the
     workers run (Ctrl-C, which the workers ignore) kills them before it goes on."""
-    if jobs <= 1 or len(items) <= 1 or not parallel_possible():
+    if jobs <= 1 or len(items) <= 1 or not _can_fork():
         return map(function, items)
     pool = ProcessPoolExecutor(min(jobs, len(items)), mp_context=multiprocessing.get_context("fork"),
                                initializer=_inherit, initargs=(function, items))
@@ -39,7 +39,7 @@ def forked_map(function, items: list, jobs: int):
     return iter(results)
 
 
-def parallel_possible() -> bool:
+def _can_fork() -> bool:
     """Whether this process can fork workers: fork exists, and it is not daemonic."""
     return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
 

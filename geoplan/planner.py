@@ -195,7 +195,7 @@ def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound, jobs: int = 1
             seen.append((first.path.control, len(runs) + k))
             guess = _refine_start(p, nlp, first.path)
         fine.append((name, guess, first))
-    solved = forked_map(solve, fine, jobs if len(fine) > 1 else 1)
+    solved = forked_map(solve, fine, jobs)
     for name, first in firsts.items():
         if name in twins:  # the same minimum as an earlier start: its refined solution
             other = runs[twins[name]]
