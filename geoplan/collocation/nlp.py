@@ -68,14 +68,12 @@ OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
 REFINED_OPTIONS = {"ipopt.mu_init": 1e-9, "ipopt.bound_push": 1e-10, "ipopt.bound_frac": 1e-10}
 # A re-solve from the solution of nearby rows (an active set grown, a margin raised: see
-# avoidance) starts from that solution's multipliers too (solve's ``multipliers``):
-# youbot_obstacle's multistart re-solves took 171 IPOPT iterations instead of 416, to the same
-# minima (within 1e-7 rad). Closer pushes off the bounds (1e-6, 1e-9, 1e-12) took 175, 220, 333.
+# avoidance) starts from that solution's multipliers too (solve's ``multipliers``): it reaches
+# the same minimum in well under half the iterations (figures in commit 29c583f).
 MULTIPLIER_OPTIONS = {"ipopt.warm_start_init_point": "yes"}
 # An active set whose rows lie at more than this share of the checks is evaluated at all of them,
-# through the mesh's maps (built once): youbot_obstacle's lie at 146 of 151 checks, and building
-# their own maps took 30 of the 38 ms its NLP took to build (9 ms now), in every process that
-# solves it (the forked workers of plan_path's jobs, too); its solves take the same iterations.
+# through the mesh's maps (built once): maps of its own cost most of its NLP's build, in every
+# process that solves it, and obstacle active sets span most checks (figures in commit 9d5cde6).
 EVERY_CHECK = 0.75
 
 
