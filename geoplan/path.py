@@ -87,6 +87,13 @@ class BezierPath:
                              per_interval[-1, degree]])
         return cls(control.T.copy(), degree, None if breaks is None else read_only(np.asarray(breaks, float)))
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled (a forked worker's result, see geoplan.forked): ``breaks`` read-only again,
+        as every constructor leaves them (pickle makes arrays writable)."""
+        if state.get("breaks") is not None:
+            state = dict(state, breaks=read_only(state["breaks"]))
+        self.__dict__.update(state)
+
     def split(self, intervals: np.ndarray) -> "BezierPath":
         """The same path with each of ``intervals`` (indices) halved, exactly (de Casteljau)."""
         d, mesh, marked = self.degree, self.mesh, set(np.asarray(intervals, dtype=int).tolist())

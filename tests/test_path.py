@@ -55,6 +55,20 @@ def test_kept_grids_and_quadrature_rules_cannot_be_changed_by_a_caller():
     assert np.all(path(np.array([0.25, 0.5])) == 0.0)
 
 
+def test_an_unpickled_path_keeps_its_mesh_read_only():
+    """A refined path sent back pickled (by a forked worker of plan_path's jobs) is the same
+    path, and its breakpoints stay read-only, as the kept grids keyed by them need."""
+    import pickle
+
+    path = BezierPath.from_samples(cubic(np.linspace(0, 1, 4 * 3 + 1))[0], 3).split(np.array([1, 2]))
+    copy = pickle.loads(pickle.dumps(path))
+    assert np.array_equal(copy.control, path.control) and np.array_equal(copy.mesh, path.mesh)
+    with pytest.raises(ValueError):
+        copy.breaks[1] = 0.5
+    uniform = pickle.loads(pickle.dumps(BezierPath(np.zeros((1, 4)), 3)))
+    assert uniform.breaks is None
+
+
 def test_a_path_at_constant_speed_is_the_same_curve_at_uniform_pace():
     from geoplan.guesses import at_constant_speed
     from geoplan.metrics import JointSpace
