@@ -11,6 +11,8 @@ import multiprocessing
 import signal
 from concurrent.futures import ProcessPoolExecutor
 
+from .batch import SIGNALS, signals_deferred
+
 _work: tuple = ()  # (function, items) in a worker: set by _inherit, before its first task
 
 
@@ -23,12 +25,8 @@ def forked_map(function, items: list, jobs: int):
     pool = ProcessPoolExecutor(min(jobs, len(items)), mp_context=multiprocessing.get_context("fork"),
                                initializer=_inherit, initargs=(function, items))
     try:
-        # Ctrl-C is held while the workers are forked: until each ignores it (_inherit)
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
+        with signals_deferred():  # while the workers are forked: until each ignores Ctrl-C (_inherit)
             waiting = pool.map(_call, range(len(items)))
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
         results = list(waiting)
     except BaseException:
         for process in list((pool._processes or {}).values()):  # a solve in progress is not waited for
@@ -50,7 +48,7 @@ def _inherit(function, items) -> None:
     global _work
     _work = (function, items)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
 
 
 def _call(index: int):

@@ -164,15 +164,21 @@ def _children(pid, command=b"geoplan.cli"):
     from pathlib import Path
 
     found = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
+    for folder in Path("/proc").glob("[0-9]*"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-            command_line = (stat.parent / "cmdline").read_bytes()
+            state, parent = _state_and_parent(folder)
+            command_line = (folder / "cmdline").read_bytes()
         except OSError:
             continue
-        if int(fields[1]) == pid and fields[0] != "Z" and command in command_line:
-            found.append(int(stat.parent.name))
+        if parent == pid and state != "Z" and command in command_line:
+            found.append(int(folder.name))
     return found
+
+
+def _state_and_parent(folder) -> tuple[str, int]:
+    """(the state letter, the parent's pid) of the process whose /proc folder is ``folder``."""
+    fields = (folder / "stat").read_text().rsplit(")", 1)[1].split()
+    return fields[0], int(fields[1])
 
 
 @pytest.mark.parametrize("ctrl_c", [True, False])
@@ -214,7 +220,9 @@ def test_an_interrupt_stops_one_problems_start_processes(tmp_path, ctrl_c):
 
 def _alive(pid) -> bool:
     """Whether process ``pid`` runs (exists, and is no zombie)."""
+    from pathlib import Path
+
     try:
-        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+        return _state_and_parent(Path(f"/proc/{pid}"))[0] != "Z"
     except OSError:
         return False
