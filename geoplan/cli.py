@@ -188,13 +188,13 @@ def _run(args) -> int:
     failed = 0
     if args.resume:
         tasks, failed = _resume(tasks, args.report)
-    if args.scheduler:
+    if args.scheduler is not None:
         from .cluster import solve_on_cluster, ClusterError
 
         try:
             outcomes = solve_on_cluster(tasks, args.scheduler, args.jobs)
         except ClusterError as error:
-            print(f"geoplan: error: --scheduler {args.scheduler}: {error}", file=sys.stderr)
+            print(f"geoplan: error: --scheduler {args.scheduler or repr('')}: {error}", file=sys.stderr)
             return EXIT_INVALID
     else:
         outcomes = solve_all(tasks, args.jobs)

@@ -30,6 +30,9 @@ def solve_on_cluster(tasks: list[tuple], address: str, jobs: int):
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise ClusterError("dask.distributed is not installed (pip install 'geoplan[cluster]')") from None
+    if address != "local" and not _looks_like_address(address):
+        raise ClusterError(f"not a scheduler address; give local, or a scheduler's address such as "
+                           f"tcp://127.0.0.1:8786")
     cluster = None
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
@@ -40,6 +43,22 @@ def solve_on_cluster(tasks: list[tuple], address: str, jobs: int):
     except OSError as error:
         raise ClusterError(f"no scheduler answers ({error})") from None
     return _outcomes(client, cluster, tasks, as_completed)
+
+
+def _looks_like_address(address: str) -> bool:
+    """Whether dask.distributed takes ``address`` as SCHEME://host:port (tcp if no scheme is
+    given) of a scheme it knows: its own error for one it does not take is a ValueError from
+    deep inside Client."""
+    from distributed.comm import parse_address, parse_host_port
+    from distributed.comm.registry import backends
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(location)
+    except (ValueError, TypeError):
+        return False
+    return scheme in backends and bool(location)
 
 
 def _outcomes(client, cluster, tasks, as_completed):

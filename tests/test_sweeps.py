@@ -172,3 +172,16 @@ def test_a_loopback_cluster_that_loses_a_worker_completes_the_sweep(tmp_path):
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGKILL)
             process.wait()
+
+
+@pytest.mark.parametrize("address", ["bogus", "http://host:8786", "tcp://host:port", ""])
+def test_a_malformed_scheduler_address_is_invalid_input(tmp_path, capsys, address):
+    """--scheduler with an address dask cannot parse: exit 2, one line naming the option, the
+    value and what is allowed, and nothing written (dask's own answer was a ValueError, exit 1)."""
+    problems = random_problem_files(tmp_path / "problems", 2, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    assert main(["run", str(problems), "--out", str(out), "--scheduler", address]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and said[0].startswith(f"geoplan: error: --scheduler {address or repr('')}: ")
+    assert "local" in said[0] and "tcp://" in said[0]
+    assert not out.exists()
