@@ -31,8 +31,8 @@ def solve_on_cluster(tasks: list[tuple], address: str, jobs: int):
     except ImportError:
         raise ClusterError("dask.distributed is not installed (pip install 'geoplan[cluster]')") from None
     if address != "local" and not _looks_like_address(address):
-        raise ClusterError(f"not a scheduler address; give local, or a scheduler's address such as "
-                           f"tcp://127.0.0.1:8786")
+        raise ClusterError("not a scheduler address; give local, or a scheduler's address such as "
+                           "tcp://127.0.0.1:8786")
     cluster = None
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
