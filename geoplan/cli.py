@@ -170,9 +170,16 @@ def _report(args) -> int:
         print(f"geoplan: error: {results}: no results to report (no <name>/summary.json); "
               "run 'geoplan run' first", file=sys.stderr)
         return EXIT_INVALID
-    pages = report(results)
+    pages, left_out = report(results)
+    _say_left_out(left_out, "the reports")
     print(f"{len(pages)} reports, index {results / 'README.md'}")
     return EXIT_OK
+
+
+def _say_left_out(lines: list[str], where: str) -> None:
+    """A note on stderr for each result left out of ``where``, with why."""
+    for line in lines:
+        print(f"geoplan: note: {line}; left out of {where}", file=sys.stderr)
 
 
 def _run(args) -> int:
@@ -206,7 +213,7 @@ def _run(args) -> int:
         from .table import write_table
 
         out = Path(args.out or "results")
-        write_table(out)
+        _say_left_out(write_table(out)[2], "summary.csv")
         if args.report:
             from .report import write_index
             print(f"reports: {write_index(out)}")
@@ -239,8 +246,9 @@ def _table(args) -> int:
     if not any(results.glob("*/summary.json")):
         print(f"geoplan: error: {results}: no results to tabulate (no <name>/summary.json)", file=sys.stderr)
         return EXIT_INVALID
-    path = write_table(results)
-    print(f"{path}: {sum(1 for _ in results.glob('*/summary.json'))} rows")
+    path, rows, left_out = write_table(results)
+    _say_left_out(left_out, "the table")
+    print(f"{path}: {rows} row{'' if rows == 1 else 's'}")
     return EXIT_OK
 
 

@@ -106,23 +106,54 @@ def write_results(result, folder) -> Path:
     return folder
 
 
+# Keys every summary.json holds (Result.summary), among them all that the table and the index read
+SUMMARY_KEYS = ("name", "robot", "metric", "active", "status", "message", "straight_line_m", "path_length_m",
+                "length_ratio", "sqrt_energy", "max_limit_violation_rad", "solve_time_s", "starts_tried",
+                "starts_converged", "geoplan_version")
+
+
 def current_summary(folder, problem, report: bool = False) -> dict | None:
-    """The summary of ``folder``'s results when they are complete results of ``problem`` from
-    this geoplan, else None: a summary.json (written last) with the problem file's and robot
-    file's hashes and the version of this run, and the files it implies (path.csv;
-    trajectory.csv and .yaml when retimed; with ``report``, report.md)."""
+    """The summary of ``folder``'s results when they are complete results (complete_summary) of
+    ``problem`` from this geoplan, else None: the problem file's and robot file's hashes and the
+    version of this run, and with ``report`` its report.md."""
     from . import __version__
 
+    summary, _ = complete_summary(folder)
+    if summary is None or problem.source_sha256 is None or (
+            summary.get("problem_sha256"), summary.get("robot_sha256"), summary.get("geoplan_version")) != (
+            problem.source_sha256, problem.robot.notes.get("sha256"), __version__):
+        return None
+    return summary if not report or (Path(folder) / "report.md").is_file() else None
+
+
+def complete_summary(folder) -> tuple[dict | None, str]:
+    """(``folder``/summary.json, "") when it reads as a JSON object and the files it implies are
+    there (path.csv; trajectory.csv and .yaml when retimed), else (None, why not)."""
     folder = Path(folder)
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if problem.source_sha256 is None or (summary.get("problem_sha256"), summary.get("robot_sha256"),
-                                         summary.get("geoplan_version")) != (
-            problem.source_sha256, problem.robot.notes.get("sha256"), __version__):
-        return None
-    needed = ["path.csv"] + (["report.md"] if report else [])
-    if summary.get("timing", {}).get("status") == "solved":
+    except (OSError, ValueError) as error:
+        return None, f"unreadable ({type(error).__name__}: {error})"
+    if not isinstance(summary, dict):
+        return None, "not a JSON object"
+    if lacking := [key for key in SUMMARY_KEYS if key not in summary]:
+        return None, f"not a geoplan summary (no {', '.join(lacking)})"
+    needed = ["path.csv"]
+    if isinstance(timing := summary.get("timing"), dict) and timing.get("status") == "solved":
         needed += ["trajectory.csv", "trajectory.yaml"]
-    return summary if all((folder / name).is_file() for name in needed) else None
+    missing = [name for name in needed if not (folder / name).is_file()]
+    return (None, f"incomplete (no {', '.join(missing)})") if missing else (summary, "")
+
+
+def complete_results(results) -> tuple[list[tuple[Path, dict]], list[str]]:
+    """(folder, summary) of every complete result ``results``/<name>/ (sorted by name; see
+    complete_summary), and a line for each other folder there holding a summary.json, saying
+    why it is left out."""
+    found, left_out = [], []
+    for file in sorted(Path(results).glob("*/summary.json")):
+        summary, why = complete_summary(file.parent)
+        if summary is None:
+            left_out.append(f"{file}: {why}")
+        else:
+            found.append((file.parent, summary))
+    return found, left_out

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .outputs import write_atomic
+from .outputs import complete_results, write_atomic
 
 COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "shooting_from_collocation": "#d62728",
           "joint_linear": "#2ca02c", "straight_line": "#000000"}
@@ -424,18 +424,20 @@ def index_rows(summaries: list[dict]) -> list[list[str]]:
     return rows
 
 
-def report(results: Path) -> list[Path]:
-    """Write every problem's report under ``results`` and the index ``results``/README.md."""
+def report(results: Path) -> tuple[list[Path], list[str]]:
+    """Write the report of every complete result under ``results`` (outputs.complete_results)
+    and the index ``results``/README.md. Returns (the reports, a line for each result left out,
+    saying why)."""
     results = Path(results)
-    pages = [problem_report(p.parent) for p in sorted(results.glob("*/summary.json"))]
+    found, left_out = complete_results(results)
+    pages = [problem_report(folder) for folder, _ in found]
     write_index(results)
-    return pages
+    return pages, left_out
 
 
 def write_index(results: Path) -> Path:
-    """Write ``results``/README.md: one row per problem folder holding a summary.json."""
-    folders = sorted(p.parent for p in Path(results).glob("*/summary.json"))
-    summaries = [json.loads((f / "summary.json").read_text()) for f in folders]
+    """Write ``results``/README.md: one row per complete result (outputs.complete_results)."""
+    summaries = [summary for _, summary in complete_results(results)[0]]
     header = ["problem", "robot", "metric", "status", "straight line", "path length", "ratio",
               "duration", "solve time", "3-D view"]
     text = "\n".join([

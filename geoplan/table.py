@@ -1,17 +1,17 @@
 """One table of a results folder: summary.csv, a row per problem, rebuilt from the summaries.
 
 ``geoplan run`` writes it after every run of a folder and ``geoplan table RESULTS_DIR`` rebuilds
-it; its rows come from ``<name>/summary.json`` alone, so it always agrees with them.
+it; its rows come from the complete results' ``<name>/summary.json`` alone, so it always agrees
+with them.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 
-from .outputs import write_atomic
+from .outputs import complete_results, write_atomic
 
 # (column, how to read it from a summary): the issue's columns, in its order
 COLUMNS = (
@@ -33,22 +33,21 @@ COLUMNS = (
 )
 
 
-def write_table(folder) -> Path:
-    """Write ``folder``/summary.csv from every ``folder/<name>/summary.json`` (sorted by name;
-    an empty cell where a value does not apply, such as a duration without timing)."""
+def write_table(folder) -> tuple[Path, int, list[str]]:
+    """Write ``folder``/summary.csv, a row for every complete result ``folder/<name>/`` (sorted
+    by name; outputs.complete_results) from its summary.json, an empty cell where a value does
+    not apply (such as a duration without timing). Returns (its path, its rows, a line for each
+    result left out, saying why)."""
     folder = Path(folder)
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow([name for name, _ in COLUMNS])
-    for file in sorted(folder.glob("*/summary.json")):
-        try:
-            summary = json.loads(file.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue  # not a complete result (summary.json is written last)
+    found, left_out = complete_results(folder)
+    for _, summary in found:
         writer.writerow(["" if (value := read(summary)) is None else _cell(value) for _, read in COLUMNS])
     path = folder / "summary.csv"
     write_atomic(path, out.getvalue())
-    return path
+    return path, len(found), left_out
 
 
 def _cell(value) -> str:

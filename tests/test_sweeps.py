@@ -70,6 +70,37 @@ def test_summary_table_has_a_row_per_problem_from_its_summary(tmp_path, capsys):
     assert (out / "summary.csv").read_text() == written
 
 
+def test_table_and_reports_leave_out_broken_results_and_say_why(tmp_path, capsys):
+    """Of 5 results, one with an unreadable summary.json, one whose summary is not geoplan's and
+    one without its path.csv: `geoplan table` and `geoplan report` exit 0 with the 2 complete
+    ones (rows, reports, index rows) and one note each for the 3 others, naming the file and why."""
+    problems = random_problem_files(tmp_path / "problems", 5, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    assert main(["run", str(problems), "--out", str(out), "--jobs", "1"]) in (0, 3)
+    capsys.readouterr()
+    (out / "random_000" / "summary.json").write_text("{broken")
+    (out / "random_001" / "summary.json").write_text('{"name": "random_001"}')
+    (out / "random_002" / "path.csv").unlink()
+    why = {"random_000": "unreadable (JSONDecodeError", "random_001": "not a geoplan summary (no robot, metric",
+           "random_002": "incomplete (no path.csv)"}
+    for command, where, count in (("table", "the table", f"{out / 'summary.csv'}: 2 rows"),
+                                  ("report", "the reports", "2 reports")):
+        assert main([command, str(out)]) == 0
+        said = capsys.readouterr()
+        assert said.out.startswith(count), said.out
+        notes = said.err.splitlines()
+        assert len(notes) == 3, said.err
+        for note, (name, reason) in zip(notes, why.items()):
+            assert note.startswith(f"geoplan: note: {out / name / 'summary.json'}: {reason}"), note
+            assert note.endswith(f"; left out of {where}")
+    assert [row["name"] for row in table_rows(out)] == ["random_003", "random_004"]
+    index = (out / "README.md").read_text()
+    assert "[random_003]" in index and "[random_004]" in index and "[random_00" not in index.replace(
+        "[random_003]", "").replace("[random_004]", "")
+    assert all((out / f"random_00{i}" / "report.md").is_file() for i in (3, 4))
+    assert not any((out / f"random_00{i}" / "report.md").exists() for i in (0, 1, 2))
+
+
 def test_resume_skips_current_results_and_plans_the_rest(tmp_path, capsys):
     """--resume on a finished folder plans nothing (no file is rewritten) and says it skipped all;
     after deleting 5 result folders, and editing one problem file, it plans exactly those 6."""
