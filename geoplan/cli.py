@@ -1,7 +1,8 @@
 """The ``geoplan`` command: ``run`` problems, ``check`` them without solving, ``report`` and ``table`` results.
 
 Exit codes: 0 every problem solved; 2 invalid input (one line on stderr per invalid file,
-nothing written); 3 a solver failed (its summary.json says how); 130 interrupted.
+nothing written), or results that cannot be written; 3 a solver failed (its summary.json says
+how); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -20,12 +21,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     from .batch import install_interrupt_handlers, interrupted
+    from .errors import OutputError
 
     previous = install_interrupt_handlers()
     try:
         return args.command(args)
     except KeyboardInterrupt:
         return _say_interrupted()
+    except OutputError as error:
+        print(f"geoplan: error: {error}", file=sys.stderr)
+        return EXIT_INVALID
     except Exception as error:  # a bug: say so in one line unless debugging
         if interrupted():
             return _say_interrupted()
@@ -192,6 +197,11 @@ def _run(args) -> int:
     single = len(problems) == 1 and not Path(args.paths[0]).is_dir()
     tasks = [(problem, Path(args.out) if single and args.out
               else Path(args.out or "results") / problem.name, args.report) for problem in problems]
+    unwritable = {why for _, folder, _ in tasks if (why := _unwritable(folder))}
+    for why in sorted(unwritable):
+        print(f"geoplan: error: {why}", file=sys.stderr)
+    if unwritable:
+        return EXIT_INVALID
     failed = 0
     if args.resume:
         tasks, failed = _resume(tasks, args.report)
@@ -220,6 +230,19 @@ def _run(args) -> int:
     if len(problems) > 1:
         print(f"{len(problems) - failed} solved, {failed} failed")
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _unwritable(folder: Path) -> str | None:
+    """Why results cannot be written into ``folder`` (one line), or None: a file where a folder
+    must be, or a folder this process may not write in."""
+    there = folder
+    while not there.exists() and there != there.parent:
+        there = there.parent
+    if not there.is_dir():
+        return f"{folder}: cannot write the results there ({there} is a file, not a folder)"
+    if not os.access(there, os.W_OK | os.X_OK):
+        return f"{folder}: cannot write the results there ({there} is not writable)"
+    return None
 
 
 def _resume(tasks: list[tuple], report: bool) -> tuple[list[tuple], int]:

@@ -1,7 +1,8 @@
 """The one exception hierarchy of geoplan.
 
-Invalid input raises a :class:`ProblemError` (exit code 2 on the command line); numerical failure
-is never an exception but a result with a status (exit code 3).
+Invalid input raises a :class:`ProblemError` (exit code 2 on the command line), and a results
+folder that cannot be written an :class:`OutputError` (exit code 2 too); numerical failure is
+never an exception but a result with a status (exit code 3).
 """
 
 from __future__ import annotations
@@ -38,6 +39,10 @@ class ProblemError(GeoplanError, ValueError):
             parts.append(f"got {_short(self.value)}")
         parts.append(self.what)
         return ": ".join(parts).replace("\n", " ")
+
+
+class OutputError(GeoplanError, OSError):
+    """Results cannot be written: ``str(error)`` is one line, ``FOLDER: cannot write ...: WHY``."""
 
 
 _REPR = reprlib.Repr()

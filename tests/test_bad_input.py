@@ -159,3 +159,45 @@ def test_fast_yaml_reader_reads_what_the_plain_one_reads():
     for file in files:
         text = file.read_text()
         assert yaml.load(text, Loader=_FastUniqueKeyLoader) == yaml.load(text, Loader=_UniqueKeyLoader)
+
+
+@pytest.mark.parametrize("out", ["a_file", "a_file/below"])
+@pytest.mark.parametrize("folder_run", [False, True])
+def test_results_folder_that_is_a_file_is_refused(out, folder_run, tmp_path, capsys):
+    """--out naming a file, or a folder below a file: exit 2 before solving, one line naming the
+    results folder and the file in the way, and nothing written (the file is unchanged)."""
+    (tmp_path / "a_file").write_text("mine")
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    (problems / "youbot_paper.yaml").write_text(PAPER_FILE.read_text())
+    target = problems if folder_run else problems / "youbot_paper.yaml"
+    assert main(["run", str(target), "--out", str(tmp_path / out)]) == 2
+    said = capsys.readouterr()
+    folder = tmp_path / out / "youbot_paper" if folder_run else tmp_path / out
+    assert said.err.splitlines() == [f"geoplan: error: {folder}: cannot write the results there "
+                                     f"({tmp_path / 'a_file'} is a file, not a folder)"]
+    assert said.out == "" and (tmp_path / "a_file").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "problems"]
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_results_that_cannot_be_written_end_the_run_in_one_line(jobs, tmp_path, capsys, monkeypatch):
+    """A write that fails after planning (here: no space left on the device, in a worker process
+    with --jobs 2): exit 2, one line naming the folder and the system's reason, no traceback."""
+    import errno
+
+    from geoplan import outputs
+
+    def full_disk(result, folder):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(outputs, "write_results", full_disk)
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    for name in ("first", "second"):
+        (problems / f"{name}.yaml").write_text(edit("name: youbot_paper", f"name: {name}"))
+    assert main(["run", str(problems), "--out", str(tmp_path / "out"), "--jobs", jobs]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1, said
+    assert said[0] in [f"geoplan: error: {tmp_path / 'out' / name}: cannot write the results there "
+                       "(No space left on device)" for name in ("first", "second")]
