@@ -78,7 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     table.set_defaults(command=_table)
     rep = sub.add_parser("report", help="write reports from the results of earlier runs")
     rep.add_argument("results", nargs="?", default="results", metavar="RESULTS_DIR",
-                     help="folder of <name>/summary.json folders (default results)")
+                     help="folder of <name>/summary.json folders (default results), or one "
+                          "problem's results folder")
     rep.set_defaults(command=_report)
     check = sub.add_parser("check", help="validate problem files without solving")
     check.add_argument("paths", nargs="+", metavar="PROBLEM")
@@ -168,9 +169,18 @@ def _check(args) -> int:
 
 
 def _report(args) -> int:
-    from .report import report
+    from .outputs import complete_summary
+    from .report import problem_report, report
 
     results = Path(args.results)
+    if (results / "summary.json").is_file():  # one problem's results (geoplan run FILE --out DIR)
+        summary, why = complete_summary(results)
+        if summary is None:
+            print(f"geoplan: error: {results / 'summary.json'}: {why}; run 'geoplan run' again",
+                  file=sys.stderr)
+            return EXIT_INVALID
+        print(f"report {problem_report(results)}")
+        return EXIT_OK
     if not any(results.glob("*/summary.json")):
         print(f"geoplan: error: {results}: no results to report (no <name>/summary.json); "
               "run 'geoplan run' first", file=sys.stderr)

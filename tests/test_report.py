@@ -101,6 +101,26 @@ def test_report_command_without_results(tmp_path, capsys):
     assert "no results" in capsys.readouterr().err
 
 
+def test_report_command_on_one_problems_results(tmp_path, capsys):
+    """`geoplan report DIR` of `geoplan run FILE --out DIR`: DIR/report.md with the figures its
+    page links; with DIR's summary.json unreadable, exit 2 and one line naming it."""
+    out = tmp_path / "one"
+    assert main(["run", str(PAPER_FILE), "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    assert capsys.readouterr().out == f"report {out / 'report.md'}\n"
+    page = (out / "report.md").read_text()
+    assert "# youbot_paper" in page
+    images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", page)
+    assert "arm.gif" in images and "joints.png" in images
+    for image in images:
+        png_size(out / image)
+    (out / "summary.json").write_text("{")
+    assert main(["report", str(out)]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and said[0].startswith(f"geoplan: error: {out / 'summary.json'}: unreadable")
+
+
 def test_committed_results_cover_every_problem():
     """results/ holds a folder with a report for every shipped problem file."""
     for problem in sorted((ROOT / "problems").glob("*.yaml")):
