@@ -1,5 +1,7 @@
 """The planner on many problems: the straight line whenever it is reachable, limits always kept."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -345,3 +347,13 @@ def test_starts_after_one_at_the_bound_are_left_out_in_parallel_too(monkeypatch)
     one, two = geoplan.plan_path(p), geoplan.plan_path(p, jobs=2)
     assert [s.guess for s in one.starts] == ["straight_line_ik", "joint_linear", "via_q1+"]
     assert _without_times(two.starts) == _without_times(one.starts)
+
+
+@pytest.mark.parametrize("jobs", [0, -2, 2.5, "2", True, None])
+def test_jobs_that_are_not_a_count_of_processes_are_refused(jobs):
+    """plan and plan_path take jobs >= 1, a whole number: anything else is a ValueError naming it
+    (0 and -2 ran in one process, 2.5 reached the process pool, "2" raised a TypeError)."""
+    problem = geoplan.problem_from_dict(paper_document())
+    for verb in (geoplan.plan_path, geoplan.plan):
+        with pytest.raises(ValueError, match=rf"^jobs: got {re.escape(repr(jobs))}: must be a whole number of at least 1$"):
+            verb(problem, jobs=jobs)
