@@ -36,7 +36,7 @@ class ProblemError(GeoplanError, ValueError):
         if self.key:
             parts.append(self.key)
         if self.has_value:
-            parts.append(f"got {_short(self.value)}")
+            parts.append(f"got {short(self.value)}")
         parts.append(self.what)
         return ": ".join(parts).replace("\n", " ")
 
@@ -49,7 +49,7 @@ _REPR = reprlib.Repr()
 _REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 3, 8, 8, 60, 60
 
 
-def _short(value: object, limit: int = 60) -> str:
+def short(value: object, limit: int = 60) -> str:
     """``value`` as written in a message: a bounded repr, cut at ``limit`` characters (a value
     built of YAML aliases can be enormous)."""
     text = _REPR.repr(value)

@@ -9,12 +9,15 @@ kept for the next step (a chord step) while each step cuts the miss to CHORD_CON
 
 from __future__ import annotations
 
+import operator
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import short
 from .geodesic import equation_for
+from .metrics import METRICS
 from .integrator import Flow, integrate, steps_of
 
 ENDPOINT_TOLERANCE = 1e-11   # [rad] miss at s = 1 accepted by Newton
@@ -51,13 +54,43 @@ def shoot(robot, metric, active, start, velocity, goal=None, rtol: float = 1e-10
           atol: float = 1e-12) -> Flow:
     """The geodesic of ``metric`` from q(0) = start [rad] with q_a'(0) = velocity [rad per unit s].
 
-    ``active`` are 0-based joint indices; inactive joints move linearly from start to ``goal``
-    (default: stay at start). The returned Flow is a callable path ``flow(s, order)`` on [0, 1]
-    with ``success`` and ``message``.
+    ``metric`` is a metric object or its problem-file name (geoplan.metrics.METRICS); ``active``
+    are 0-based joint indices; inactive joints move linearly from start to ``goal`` (default: stay
+    at start). The returned Flow is a callable path ``flow(s, order)`` on [0, 1] with
+    ``success`` and ``message``. Arguments of the wrong kind or shape raise ValueError.
     """
-    start = np.asarray(start, float)
-    eq = equation_for(robot, metric, tuple(active), start, start if goal is None else goal)
+    metric, active, start, goal = _checked(robot, metric, active, start, goal)
+    velocity = _vector("velocity", velocity, len(active), "[rad per unit s]")
+    eq = equation_for(robot, metric, active, start, start if goal is None else goal)
     return integrate(eq, start, velocity, goal, rtol=rtol, atol=atol)
+
+
+def _checked(robot, metric, active, start, goal) -> tuple:
+    """(metric, active, start, goal) as shoot and solve_shooting use them: the metric looked up
+    by name, active a tuple, the configurations float arrays; a ValueError naming the argument."""
+    if isinstance(metric, str):
+        if metric not in METRICS:
+            raise ValueError(f"metric: got {metric!r}: must be one of {', '.join(METRICS)}, or a metric object")
+        metric = METRICS[metric]
+    try:
+        active = tuple(operator.index(j) for j in active)
+    except TypeError:
+        raise ValueError(f"active: got {active!r}: must be joint indices (0-based)") from None
+    if not active or len(set(active)) != len(active) or not all(0 <= j < robot.dof for j in active):
+        raise ValueError(f"active: got {list(active)}: must be distinct joint indices in 0..{robot.dof - 1}")
+    return (metric, active, _vector("start", start, robot.dof),
+            None if goal is None else _vector("goal", goal, robot.dof))
+
+
+def _vector(name: str, value, size: int, unit: str = "[rad]") -> np.ndarray:
+    """``value`` as ``size`` finite floats, or a ValueError naming it."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name}: got {' '.join(short(value).split())}: must be {size} finite numbers {unit}")
+    return array
 
 
 def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float = 1e-10,
@@ -65,14 +98,18 @@ def solve_shooting(robot, metric, active, start, goal, guess=None, rtol: float =
     """Find the geodesic from start to goal (full configurations [rad]) by Newton shooting.
 
     ``guess`` is the initial q_a'(0); default goal_a - start_a, the slope of the joint-linear path.
+    ``metric`` and ``active`` as in :func:`shoot`.
     A guess whose geodesic fails to integrate (it runs into a singularity) is halved until it
     integrates, then Newton continues from there. Never raises for numerical trouble: a failed
     result says why. ``solve_time_s`` is the solve's: compiling the equation's steps on a
     machine's first use is not counted.
     """
+    metric, active, start, goal = _checked(robot, metric, active, start, goal)
+    if goal is None:
+        raise ValueError("goal: got None: must be a configuration [rad]")
+    guess = None if guess is None else _vector("guess", guess, len(active), "[rad per unit s]")
     a = list(active)
-    start, goal = np.asarray(start, float), np.asarray(goal, float)
-    eq = equation_for(robot, metric, tuple(active), start, goal)
+    eq = equation_for(robot, metric, active, start, goal)
     steps_of(eq).native_steps  # built (and compiled) before the clock starts
     clock = time.perf_counter()
     v0 = seed = np.asarray(goal[a] - start[a] if guess is None else guess, dtype=float)

@@ -302,3 +302,35 @@ def test_the_papers_shooting_does_not_use_collocation(paper_result):
     for row in (ours, check):
         assert row.status == "solved"
         assert np.abs(row.initial_velocity - exact_initial_velocity()).max() <= 1e-8
+
+
+def test_a_metric_given_by_name_is_the_problem_files_metric():
+    """shoot and solve_shooting take a metric by its problem-file name: the same flow, to the
+    last bit, as with the metric object, and the paper example's geodesic from the exact slope
+    (notes/math.md) ends on the goal within Newton's tolerance."""
+    start, velocity = oracle.PAPER_START, exact_initial_velocity()
+    by_name = geoplan.shoot(YOUBOT, "arc_length", (0, 1, 2), start, velocity)
+    by_object = geoplan.shoot(YOUBOT, ArcLength(), (0, 1, 2), start, velocity)
+    assert np.array_equal(by_name.states, by_object.states)
+    solved = geoplan.solve_shooting(YOUBOT, "arc_length", [0, 1, 2], start, oracle.PAPER_GOAL)
+    assert solved.solved and solved.endpoint_error_rad <= 1e-11
+
+
+@pytest.mark.parametrize("arguments, said", [
+    (dict(metric="arc_lenght"), "metric: got 'arc_lenght': must be one of arc_length, joint_space, pose, kinetic_energy"),
+    (dict(active=[0, 1, 7]), "active: got [0, 1, 7]: must be distinct joint indices in 0..4"),
+    (dict(active=[0, 1, 1]), "active: got [0, 1, 1]: must be distinct joint indices in 0..4"),
+    (dict(active=[0, 1.5, 2]), "active: got [0, 1.5, 2]: must be joint indices (0-based)"),
+    (dict(start=[0, 0.5, 1]), "start: got [0, 0.5, 1]: must be 5 finite numbers [rad]"),
+    (dict(start=[0, 0.5, 1, np.nan, 0]), "start: got [0, 0.5, 1, nan, 0]: must be 5 finite numbers [rad]"),
+    (dict(velocity=[0.1, 0.1]), "velocity: got [0.1, 0.1]: must be 3 finite numbers [rad per unit s]"),
+    (dict(velocity=["a", 0.1, 0.1]), "velocity: got ['a', 0.1, 0.1]: must be 3 finite numbers [rad per unit s]"),
+])
+def test_shoot_refuses_arguments_of_the_wrong_kind_in_one_line(arguments, said):
+    """A wrong metric name, joint index or vector: a one-line ValueError naming the argument, its
+    value and what is allowed (it was an AttributeError, an IndexError, or a flow of garbage)."""
+    given = dict(metric="arc_length", active=[0, 1, 2], start=[0, 0.5, 1, 1.5, 0], velocity=[0.1, 0.1, 0.1])
+    given.update(arguments)
+    with pytest.raises(ValueError) as error:
+        geoplan.shoot(YOUBOT, **given)
+    assert str(error.value).startswith(said) and "\n" not in str(error.value)
