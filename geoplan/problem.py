@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .documents import Reader, read_yaml
-from .errors import ProblemError
+from .errors import ProblemError, short
 from .collision import Obstacles
 from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
@@ -31,11 +31,31 @@ PATH_TOLERANCE = 1e-4        # [rad] default timing.path_tolerance
 
 @dataclass(frozen=True)
 class Limits:
-    """Joint limits for retiming: velocity [rad/s], acceleration [rad/s^2], torque [N m] or None."""
+    """Joint limits for retiming, one per joint: velocity [rad/s], acceleration [rad/s^2],
+    torque [N m] or None; each a positive finite number (else a ValueError naming it)."""
 
     velocity: np.ndarray
     acceleration: np.ndarray
     torque: np.ndarray | None = None
+
+    def __post_init__(self):
+        size = None
+        for name, unit in (("velocity", "rad/s"), ("acceleration", "rad/s^2"), ("torque", "N m")):
+            value = getattr(self, name)
+            if value is None and name == "torque":
+                continue
+            try:
+                array = np.array(value, dtype=float)
+            except (TypeError, ValueError):
+                array = np.array([np.nan])
+            count = "one per joint" if size is None else f"{size}, as many as the velocity limits"
+            if (array.ndim != 1 or array.size == 0 or array.size != (size or array.size)
+                    or not np.all(np.isfinite(array) & (array > 0))):
+                raise ValueError(f"Limits: {name}: got {' '.join(short(value).split())}: must be positive "
+                                 f"finite numbers [{unit}], {count}")
+            size = array.size
+            array.flags.writeable = False
+            object.__setattr__(self, name, array)
 
 
 @dataclass(frozen=True)

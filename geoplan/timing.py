@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import time
+from numbers import Real
 
 import numpy as np
 
@@ -67,6 +68,12 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     if limits.torque is not None and torques is None:
         raise ValueError("retime: torque limits need the inverse dynamics, torques(q, qd, qdd) -> tau "
                          "(for instance geoplan.dynamics.dynamics(robot).torques)")
+    for name, value, unit in (("sample_period", sample_period, "s"), ("tolerance", tolerance, "rad")):
+        if not (isinstance(value, Real) and np.isfinite(value) and value > 0):
+            raise ValueError(f"retime: {name}: got {value!r}: must be a positive number [{unit}]")
+    joints = np.shape(path(0.0))[-1]
+    if limits.velocity.size != joints:
+        raise ValueError(f"retime: limits: got the limits of {limits.velocity.size} joints: the path has {joints}")
     if len(stops):
         return _rest_to_rest(path, limits, sample_period, torques, tolerance, stops)
     clock = time.perf_counter()

@@ -77,8 +77,8 @@ def _load(file: str, data: bytes, tip: str | None, base: str | None) -> Robot:
         velocity.append(None if j.limit is None else j.limit.velocity)
         effort.append(None if j.limit is None else j.limit.effort)
     masses, centres, inertias = _bodies(links, frames, _body_of(chain, children), np.array(points))
-    given = lambda values: (np.array(values, float) if all(v is not None and v > 0 for v in values)  # noqa: E731
-                            else None)
+    given = lambda values: (np.array(values, float)  # noqa: E731
+                            if all(v is not None and 0 < v < np.inf for v in values) else None)
     return Robot(
         name=urdf.robot.name,
         axes=np.array(axes), points=np.array(points), home=frames[tip],

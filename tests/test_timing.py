@@ -551,3 +551,37 @@ def test_a_sequence_is_its_parts_one_after_another():
             local = (x[rows] - ends[i]) / w if scaled else x[rows] - ends[i]
             for order, values in enumerate(got):
                 assert np.array_equal(values[rows], part(local, order) / w**order)
+
+
+@pytest.mark.parametrize("arguments, said", [
+    (([1.0, 1.0], [1.0, 1.0, 1.0]), "Limits: acceleration: got [1.0, 1.0, 1.0]: must be positive finite numbers [rad/s^2], 2, as many"),
+    (([1.0, 0.0], [1.0, 1.0]), "Limits: velocity: got [1.0, 0.0]: must be positive finite numbers [rad/s], one per joint"),
+    (([1.0, -1.0], [1.0, 1.0]), "Limits: velocity: got [1.0, -1.0]: must be positive finite"),
+    (([1.0, 1.0], [1.0, np.nan]), "Limits: acceleration: got [1.0, nan]: must be positive finite"),
+    (([1.0, 1.0], [1.0, np.inf]), "Limits: acceleration: got [1.0, inf]: must be positive finite"),
+    (([1.0, 1.0], [1.0, 1.0], [2.0]), "Limits: torque: got [2.0]: must be positive finite numbers [N m], 2, as many"),
+    (([], []), "Limits: velocity: got []: must be positive finite numbers [rad/s], one per joint"),
+])
+def test_limits_that_are_not_positive_numbers_per_joint_are_refused(arguments, said):
+    """Limits checks its own values (a problem file's are checked by its reader): a zero, negative
+    or NaN limit was timed as if it were not there (the paper example: 2.39 s under velocity 0)."""
+    with pytest.raises(ValueError) as error:
+        Limits(*arguments)
+    assert str(error.value).startswith(said)
+
+
+@pytest.mark.parametrize("changes, said", [
+    (dict(limits=Limits(VEL[:3], ACC[:3])), "retime: limits: got the limits of 3 joints: the path has 5"),
+    (dict(sample_period=0.0), "retime: sample_period: got 0.0: must be a positive number [s]"),
+    (dict(sample_period=-0.01), "retime: sample_period: got -0.01: must be a positive number [s]"),
+    (dict(tolerance=float("nan")), "retime: tolerance: got nan: must be a positive number [rad]"),
+])
+def test_retime_refuses_arguments_that_do_not_fit_the_path(changes, said):
+    """retime of the paper's path with limits for another arm, or a period or tolerance that is not
+    positive: a ValueError saying which (it was a broadcasting error, a ZeroDivisionError, or for
+    a negative period a trajectory reported solved)."""
+    arguments = dict(path=joint_linear(oracle.PAPER_START, oracle.PAPER_GOAL), limits=Limits(VEL, ACC))
+    arguments.update(changes)
+    with pytest.raises(ValueError) as error:
+        retime(**arguments)
+    assert str(error.value) == said
