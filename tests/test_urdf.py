@@ -392,3 +392,19 @@ def test_robot_file_naming_a_urdf_overrides_it(tmp_path):
         "joints": {"elbow": {"limits": [-1, 1]}}}))
     with pytest.raises(geoplan.ProblemError, match=r"bad\.yaml: joints\.elbow: unknown key.*elbow_joint"):
         geoplan.load_robot(tmp_path / "bad.yaml")
+
+
+@pytest.mark.parametrize("effort", ["inf", "0"])
+def test_an_effort_that_is_no_limit_leaves_the_torque_limits_to_the_problem(effort, tmp_path):
+    """A URDF effort of inf (or 0, "not given" in many URDFs) on one joint: the robot has no torque
+    limits, so a problem retiming with torques must give them (its reader says so), instead of a
+    Limits of inf that TOPP-RA cannot use."""
+    (tmp_path / "arm.urdf").write_text(urdf(("revolute", "a", "b", LIMIT),
+                                            ("revolute", "b", "c", LIMIT.replace('effort="1"', f'effort="{effort}"'))))
+    robot = geoplan.load_urdf(tmp_path / "arm.urdf")
+    assert robot.torque_limits is None and robot.velocity_limits.tolist() == [1.0, 1.0]
+    problem = {"name": "toy", "robot": "arm.urdf", "metric": "joint_space", "start": [0, 0], "goal": [0.5, 0.5],
+               "active": [1, 2], "timing": {"acceleration": [1, 1], "torque": True}}
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump(problem))
+    with pytest.raises(geoplan.ProblemError, match="timing.torque_limits: missing: robot 'toy' has no such limits"):
+        geoplan.load_problem(tmp_path / "p.yaml")
