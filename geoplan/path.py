@@ -15,6 +15,8 @@ from math import comb, factorial
 
 import numpy as np
 
+from .errors import short
+
 
 def bernstein(degree: int, tau: np.ndarray) -> np.ndarray:
     """Bernstein basis B_{r,d}(tau), shape (len(tau), d + 1)."""
@@ -56,12 +58,15 @@ class BezierPath:
         return uniform_mesh(self.intervals) if self.breaks is None else self.breaks
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
-        """d^order q / ds^order at s (scalar or array in [0, 1]), shape (len(s), n)."""
+        """d^order q / ds^order at s (scalar or array in [0, 1]; an s outside is taken at the
+        nearer end), shape (len(s), n)."""
         return self.derivatives(s, (order,))[0]
 
     def derivatives(self, s, orders=(0, 1, 2)) -> list[np.ndarray]:
         """[path(s, order) for order in orders], gathering the control points once."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
+        if np.isnan(s).any():
+            raise ValueError(f"s: got {' '.join(short(s).split())}: must be numbers (in [0, 1])")
         mesh = None if self.breaks is None else self.breaks.tobytes()
         out, points = [], None
         for order in orders:

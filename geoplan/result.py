@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from numbers import Integral
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -245,7 +246,10 @@ class Result:
     def samples(self, count: int | None = None, path=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, q, xyz) of ``path`` (default the planned one) at ``count`` uniform s (default: the
         problem's ``samples``) [rad], [m]."""
-        s = np.linspace(0.0, 1.0, count or self.problem.samples)
+        count = self.problem.samples if count is None else count
+        if isinstance(count, bool) or not isinstance(count, Integral) or count < 1:
+            raise ValueError(f"count: got {count!r}: must be a whole number of at least 1")
+        s = np.linspace(0.0, 1.0, count)
         q = (path or self.path)(s)
         return s, q, kinematics(self.problem.robot).position_many(q)
 

@@ -85,3 +85,25 @@ def test_a_path_at_constant_speed_is_the_same_curve_at_uniform_pace():
     assert np.abs(uniform - (start + s[:, None] * (goal - start))).max() < 1e-14
     still = BezierPath(np.repeat(start[:, None], 4, axis=1), 3)
     assert at_constant_speed(still, YOUBOT, JointSpace(), (0, 1, 2), 0.0, s) is None
+
+
+def test_an_s_outside_the_path_is_taken_at_its_end_and_nan_is_refused():
+    """path(s) clamps s to [0, 1], as its docstring says (the cubic's ends, not its extrapolation:
+    at s = 1.5 the cubic's first joint is at 8.125, at its end at 2), and an s of NaN is a
+    ValueError (was an IndexError from a cast of NaN, with a RuntimeWarning)."""
+    path = BezierPath.from_samples(cubic(np.linspace(0, 1, 4 * 3 + 1))[0], 3)
+    assert np.array_equal(path([-0.1, 1.5]), cubic(np.array([0.0, 1.0]))[0])
+    with pytest.raises(ValueError, match=r"^s: got array\(\[0.5, nan\]\): must be numbers"):
+        path([0.5, np.nan])
+
+
+@pytest.mark.parametrize("count", [0, -3, 2.5, True])
+def test_result_samples_refuse_a_count_that_is_not_one_or_more(count):
+    """Result.samples(count): a whole number >= 1 (0 gave the problem's default 201 samples)."""
+    import geoplan
+    from conftest import paper_document
+
+    result = geoplan.plan(geoplan.problem_from_dict(dict(paper_document(), compare=[], timing=None)))
+    assert [len(a) for a in result.samples(1)] == [1, 1, 1]
+    with pytest.raises(ValueError, match=rf"^count: got {count!r}: must be a whole number of at least 1$"):
+        result.samples(count)
