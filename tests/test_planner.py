@@ -197,17 +197,21 @@ def coarse_case(**changes):
     from geoplan import collocation, planner
 
     p = geoplan.problem_from_dict(paper_document(**changes))
-    coarse = collocation.build_nlp(p.robot, p.metric, p.active, planner.COARSE_INTERVALS, p.degree, p.free_ends)
-    fine = collocation.build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends)
+    moving = planner.moves_inactive(p)
+    coarse = collocation.build_nlp(p.robot, p.metric, p.active, planner.COARSE_INTERVALS, p.degree, p.free_ends,
+                                   moving=moving)
+    fine = collocation.build_nlp(p.robot, p.metric, p.active, p.intervals, p.degree, p.free_ends, moving=moving)
     guesses = [coarse.resample(g) for n, g in planner.initial_guesses(p, fine).items() if n != "straight_line_ik"]
     return coarse, p, guesses
 
 
-def test_a_joint_solve_of_copies_is_the_solve_of_one():
+@pytest.mark.parametrize("wrist", [np.pi / 2, 1.2], ids=["inactive_at_rest", "inactive_moving"])
+def test_a_joint_solve_of_copies_is_the_solve_of_one(wrist):
     """Four copies of one start solved together take the steps of that start's own solve: each
     ends within 1e-9 rad of it, after as many iterations, and the four share IPOPT's status and
-    split its time."""
-    coarse, p, guesses = coarse_case(start=[0.4, 0.9, -1.2, np.pi / 2, 0], goal=[2.6, 0.3, -2.0, np.pi / 2, 0])
+    split its time; also where an inactive joint moves (the metric sees its rate)."""
+    coarse, p, guesses = coarse_case(start=[0.4, 0.9, -1.2, np.pi / 2, 0], goal=[2.6, 0.3, -2.0, wrist, 0])
+    assert coarse.moving == (wrist != np.pi / 2)
     alone = coarse.solve(p.start, p.goal, guesses[0], p.regularization)
     together = coarse.solve_many(p.start, p.goal, [guesses[0]] * 4, p.regularization)
     assert alone.success and alone.iterations > 5

@@ -164,10 +164,11 @@ class CollocationNLP:
         first use, it was built interpreted while the background compiler built them)."""
         return any(upgraded(f) is not f for f in self._functions)
 
-    def _symbols(self) -> SimpleNamespace:
-        """The NLP's symbols: variables x = vec(control), parameters p and multipliers."""
+    def _symbols(self, copies: int = 1) -> SimpleNamespace:
+        """The NLP's symbols: variables x = vec(control), parameters p and multipliers; the
+        control points of ``copies`` paths side by side (see solve_many)."""
         n, k = self.robot.dof, len(self.active)
-        sym = SimpleNamespace(control=ca.MX.sym("control", k, self.columns), start=ca.MX.sym("start", n),
+        sym = SimpleNamespace(control=ca.MX.sym("control", k, copies * self.columns), start=ca.MX.sym("start", n),
                               goal=ca.MX.sym("goal", n), eps=ca.MX.sym("eps"), targets=ca.MX.sym("targets", 3, 2),
                               obstacles=ca.MX.sym("obstacles", 4, max(self.obstacle_structure[0], 1)),
                               floor=ca.MX.sym("floor"), margin=ca.MX.sym("margin"), lam_f=ca.MX.sym("lam_f"))
@@ -178,24 +179,30 @@ class CollocationNLP:
         sym.pattern = hessian_scatter(k, self.degree, self.intervals)[1]  # the Hessian's upper triangle
         return sym
 
-    def _energy_terms(self, sym) -> tuple:
-        """(energy, its gradient in x, its Hessian's upper triangle) from the compiled interval functions."""
+    def _energy_terms(self, sym, copies: int = 1) -> tuple:
+        """(energy, its gradient in x, its Hessian's upper triangle) from the compiled interval
+        functions, each mapped once over the intervals of all ``copies`` (see solve_many)."""
         k, d, intervals = len(self.active), self.degree, self.intervals
         h, s_points = self._gauss_points
         functions = self._compiled(interval_functions(self.robot, self.metric, self.active, d, self.moving))
         value_of, gradient_of, hessian_of, self._interval_terms = functions
-        blocks = (np.arange(intervals)[:, None] * d + np.arange(d + 1)[None, :]).ravel()
-        args = (sym.control[:, blocks.tolist()], moving_linearly(sym.start, sym.goal, self.inactive, s_points.ravel()),
-                ca.repmat(sym.eps, 1, intervals), ca.DM(h[None, :]))
+        pieces = copies * intervals
+        firsts = (np.arange(copies)[:, None] * self.columns + np.arange(intervals)[None, :] * d).ravel()
+        blocks = (firsts[:, None] + np.arange(d + 1)[None, :]).ravel()
+        inactive = moving_linearly(sym.start, sym.goal, self.inactive, s_points.ravel())
+        args = (sym.control[:, blocks.tolist()], ca.repmat(inactive, 1, copies),
+                ca.repmat(sym.eps, 1, pieces), ca.DM(np.tile(h, copies)[None, :]))
         if self.moving:
             rest = list(self.inactive)
-            args += (ca.repmat(sym.goal[rest] - sym.start[rest], 1, intervals),)
-        energy = ca.sum2(value_of.map(intervals)(*args))
+            args += (ca.repmat(sym.goal[rest] - sym.start[rest], 1, pieces),)
+        energy = ca.sum2(value_of.map(pieces)(*args))
         # Each interval's gradient (k, d + 1) added into the control columns it uses.
-        gather = sparse_map(blocks, np.arange(len(blocks)), np.ones(len(blocks)), (self.columns, len(blocks)))
-        grad = ca.vec(ca.mtimes(gradient_of.map(intervals)(*args), gather.T))
-        scatter = hessian_scatter(k, d, intervals)[0]
-        hess = ca.MX(sym.pattern, ca.mtimes(scatter, ca.vec(hessian_of.map(intervals)(*args))))
+        gather = sparse_map(blocks, np.arange(len(blocks)), np.ones(len(blocks)), (copies * self.columns, len(blocks)))
+        grad = ca.vec(ca.mtimes(gradient_of.map(pieces)(*args), gather.T))
+        scatter, pattern = hessian_scatter(k, d, intervals)
+        if copies > 1:  # block-diagonal: copy after copy, in the nonzeros' column-major order too
+            scatter, pattern = ca.diagcat(*[scatter] * copies), ca.diagcat(*[pattern] * copies)
+        hess = ca.MX(pattern, ca.mtimes(scatter, ca.vec(hessian_of.map(pieces)(*args))))
         return energy, grad, hess
 
     @cached_property
@@ -447,19 +454,17 @@ class CollocationNLP:
         )
 
     def _joint_solver(self, count: int):
-        """IPOPT on ``count`` independent copies of this NLP (see solve_many), built once."""
+        """IPOPT on ``count`` independent copies of this NLP (see solve_many), built once: its
+        interval functions are mapped once over all the copies' intervals (one call each where a
+        call per copy cost 3 times the function time)."""
         if count not in self._joint_solvers:
-            x, p = self.problem_definition["x"], self.problem_definition["p"]
-            n = x.numel()
-            xs = ca.MX.sym("x", n * count)
-            ps, lam_f, lam_g = ca.MX.sym("p", p.numel()), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
-            copies = ca.vertsplit(xs, list(range(0, n * count + 1, n)))
-            values, gradients = zip(*(self.options["grad_f"](c, ps) for c in copies))
-            hessian = ca.diagcat(*(self.options["hess_lag"](c, ps, lam_f, lam_g) for c in copies))
+            sym = self._symbols(count)
+            energy, grad, hessian = self._energy_terms(sym, count)
+            x, p = sym.x, sym.p
             options = dict(self.options,
-                           grad_f=ca.Function("grad_f", [xs, ps], [sum(values), ca.vertcat(*gradients)]),
-                           hess_lag=ca.Function("hess_lag", [xs, ps, lam_f, lam_g], [hessian]))
-            problem = {"x": xs, "p": ps, "f": sum(self._energy(c, ps) for c in copies)}
+                           grad_f=ca.Function("grad_f", [x, p], [energy, grad]),
+                           hess_lag=ca.Function("hess_lag", [x, p, sym.lam_f, sym.lam_g], [sym.lam_f * hessian]))
+            problem = {"x": x, "p": p, "f": energy}
             self._joint_solvers[count] = ca.nlpsol(f"geodesic_{count}", "ipopt", problem, options)
         return self._joint_solvers[count]
 
