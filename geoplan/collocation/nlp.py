@@ -455,8 +455,7 @@ class CollocationNLP:
 
     def _joint_solver(self, count: int):
         """IPOPT on ``count`` independent copies of this NLP (see solve_many), built once: its
-        interval functions are mapped once over all the copies' intervals (one call each where a
-        call per copy cost 3 times the function time)."""
+        interval functions are mapped once over all the copies' intervals."""
         if count not in self._joint_solvers:
             sym = self._symbols(count)
             energy, grad, hessian = self._energy_terms(sym, count)
