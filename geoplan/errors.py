@@ -42,7 +42,8 @@ class ProblemError(GeoplanError, ValueError):
 
 
 class OutputError(GeoplanError, OSError):
-    """Results cannot be written: ``str(error)`` is one line, ``FOLDER: cannot write ...: WHY``."""
+    """Results cannot be written: ``str(error)`` is one line, ``FOLDER: cannot write the results
+    there (WHY)``."""
 
 
 _REPR = reprlib.Repr()

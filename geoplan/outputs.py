@@ -106,10 +106,10 @@ def write_results(result, folder) -> Path:
     return folder
 
 
-# Keys every summary.json holds (Result.summary), among them all that the table and the index read
+# Keys of every summary.json (Result.summary) that the table, the index and a report's first lines read
 SUMMARY_KEYS = ("name", "robot", "metric", "active", "status", "message", "straight_line_m", "path_length_m",
                 "length_ratio", "sqrt_energy", "max_limit_violation_rad", "solve_time_s", "starts_tried",
-                "starts_converged", "geoplan_version")
+                "starts_converged")
 
 
 def current_summary(folder, problem, report: bool = False) -> dict | None:

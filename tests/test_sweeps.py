@@ -81,7 +81,7 @@ def test_table_and_reports_leave_out_broken_results_and_say_why(tmp_path, capsys
     (out / "random_000" / "summary.json").write_text("{broken")
     (out / "random_001" / "summary.json").write_text('{"name": "random_001"}')
     (out / "random_002" / "path.csv").unlink()
-    why = {"random_000": "unreadable (JSONDecodeError", "random_001": "not a geoplan summary (no robot, metric",
+    why = {"random_000": "unreadable (JSONDecodeError", "random_001": "not a geoplan summary (no robot, metric, active",
            "random_002": "incomplete (no path.csv)"}
     for command, where, count in (("table", "the table", f"{out / 'summary.csv'}: 2 rows"),
                                   ("report", "the reports", "2 reports")):
