@@ -50,8 +50,11 @@ def _say_interrupted() -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = argparse.ArgumentParser(
         prog="geoplan", description="Plan shortest robot-arm paths as geodesics.")
+    parser.add_argument("--version", action="version", version=f"geoplan {__version__}")
     sub = parser.add_subparsers(required=True, metavar="COMMAND")
     run = sub.add_parser("run", help="solve problem files and write their results")
     run.add_argument("paths", nargs="+", metavar="PROBLEM",

@@ -91,6 +91,15 @@ def test_console_script_prints_no_traceback(tmp_path):
     assert "Traceback" not in run.stderr and "colour" in run.stderr
 
 
+def test_version_is_the_packages(capsys):
+    """geoplan --version prints the version summary.json records (geoplan.__version__), exit 0."""
+    import geoplan
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out == f"geoplan {geoplan.__version__}\n"
+
+
 def test_api_raises_the_same_message(tmp_path):
     """geoplan.load_problem raises ProblemError with the CLI's message."""
     import geoplan
