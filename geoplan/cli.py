@@ -236,7 +236,8 @@ def _run(args) -> int:
         from .table import write_table
 
         out = Path(args.out or "results")
-        _say_left_out(write_table(out)[2], "summary.csv")
+        _, _, left_out = write_table(out)
+        _say_left_out(left_out, "summary.csv")
         if args.report:
             from .report import write_index
             print(f"reports: {write_index(out)}")
