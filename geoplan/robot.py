@@ -12,6 +12,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .errors import short
+
 
 @dataclass(frozen=True, eq=False)
 class Robot:
@@ -36,6 +38,44 @@ class Robot:
     collision_radius: float = 0.04  # [m] radius of the capsules that cover each link (obstacles)
     joint_names: tuple[str, ...] = ()  # as a controller knows them (URDF); () -> joint1..jointn
     notes: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        """Checks the arrays' shapes and values: a ValueError naming the robot and the field
+        (robot files and URDFs are checked by their readers, in the file's own words)."""
+        n = len(self.lower) if np.ndim(self.lower) == 1 else 0
+        if n < 1:
+            raise ValueError(f"Robot {self.name!r}: lower: got {short(self.lower)}: must be a limit [rad] "
+                             "for each joint, one joint at least")
+        positive = lambda a: np.isfinite(a) & (a > 0)  # noqa: E731
+        fields = (("axes", "n, 3", np.isfinite, "finite"), ("points", "n, 3", np.isfinite, "finite"),
+                  ("home", "4, 4", np.isfinite, "finite"), ("lower", "n", np.isfinite, "finite"),
+                  ("upper", "n", np.isfinite, "finite"), ("velocity_limits", "n", positive, "positive finite"),
+                  ("acceleration_limits", "n", positive, "positive finite"),
+                  ("torque_limits", "n", positive, "positive finite"),
+                  ("masses", "n", lambda a: np.isfinite(a) & (a >= 0), "finite and >= 0"),
+                  ("centers_of_mass", "n, 3", np.isfinite, "finite"), ("inertias", "n, 3, 3", np.isfinite, "finite"))
+        for name, shape, ok, what in fields:
+            value = getattr(self, name)
+            if value is None and name not in ("axes", "points", "home", "lower", "upper"):
+                continue
+            try:
+                array = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                array = np.full(0, np.nan)
+            wanted = tuple(n if size == "n" else int(size) for size in shape.split(", "))
+            where = f"Robot {self.name!r}: {name}"
+            if array.shape != wanted:
+                raise ValueError(f"{where}: got shape {array.shape}: must be ({shape}), n = {n} joints (lower's)")
+            if not np.all(ok(array)):
+                raise ValueError(f"{where}: got {' '.join(short(value).split())}: must be {what}")
+        if not np.all(np.abs(np.linalg.norm(self.axes, axis=1) - 1) <= 1e-9):
+            raise ValueError(f"Robot {self.name!r}: axes: got lengths {np.linalg.norm(self.axes, axis=1).tolist()}: "
+                             "must be unit vectors")
+        if not np.all(np.asarray(self.lower) < np.asarray(self.upper)):
+            raise ValueError(f"Robot {self.name!r}: lower: must be below upper for every joint")
+        if self.joint_names and len(self.joint_names) != n:
+            raise ValueError(f"Robot {self.name!r}: joint_names: got {len(self.joint_names)}: must be none "
+                             f"or one a joint ({n})")
 
     @cached_property
     def fingerprint(self) -> tuple:

@@ -61,6 +61,9 @@ def _load(file: str, data: bytes, tip: str | None, base: str | None) -> Robot:
     for j in moving:
         g = frames[j.parent] @ _origin(j)
         axis = g[:3, :3] @ (np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float))
+        if not np.all(np.isfinite(g)):
+            raise ProblemError(f"joint '{j.name}' has a frame that is not finite (an origin or rpy of "
+                               "nan or inf on the way from the base)", file=file, key="tip")
         if not np.linalg.norm(axis) > 1e-12:
             raise ProblemError(f"joint '{j.name}' has a zero axis", file=file, key="tip")
         axes.append(axis / np.linalg.norm(axis))
@@ -76,20 +79,23 @@ def _load(file: str, data: bytes, tip: str | None, base: str | None) -> Robot:
             upper.append(float(j.limit.upper))
         velocity.append(None if j.limit is None else j.limit.velocity)
         effort.append(None if j.limit is None else j.limit.effort)
-    masses, centres, inertias = _bodies(links, frames, _body_of(chain, children), np.array(points))
+    masses, centres, inertias = _bodies(file, links, frames, _body_of(chain, children), np.array(points))
     given = lambda values: (np.array(values, float)  # noqa: E731
                             if all(v is not None and 0 < v < np.inf for v in values) else None)
-    return Robot(
-        name=urdf.robot.name,
-        axes=np.array(axes), points=np.array(points), home=frames[tip],
-        lower=np.array(lower), upper=np.array(upper),
-        velocity_limits=given(velocity), torque_limits=given(effort),
-        masses=masses, centers_of_mass=centres, inertias=inertias,
-        joint_names=tuple(j.name for j in moving),
-        notes={"source": f"URDF {Path(file).name}, {base} -> {tip}", "file": file,
-               "urdf": {"base": base, "tip": tip},
-               "sha256": hashlib.sha256(data).hexdigest()},
-    )
+    try:
+        return Robot(
+            name=urdf.robot.name,
+            axes=np.array(axes), points=np.array(points), home=frames[tip],
+            lower=np.array(lower), upper=np.array(upper),
+            velocity_limits=given(velocity), torque_limits=given(effort),
+            masses=masses, centers_of_mass=centres, inertias=inertias,
+            joint_names=tuple(j.name for j in moving),
+            notes={"source": f"URDF {Path(file).name}, {base} -> {tip}", "file": file,
+                   "urdf": {"base": base, "tip": tip},
+                   "sha256": hashlib.sha256(data).hexdigest()},
+        )
+    except ValueError as error:  # a value Robot refuses (a negative mass, a NaN)
+        raise ProblemError(str(error), file=file) from None
 
 
 def _parse(file: str, data: bytes):
@@ -198,7 +204,7 @@ def _body_of(chain: list, children: dict) -> dict[str, int]:
     return {link: i for link, i in body.items() if i >= 0}
 
 
-def _bodies(links: dict, frames: dict, body_of: dict, points: np.ndarray):
+def _bodies(file: str, links: dict, frames: dict, body_of: dict, points: np.ndarray):
     """(masses (n,), centres of mass (n, 3), inertias about them (n, 3, 3)) in the base frame at
     theta = 0, each body the lumped links it owns; (None, None, None) when no link has an
     inertial. A massless body has its centre of mass at its joint's point."""
@@ -210,6 +216,9 @@ def _bodies(links: dict, frames: dict, body_of: dict, points: np.ndarray):
             continue
         g = frames[link] @ (np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float))
         inertia = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
+        if not (float(inertial.mass) >= 0 and np.all(np.isfinite(g)) and np.all(np.isfinite(inertia))):
+            raise ProblemError(f"link '{link}': its inertial (mass {inertial.mass}) must have a mass >= 0 "
+                               "and finite origin and inertia", file=file, key="tip")
         parts[i].append((float(inertial.mass), g[:3, 3], g[:3, :3] @ inertia @ g[:3, :3].T))
     if not any(parts):
         return None, None, None

@@ -203,3 +203,29 @@ def test_robot_file_inertias_are_used(tmp_path, monkeypatch):
     (tmp_path / "half.yaml").write_text(yaml.safe_dump(doc))
     half = dynamics(load_robot(tmp_path / "half.yaml"))
     assert np.abs(np.asarray(half.mass_matrix(q)) - np.asarray(builtin.mass_matrix(q))).max() > 1e-4
+
+
+Y = geoplan.YOUBOT
+
+
+@pytest.mark.parametrize("changes, said", [
+    (dict(axes=Y.axes.T), "axes: got shape (3, 5): must be (n, 3), n = 5 joints"),
+    (dict(axes=2 * Y.axes), "axes: got lengths [2.0, 2.0, 2.0, 2.0, 2.0]: must be unit vectors"),
+    (dict(points=Y.points[:3]), "points: got shape (3, 3): must be (n, 3)"),
+    (dict(home=np.eye(3)), "home: got shape (3, 3): must be (4, 4)"),
+    (dict(lower=Y.upper), "lower: must be below upper for every joint"),
+    (dict(velocity_limits=np.zeros(5)), "velocity_limits: got array([0., 0., 0., 0., 0.]): must be positive finite"),
+    (dict(masses=-np.ones(5)), "masses: got array([-1., -1., -1., -1., -1.]): must be finite and >= 0"),
+    (dict(inertias=np.zeros((5, 3))), "inertias: got shape (5, 3): must be (n, 3, 3)"),
+    (dict(joint_names=("a", "b")), "joint_names: got 2: must be none or one a joint (5)"),
+])
+def test_a_robot_built_in_python_checks_its_arrays(changes, said):
+    """Robot(...) from Python (robot files and URDFs have readers of their own) refuses arrays of
+    the wrong shape or values with a ValueError naming the robot and the field: a transposed axes
+    array used to fail deep inside the kinematics' CasADi graph, a zero velocity limit to time as
+    if absent."""
+    import dataclasses
+
+    with pytest.raises(ValueError) as error:
+        dataclasses.replace(Y, **changes)
+    assert str(error.value).startswith(f"Robot 'youbot': {said}"), str(error.value)
