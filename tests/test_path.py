@@ -103,7 +103,9 @@ def test_result_samples_refuse_a_count_that_is_not_one_or_more(count):
     import geoplan
     from conftest import paper_document
 
-    result = geoplan.plan(geoplan.problem_from_dict(dict(paper_document(), compare=[], timing=None)))
+    document = {key: value for key, value in paper_document(compare=[]).items() if key != "timing"}
+    result = geoplan.plan(geoplan.problem_from_dict(document))
+    assert result.timing is None
     assert [len(a) for a in result.samples(1)] == [1, 1, 1]
     with pytest.raises(ValueError, match=rf"^count: got {count!r}: must be a whole number of at least 1$"):
         result.samples(count)
