@@ -212,6 +212,13 @@ class Result:
     def solved(self) -> bool:
         return self.status == "solved"
 
+    def __repr__(self) -> str:
+        """One line of the figures a run is judged by (the records themselves hold the arrays)."""
+        duration = None if self.trajectory is None else self.trajectory.duration_s
+        return (f"Result(name={self.problem.name!r}, status={self.status!r}, path_length_m="
+                f"{self.path_length_m:.9g}, straight_line_m={self.straight_line_m:.9g}, duration_s="
+                f"{duration if duration is None else format(duration, '.6g')}, message={self.message!r})")
+
     # The path plan's figures, as attributes of the result.
     path = property(lambda self: self.planned.path)
     chosen = property(lambda self: self.planned.chosen)

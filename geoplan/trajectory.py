@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,20 +17,22 @@ class Trajectory:
     status: str
     message: str
     duration_s: float = float("nan")
-    times: np.ndarray | None = None      # (m,) at the sample period, last one at the duration [s]
-    positions: np.ndarray | None = None  # (m, n) [rad]
-    velocities: np.ndarray | None = None  # (m, n) [rad/s]
-    accelerations: np.ndarray | None = None  # (m, n) [rad/s^2]
+    # the samples: (m,) at the sample period, last one at the duration [s]; (m, n) [rad], [rad/s],
+    # [rad/s^2] (left out of the repr, as are the evaluation and the spline below)
+    times: np.ndarray | None = field(default=None, repr=False)
+    positions: np.ndarray | None = field(default=None, repr=False)
+    velocities: np.ndarray | None = field(default=None, repr=False)
+    accelerations: np.ndarray | None = field(default=None, repr=False)
     max_velocity_ratio: float = float("nan")
     max_acceleration_ratio: float = float("nan")
     max_torque_ratio: float | None = None
     path_deviation_rad: float = float("nan")  # largest |spline - path| the trajectory follows
     path_tolerance_rad: float = PATH_TOLERANCE  # the deviation allowed
     retime_time_s: float = 0.0
-    evaluate: object = None              # evaluate(t, order) -> (len(t), n), the dense trajectory
+    evaluate: object = field(default=None, repr=False)  # evaluate(t, order) -> (len(t), n), dense
     limits: Limits | None = None
-    spline: object = None                # the C2 spline path(s, order) the trajectory follows
-    knots: np.ndarray | None = None      # its knots in s
+    spline: object = field(default=None, repr=False)    # the C2 spline path(s, order) it follows
+    knots: np.ndarray | None = field(default=None, repr=False)  # its knots in s
 
     @property
     def solved(self) -> bool:
