@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache, cached_property
 
 import casadi as ca
@@ -220,10 +220,10 @@ class Flow:
     active: tuple[int, ...]
     start: np.ndarray           # (n,) [rad]; inactive joints move linearly to goal
     goal: np.ndarray
-    knots: np.ndarray           # (m + 1,) step boundaries in s
-    states: np.ndarray          # (m + 1, 2k) y at the knots
-    stages: np.ndarray          # (m, 2k, 7) Runge-Kutta stages of each step
-    sensitivity: np.ndarray | None  # (2k, k) dy(1)/dv(0), if it was integrated
+    knots: np.ndarray = field(repr=False)       # (m + 1,) step boundaries in s
+    states: np.ndarray = field(repr=False)      # (m + 1, 2k) y at the knots
+    stages: np.ndarray = field(repr=False)      # (m, 2k, 7) Runge-Kutta stages of each step
+    sensitivity: np.ndarray | None = field(repr=False)  # (2k, k) dy(1)/dv(0), if it was integrated
     success: bool
     message: str
 

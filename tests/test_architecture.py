@@ -101,10 +101,13 @@ def test_unknown_method_is_refused(write_problem, capsys):
 
 def test_a_result_prints_as_one_line_of_its_figures(paper_result):
     """repr(result) is one line with the name, status, lengths, duration and message (it was 76 kB
-    of arrays, what a notebook cell shows), and a trajectory's leaves out its samples and spline."""
+    of arrays, what a notebook cell shows); a trajectory's leaves out its samples and spline, and
+    a shooting flow its steps (the comparison's repr was 14 kB)."""
     line = repr(paper_result)
     assert "\n" not in line and len(line) < 300, line
     assert line.startswith("Result(name='youbot_paper', status='solved', path_length_m=0.27965677")
     assert f"duration_s={paper_result.trajectory.duration_s:.6g}" in line
     trajectory = repr(paper_result.trajectory)
     assert len(trajectory) < 1000 and "max_acceleration_ratio=" in trajectory and "times=" not in trajectory
+    comparison = repr(paper_result.comparison)
+    assert len(comparison) < 3000 and "success=True, message='reached s = 1'" in comparison
