@@ -3,8 +3,8 @@
 Each file goes to a temporary name and is renamed; summary.json comes last.
 
 A folder written here only ever holds complete files: an interrupted or killed run leaves the
-previous complete file or none, and files of an earlier run that this run does not write are
-removed. The files are not forced to disk (no fsync): that guards against a power cut, not an
+previous complete file or none, an earlier run's summary.json is removed before the new files
+are written, and files of an earlier run that this run does not write are removed. The files are not forced to disk (no fsync): that guards against a power cut, not an
 interrupt, and costs a sweep of many problems several per cent of its time.
 """
 
@@ -88,21 +88,24 @@ def write_results(result, folder) -> Path:
     that this result has not are removed (see the module docstring)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    summary = json.dumps(result.summary(), indent=2, allow_nan=False) + "\n"
     files = {
         "path.csv": csv_text(*path_table(result)),
         **{f"{name}.csv": csv_text(*path_table(result, path))
            for name, path in result.alternatives.items() if name in SHOOTINGS},
-        "summary.json": json.dumps(result.summary(), indent=2, allow_nan=False) + "\n",
     }
     if result.trajectory is not None and result.trajectory.solved:
         files["trajectory.csv"] = csv_text(*trajectory_table(result.trajectory))
         files["trajectory.yaml"] = joint_trajectory_text(result.trajectory, result.problem.robot.names)
-    files["summary.json"] = files.pop("summary.json")  # last: its presence means the rest is complete
+    # An earlier run's summary goes first: until the new one lands, last, the folder is
+    # incomplete, never new files beside an old summary (a write that fails, a full disk).
+    (folder / "summary.json").unlink(missing_ok=True)
     for name, text in files.items():
         write_atomic(folder / name, text)
     for name in OWNED_FILES:
         if name not in files:
             (folder / name).unlink(missing_ok=True)
+    write_atomic(folder / "summary.json", summary)
     return folder
 
 
@@ -132,6 +135,8 @@ def complete_summary(folder) -> tuple[dict | None, str]:
     folder = Path(folder)
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None, "incomplete (no summary.json)"
     except (OSError, ValueError) as error:
         return None, f"unreadable ({type(error).__name__}: {error})"
     if not isinstance(summary, dict):

@@ -234,3 +234,31 @@ def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
             pytest.fail("no alarm landed inside IPOPT in 20 tries")
     finally:
         signal.signal(signal.SIGALRM, previous)
+
+
+def test_a_rewrite_that_fails_leaves_no_summary_beside_new_files(tmp_path, monkeypatch, paper_result):
+    """Rewriting a results folder removes its earlier summary.json first: a write that fails
+    half-way (here on trajectory.csv, as on a full disk) leaves the folder without one, so resume,
+    the table and the reports take it as incomplete (the old summary used to stay, beside the new
+    path.csv)."""
+    import errno
+
+    from geoplan import outputs
+
+    folder = tmp_path / "out"
+    outputs.write_results(paper_result, folder)
+    assert outputs.complete_summary(folder)[0] is not None
+    (folder / "path.csv").write_text("an earlier run's\n")
+    written = outputs.write_atomic
+
+    def full_disk(path, text):
+        if path.name == "trajectory.csv":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        written(path, text)
+
+    monkeypatch.setattr(outputs, "write_atomic", full_disk)
+    with pytest.raises(OSError):
+        outputs.write_results(paper_result, folder)
+    assert (folder / "path.csv").read_text() != "an earlier run's\n"  # the new one was written
+    assert not (folder / "summary.json").exists()
+    assert outputs.complete_summary(folder) == (None, "incomplete (no summary.json)")
