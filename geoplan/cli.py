@@ -31,17 +31,28 @@ def main(argv: list[str] | None = None) -> int:
     except OutputError as error:
         print(f"geoplan: error: {error}", file=sys.stderr)
         return EXIT_INVALID
+    except OSError as error:
+        if error.filename is None or os.environ.get("GEOPLAN_DEBUG"):
+            return _say_internal_error(error)
+        # a file the command reads or writes (a table or report in a read-only folder)
+        print(f"geoplan: error: {error.filename}: {error.strerror or error}", file=sys.stderr)
+        return EXIT_INVALID
     except Exception as error:  # a bug: say so in one line unless debugging
         if interrupted():
             return _say_interrupted()
-        if os.environ.get("GEOPLAN_DEBUG"):
-            raise
-        print(f"geoplan: internal error: {error.__class__.__name__}: {error} "
-              "(set GEOPLAN_DEBUG=1 for the traceback)", file=sys.stderr)
-        return 1
+        return _say_internal_error(error)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _say_internal_error(error: Exception) -> int:
+    """A bug: one line, or with GEOPLAN_DEBUG the traceback (raised again)."""
+    if os.environ.get("GEOPLAN_DEBUG"):
+        raise error
+    print(f"geoplan: internal error: {error.__class__.__name__}: {error} "
+          "(set GEOPLAN_DEBUG=1 for the traceback)", file=sys.stderr)
+    return 1
 
 
 def _say_interrupted() -> int:

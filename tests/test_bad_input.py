@@ -210,3 +210,43 @@ def test_results_that_cannot_be_written_end_the_run_in_one_line(jobs, tmp_path, 
     assert len(said) == 1, said
     assert said[0] in [f"geoplan: error: {tmp_path / 'out' / name}: cannot write the results there "
                        "(No space left on device)" for name in ("first", "second")]
+
+
+@pytest.mark.parametrize("command", ["table", "report"])
+def test_a_table_or_report_that_cannot_be_written_is_one_line(command, tmp_path, capsys, monkeypatch):
+    """`geoplan table` or `report` in a folder it may not write (here: PermissionError on the first
+    write, as in a read-only folder): exit 2 and one line naming the file meant and the reason (it
+    was an internal error, exit 1)."""
+    import errno
+
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    (problems / "youbot_paper.yaml").write_text(PAPER)
+    out = tmp_path / "out"
+    assert main(["run", str(problems), "--out", str(out)]) == 0
+    capsys.readouterr()
+
+    def read_only(path, text):
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+
+    # patched where the table and the reports look it up; the modules that import it by name
+    # (view, animation) are imported first, so that none keeps the patched one after this test
+    import geoplan.animation  # noqa: F401
+    import geoplan.report
+    import geoplan.table
+    import geoplan.view  # noqa: F401
+    monkeypatch.setattr(geoplan.table, "write_atomic", read_only)
+    monkeypatch.setattr(geoplan.report, "write_atomic", read_only)
+    assert main([command, str(out)]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and said[0].startswith(f"geoplan: error: {out}") and said[0].endswith(": Permission denied"), said
+
+
+def test_a_failed_atomic_write_names_the_file_meant(tmp_path):
+    """outputs.write_atomic's errors name the file it was asked to write, not its temporary one,
+    and keep their kind (here FileNotFoundError: the folder does not exist)."""
+    from geoplan import outputs
+
+    with pytest.raises(FileNotFoundError) as error:
+        outputs.write_atomic(tmp_path / "missing" / "summary.csv", "x")
+    assert error.value.filename == str(tmp_path / "missing" / "summary.csv")
