@@ -8,6 +8,7 @@ never an exception but a result with a status (exit code 3).
 from __future__ import annotations
 
 import reprlib
+from numbers import Integral
 
 
 class GeoplanError(Exception):
@@ -55,3 +56,17 @@ def short(value: object, limit: int = 60) -> str:
     built of YAML aliases can be enormous)."""
     text = _REPR.repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def in_one_line(value: object) -> str:
+    """:func:`short` on one line, its runs of white space single spaces (numpy arrays print over
+    several lines): the value as a ValueError of the Python API names it."""
+    return " ".join(short(value).split())
+
+
+def whole_count(name: str, value) -> int:
+    """``value`` if it is a whole number of at least 1 (bools are not), else a ValueError naming
+    ``name``: a count of samples or processes given to the Python API."""
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
+        raise ValueError(f"{name}: got {value!r}: must be a whole number of at least 1")
+    return value

@@ -15,7 +15,7 @@ from math import comb, factorial
 
 import numpy as np
 
-from .errors import short
+from .errors import in_one_line
 
 
 def bernstein(degree: int, tau: np.ndarray) -> np.ndarray:
@@ -66,7 +66,7 @@ class BezierPath:
         """[path(s, order) for order in orders], gathering the control points once."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
         if np.isnan(s).any():
-            raise ValueError(f"s: got {' '.join(short(s).split())}: must be numbers (in [0, 1])")
+            raise ValueError(f"s: got {in_one_line(s)}: must be numbers (in [0, 1])")
         mesh = None if self.breaks is None else self.breaks.tobytes()
         out, points = [], None
         for order in orders:

@@ -5,12 +5,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import partial
-from numbers import Integral
 
 import numpy as np
 
 from .avoidance import dense_clearance, solve_clear
 from .collocation import build_nlp
+from .errors import whole_count
 from .guesses import at_constant_speed, point_ik, straight_line_ik, via_point_guesses
 from .forked import forked_map
 from .kinematics import kinematics
@@ -53,8 +53,7 @@ def plan_path(problem: Problem, jobs: int = 1) -> PathPlan:
     passage turning in place there (geoplan.passages) is planned first; the other starts are
     tried only if it does not reach the line's length. With ``jobs`` > 1 the starts after the
     line's are solved in that many forked processes, to the same result."""
-    if isinstance(jobs, bool) or not isinstance(jobs, Integral) or jobs < 1:
-        raise ValueError(f"jobs: got {jobs!r}: must be a whole number of at least 1")
+    whole_count("jobs", jobs)
     nlp = build_nlp(*nlp_structure(problem))
     crossing = axis_crossing(problem, nlp)
     through = None

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .documents import Reader, read_yaml
-from .errors import ProblemError, short
+from .errors import ProblemError, in_one_line
 from .collision import Obstacles
 from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
@@ -51,7 +51,7 @@ class Limits:
             count = "one per joint" if size is None else f"{size}, as many as the velocity limits"
             if (array.ndim != 1 or array.size == 0 or array.size != (size or array.size)
                     or not np.all(np.isfinite(array) & (array > 0))):
-                raise ValueError(f"Limits: {name}: got {' '.join(short(value).split())}: must be positive "
+                raise ValueError(f"Limits: {name}: got {in_one_line(value)}: must be positive "
                                  f"finite numbers [{unit}], {count}")
             size = array.size
             array.flags.writeable = False

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from numbers import Integral
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import __version__
+from .errors import whole_count
 from .kinematics import kinematics
 
 if TYPE_CHECKING:
@@ -253,10 +253,7 @@ class Result:
     def samples(self, count: int | None = None, path=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, q, xyz) of ``path`` (default the planned one) at ``count`` uniform s (default: the
         problem's ``samples``) [rad], [m]."""
-        count = self.problem.samples if count is None else count
-        if isinstance(count, bool) or not isinstance(count, Integral) or count < 1:
-            raise ValueError(f"count: got {count!r}: must be a whole number of at least 1")
-        s = np.linspace(0.0, 1.0, count)
+        s = np.linspace(0.0, 1.0, self.problem.samples if count is None else whole_count("count", count))
         q = (path or self.path)(s)
         return s, q, kinematics(self.problem.robot).position_many(q)
 

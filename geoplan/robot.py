@@ -12,7 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import short
+from .errors import in_one_line
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,7 +44,7 @@ class Robot:
         (robot files and URDFs are checked by their readers, in the file's own words)."""
         n = len(self.lower) if np.ndim(self.lower) == 1 else 0
         if n < 1:
-            raise ValueError(f"Robot {self.name!r}: lower: got {short(self.lower)}: must be a limit [rad] "
+            raise ValueError(f"Robot {self.name!r}: lower: got {in_one_line(self.lower)}: must be a limit [rad] "
                              "for each joint, one joint at least")
         positive = lambda a: np.isfinite(a) & (a > 0)  # noqa: E731
         fields = (("axes", "n, 3", np.isfinite, "finite"), ("points", "n, 3", np.isfinite, "finite"),
@@ -67,7 +67,7 @@ class Robot:
             if array.shape != wanted:
                 raise ValueError(f"{where}: got shape {array.shape}: must be ({shape}), n = {n} joints (lower's)")
             if not np.all(ok(array)):
-                raise ValueError(f"{where}: got {' '.join(short(value).split())}: must be {what}")
+                raise ValueError(f"{where}: got {in_one_line(value)}: must be {what}")
         if not np.all(np.abs(np.linalg.norm(self.axes, axis=1) - 1) <= 1e-9):
             raise ValueError(f"Robot {self.name!r}: axes: got lengths {np.linalg.norm(self.axes, axis=1).tolist()}: "
                              "must be unit vectors")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import short
+from .errors import in_one_line
 from .geodesic import equation_for
 from .metrics import METRICS
 from .integrator import Flow, integrate, steps_of
@@ -89,7 +89,7 @@ def _vector(name: str, value, size: int, unit: str = "[rad]") -> np.ndarray:
     except (TypeError, ValueError):
         array = None
     if array is None or array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name}: got {' '.join(short(value).split())}: must be {size} finite numbers {unit}")
+        raise ValueError(f"{name}: got {in_one_line(value)}: must be {size} finite numbers {unit}")
     return array
 
 
