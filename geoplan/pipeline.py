@@ -12,6 +12,7 @@ the comparisons' compiled functions, so that a first run's compiler has them fir
 from __future__ import annotations
 
 from .compare import compare_methods, comparison_durations, prepare
+from .errors import whole_count
 from .planner import plan_path
 from .problem import Problem
 from .result import Result
@@ -21,6 +22,7 @@ def plan(problem: Problem, jobs: int = 1) -> Result:
     """Plan, compare and (with a ``timing`` section) retime ``problem``, as its file asks: a Result
     with status "solved" or "failed", never an exception for numerical failure. With ``jobs`` > 1
     the planner's starts are solved in that many forked processes (see plan_path)."""
+    whole_count("jobs", jobs)  # before prepare, which may set the compiler going
     prepare(problem)
     planned = plan_path(problem, jobs)
     comparison = compare_methods(problem, planned)

@@ -361,3 +361,12 @@ def test_jobs_that_are_not_a_count_of_processes_are_refused(jobs):
     for verb in (geoplan.plan_path, geoplan.plan):
         with pytest.raises(ValueError, match=rf"^jobs: got {re.escape(repr(jobs))}: must be a whole number of at least 1$"):
             verb(problem, jobs=jobs)
+
+
+def test_plan_refuses_jobs_before_it_prepares_anything(monkeypatch):
+    """plan(jobs=0) raises before compare.prepare, which may set the background compiler going."""
+    from geoplan import pipeline
+
+    monkeypatch.setattr(pipeline, "prepare", lambda problem: pytest.fail("prepared for a refused call"))
+    with pytest.raises(ValueError, match="^jobs: got 0"):
+        geoplan.plan(geoplan.problem_from_dict(paper_document()), jobs=0)
