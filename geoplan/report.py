@@ -431,13 +431,14 @@ def report(results: Path) -> tuple[list[Path], list[str]]:
     results = Path(results)
     found, left_out = complete_results(results)
     pages = [problem_report(folder) for folder, _ in found]
-    write_index(results)
+    write_index(results, found)
     return pages, left_out
 
 
-def write_index(results: Path) -> Path:
-    """Write ``results``/README.md: one row per complete result (outputs.complete_results)."""
-    summaries = [summary for _, summary in complete_results(results)[0]]
+def write_index(results: Path, found: list | None = None) -> Path:
+    """Write ``results``/README.md: one row per complete result (``found``, as
+    outputs.complete_results gives them; None: read them)."""
+    summaries = [summary for _, summary in (complete_results(results)[0] if found is None else found)]
     header = ["problem", "robot", "metric", "status", "straight line", "path length", "ratio",
               "duration", "solve time", "3-D view"]
     text = "\n".join([
