@@ -1,7 +1,8 @@
 """The ``geoplan`` command: ``run`` problems, ``check`` them without solving, ``report`` and ``table`` results.
 
 Exit codes: 0 every problem solved; 2 invalid input (one line on stderr per invalid file,
-nothing written), or results that cannot be written; 3 a solver failed (its summary.json says
+nothing written), results that cannot be written, or `report` of one result whose files are
+damaged; 3 a solver failed (its summary.json says
 how); 130 interrupted.
 """
 
@@ -183,6 +184,7 @@ def _check(args) -> int:
 
 
 def _report(args) -> int:
+    from .errors import ResultsError
     from .outputs import complete_summary
     from .report import problem_report, report
 
@@ -193,7 +195,12 @@ def _report(args) -> int:
             print(f"geoplan: error: {results / 'summary.json'}: {why}; run 'geoplan run' again",
                   file=sys.stderr)
             return EXIT_INVALID
-        print(f"report {problem_report(results)}")
+        try:
+            page = problem_report(results)
+        except ResultsError as error:  # a damaged CSV file
+            print(f"geoplan: error: {error}; run 'geoplan run' again", file=sys.stderr)
+            return EXIT_INVALID
+        print(f"report {page}")
         return EXIT_OK
     if not any(results.glob("*/summary.json")):
         print(f"geoplan: error: {results}: no results to report (no <name>/summary.json); "

@@ -1,8 +1,9 @@
 """The one exception hierarchy of geoplan.
 
-Invalid input raises a :class:`ProblemError` (exit code 2 on the command line), and a results
-folder that cannot be written an :class:`OutputError` (exit code 2 too); numerical failure is
-never an exception but a result with a status (exit code 3).
+Invalid input raises a :class:`ProblemError` (exit code 2 on the command line), a results
+folder that cannot be written an :class:`OutputError` and a results file that cannot be read
+back a :class:`ResultsError` (exit code 2 too); numerical failure is never an exception but a
+result with a status (exit code 3).
 """
 
 from __future__ import annotations
@@ -45,6 +46,11 @@ class ProblemError(GeoplanError, ValueError):
 class OutputError(GeoplanError, OSError):
     """Results cannot be written: ``str(error)`` is one line, ``FOLDER: cannot write the results
     there (WHY)``."""
+
+
+class ResultsError(GeoplanError, ValueError):
+    """A results file that cannot be read back (a damaged or hand-edited folder): ``str(error)``
+    is one line, ``FILE: WHY``."""
 
 
 _REPR = reprlib.Repr()

@@ -40,19 +40,50 @@ def csv_text(header: list[str], rows: np.ndarray) -> str:
     return ",".join(header) + "\n" + "".join(line % tuple(row) for row in np.asarray(rows).tolist())
 
 
+def path_columns(dof: int) -> list[str]:
+    """The columns of path.csv and the shooting CSVs: s, q1..qn [rad], x, y, z [m]."""
+    return ["s", *[f"q{j + 1}" for j in range(dof)], "x", "y", "z"]
+
+
+def trajectory_columns(dof: int) -> list[str]:
+    """The columns of trajectory.csv: t [s], q1..qn [rad], qd1..qdn [rad/s], qdd1..qdn [rad/s^2]."""
+    return ["t", *[f"{prefix}{j + 1}" for prefix in ("q", "qd", "qdd") for j in range(dof)]]
+
+
 def path_table(result, path=None) -> tuple[list[str], np.ndarray]:
-    """path.csv's columns s, q1..qn, x, y, z and rows, of ``path`` (default the planned one)."""
+    """path.csv's columns (path_columns) and rows, of ``path`` (default the planned one)."""
     s, q, xyz = result.samples(path=path)
-    n = q.shape[1]
-    return ["s", *[f"q{j + 1}" for j in range(n)], "x", "y", "z"], np.column_stack([s, q, xyz])
+    return path_columns(q.shape[1]), np.column_stack([s, q, xyz])
 
 
 def trajectory_table(trajectory) -> tuple[list[str], np.ndarray]:
-    """trajectory.csv's columns t, q1..qn, qd1..qdn, qdd1..qdn and its rows."""
-    n = trajectory.positions.shape[1]
-    header = ["t", *[f"{prefix}{j + 1}" for prefix in ("q", "qd", "qdd") for j in range(n)]]
-    return header, np.column_stack([trajectory.times, trajectory.positions,
-                                    trajectory.velocities, trajectory.accelerations])
+    """trajectory.csv's columns (trajectory_columns) and its rows."""
+    return trajectory_columns(trajectory.positions.shape[1]), np.column_stack(
+        [trajectory.times, trajectory.positions, trajectory.velocities, trajectory.accelerations])
+
+
+def read_table(path: Path, columns: list[str]) -> np.ndarray | None:
+    """The CSV file at ``path`` as a structured array (None: there is none), when it has exactly
+    ``columns`` and at least two rows of them, else a ResultsError naming the file and why (a
+    truncated copy, an edited file)."""
+    import warnings
+
+    from .errors import ResultsError
+
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # numpy only warns of an empty file
+            table = np.genfromtxt(path, delimiter=",", names=True)
+    except (ValueError, UserWarning) as error:
+        raise ResultsError(f"{path}: unreadable ({' '.join(str(error).split())})") from None
+    if list(table.dtype.names or ()) != columns:
+        raise ResultsError(f"{path}: columns {','.join(table.dtype.names or ())}, expected {','.join(columns)}")
+    if table.ndim != 1 or len(table) < 2:
+        raise ResultsError(f"{path}: {table.size} rows, expected at least 2")
+    return table
 
 
 def joint_trajectory_text(trajectory, joint_names) -> str:

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .outputs import complete_results, write_atomic
+from .errors import ResultsError
+from .outputs import complete_results, path_columns, read_table, trajectory_columns, write_atomic
 
 COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "shooting_from_collocation": "#d62728",
           "joint_linear": "#2ca02c", "straight_line": "#000000"}
@@ -40,10 +41,28 @@ def _save(fig, path: Path) -> None:
     tmp.replace(path)
 
 
-def _read_csv(path: Path) -> np.ndarray | None:
-    if not path.exists():
-        return None
-    return np.genfromtxt(path, delimiter=",", names=True)
+def path_tables(folder: Path, summary: dict) -> tuple:
+    """(path.csv, the shown shooting (shown_shooting), trajectory.csv or None) of ``folder``,
+    checked: their columns (outputs.read_table), s from 0 to 1 and the shooting's s path.csv's,
+    t from 0 to the summary's duration. A damaged file (cut short, edited) raises a ResultsError
+    naming it."""
+    dof = len(summary["start"])
+    path_t, shot = read_table(folder / "path.csv", path_columns(dof)), shown_shooting(folder, dof)
+    traj_t = read_table(folder / "trajectory.csv", trajectory_columns(dof))
+    if path_t is not None:
+        _check_span(folder / "path.csv", path_t["s"], "s", 1.0)
+    if shot is not None and (path_t is None or not np.array_equal(shot[1]["s"], path_t["s"])):
+        raise ResultsError(f"{folder / shot[0]}.csv: its s column is not path.csv's")
+    if traj_t is not None and summary.get("timing", {}).get("status") == "solved":
+        _check_span(folder / "trajectory.csv", traj_t["t"], "t", summary["timing"]["duration_s"])
+    return path_t, shot, traj_t
+
+
+def _check_span(path: Path, column: np.ndarray, name: str, end: float) -> None:
+    """A ResultsError unless ``column`` rises from 0 to ``end`` (to the files' 15 digits)."""
+    if column[0] != 0.0 or abs(column[-1] - end) > 1e-13 * abs(end) or np.any(np.diff(column) < 0):
+        raise ResultsError(f"{path}: {name} runs from {column[0]:.15g} to {column[-1]:.15g}, "
+                           f"expected a rise from 0 to {end:.15g} (a file cut short?)")
 
 
 def _columns(table, prefix: str) -> np.ndarray:
@@ -69,11 +88,11 @@ def _robot(summary: dict):
     return BUILTIN_ROBOTS.get(summary["robot"])
 
 
-def shown_shooting(folder: Path):
+def shown_shooting(folder: Path, dof: int):
     """(method name, its path table) of the shooting the figures and the view show: the paper's
     where it solved, else the check seeded by collocation; None when neither solved."""
     for name in ("shooting", "shooting_from_collocation"):
-        if (table := _read_csv(folder / f"{name}.csv")) is not None:
+        if (table := read_table(folder / f"{name}.csv", path_columns(dof))) is not None:
             return name, table
     return None
 
@@ -302,11 +321,10 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def problem_report(folder: Path) -> Path:
-    """Write ``folder``/report.md and its figures from the files ``geoplan run`` wrote there."""
+    """Write ``folder``/report.md and its figures from the files ``geoplan run`` wrote there; a
+    damaged CSV file there raises a ResultsError before anything is written."""
     summary = json.loads((folder / "summary.json").read_text())
-    path_t = _read_csv(folder / "path.csv")
-    shot = shown_shooting(folder)
-    traj_t = _read_csv(folder / "trajectory.csv")
+    path_t, shot, traj_t = path_tables(folder, summary)
     for name in FIGURES:  # figures of an earlier report that this one may not make
         (folder / name).unlink(missing_ok=True)
     lines = [f"# {summary['name']}", ""]
@@ -430,8 +448,15 @@ def report(results: Path) -> tuple[list[Path], list[str]]:
     saying why)."""
     results = Path(results)
     found, left_out = complete_results(results)
-    pages = [problem_report(folder) for folder, _ in found]
-    write_index(results, found)
+    pages, reported = [], []
+    for folder, summary in found:
+        try:
+            pages.append(problem_report(folder))
+        except ResultsError as error:  # a damaged CSV file
+            left_out.append(str(error))
+        else:
+            reported.append((folder, summary))
+    write_index(results, reported)
     return pages, left_out
 
 

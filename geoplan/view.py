@@ -40,13 +40,12 @@ def plotly_bundle() -> Path:
 def motion(folder: Path, summary: dict) -> dict | None:
     """The frames of the motion: ``t`` [s] (None without timing), ``s``, ``q`` (frames, n)
     [rad] of the plan and ``ghost`` (frames, n) of the joint-linear motion; None without a path."""
-    from .report import _columns, _read_csv
+    from .report import _columns, path_tables
 
-    path_t = _read_csv(folder / "path.csv")
+    path_t, _, traj_t = path_tables(folder, summary)
     if path_t is None:
         return None
     s_path, q_path = path_t["s"], _columns(path_t, "q")
-    traj_t = _read_csv(folder / "trajectory.csv")
     if traj_t is not None and summary.get("timing", {}).get("status") == "solved":
         times, q_traj = traj_t["t"], _columns(traj_t, "q")
         count = int(np.clip(round(times[-1] * FPS), MIN_FRAMES, MAX_FRAMES))
@@ -75,7 +74,8 @@ def write_view(folder: Path) -> Path | None:
     kin = kinematics(robot)
     arm = [pedestal(kin.chain_points(q)) for q in frames["q"]]
     ghost = [pedestal(kin.chain_points(q)) for q in frames["ghost"]]
-    figure = _figure(summary, frames, arm, ghost, shown_shooting(folder), kin.position_many(frames["ghost"]),
+    shot = shown_shooting(folder, len(summary["start"]))
+    figure = _figure(summary, frames, arm, ghost, shot, kin.position_many(frames["ghost"]),
                      robot.collision_radius)
     bundle = folder.parent / BUNDLE
     source = plotly_bundle()

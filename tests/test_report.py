@@ -121,6 +121,44 @@ def test_report_command_on_one_problems_results(tmp_path, capsys):
     assert len(said) == 1 and said[0].startswith(f"geoplan: error: {out / 'summary.json'}: unreadable")
 
 
+def test_reports_leave_out_damaged_csv_files_and_say_which(reported, tmp_path, capsys):
+    """Copies of the paper's results, each with one CSV file damaged (cut mid-line, emptied,
+    its header alone, a column renamed): `geoplan report` exits 0 with the intact copy's page
+    and index row and one note per damaged copy naming the file and why, and writes nothing in
+    those; `geoplan report` of one damaged copy exits 2 with one line naming the file."""
+    import shutil
+
+    out = tmp_path / "out"
+    for name in "abcde":
+        shutil.copytree(reported / "youbot_paper", out / name)
+        (out / name / "report.md").unlink()
+    text = (out / "a" / "path.csv").read_text()
+    (out / "a" / "path.csv").write_text(text[: text.index("\n", 2000) - 5])
+    (out / "b" / "trajectory.csv").write_text("")
+    (out / "c" / "shooting.csv").write_text(text.splitlines()[0] + "\n")
+    (out / "d" / "path.csv").write_text(text.replace(",q5,", ",q6,", 1))
+    why = {"a/path.csv": "s runs from 0 to 0.07, expected a rise from 0 to 1", "b/trajectory.csv": "unreadable (",
+           "c/shooting.csv": "0 rows, expected at least 2", "d/path.csv": "columns s,q1,q2,q3,q4,q6,x,y,z, expected"}
+    before = {file: file.stat().st_mtime_ns for file in out.rglob("*")}
+    assert main(["report", str(out)]) == 0
+    said = capsys.readouterr()
+    assert said.out.startswith("1 reports")
+    notes = said.err.splitlines()
+    assert len(notes) == 4, said.err
+    for note, (file, reason) in zip(notes, why.items()):
+        assert note.startswith(f"geoplan: note: {out / file}: {reason}"), note
+        assert note.endswith("; left out of the reports"), note
+    assert (out / "e" / "report.md").is_file()
+    for name in "abcd":
+        assert not (out / name / "report.md").exists()
+        assert all(file.stat().st_mtime_ns == before[file] for file in (out / name).iterdir())
+    assert (out / "README.md").read_text().count("[youbot_paper](") == 1
+    assert main(["report", str(out / "a")]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and said[0].startswith(f"geoplan: error: {out / 'a' / 'path.csv'}: s runs"), said
+    assert not (out / "a" / "report.md").exists()
+
+
 def test_committed_results_cover_every_problem():
     """results/ holds a folder with a report for every shipped problem file."""
     for problem in sorted((ROOT / "problems").glob("*.yaml")):
