@@ -101,6 +101,21 @@ def test_table_and_reports_leave_out_broken_results_and_say_why(tmp_path, capsys
     assert not any((out / f"random_00{i}" / "report.md").exists() for i in (0, 1, 2))
 
 
+def test_table_of_one_problems_results_says_what_a_table_reads(tmp_path, capsys):
+    """`geoplan table DIR` of one problem's results (`geoplan run FILE --out DIR`): exit 2, one
+    line saying a table is of a folder of results, and no summary.csv."""
+    import shutil
+
+    from conftest import ROOT
+
+    shutil.copytree(ROOT / "results" / "youbot_paper", tmp_path / "one")
+    assert main(["table", str(tmp_path / "one")]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert said == [f"geoplan: error: {tmp_path / 'one'}: no results to tabulate (no <name>/summary.json); "
+                    "it holds one problem's results, and a table is of a folder of them, as 'geoplan run DIR' writes"]
+    assert not (tmp_path / "one" / "summary.csv").exists()
+
+
 def test_resume_skips_current_results_and_plans_the_rest(tmp_path, capsys):
     """--resume on a finished folder plans nothing (no file is rewritten) and says it skipped all;
     after deleting 5 result folders, and editing one problem file, it plans exactly those 6."""
