@@ -64,7 +64,8 @@ def joint_linear(problem, plan) -> JointLinearMethod:
 
 # [rad] a compared path this close to collocation's at every dense sample is the same path: retimed
 # on its own, its duration differs from collocation's by rounding (the paper example's shooting:
-# 2e-11 rad apart, durations 9e-9 relative apart), so it takes collocation's duration.
+# 2e-11 rad apart, durations 1.2e-7 relative apart, most of it the slow-down that keeps the
+# limits between gridpoints; see timing.SLOWED), so it takes collocation's duration.
 SAME_PATH = 1e-9
 
 # The methods a problem's ``compare`` may name, and those it compares when it names none.

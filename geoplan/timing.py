@@ -12,8 +12,11 @@ limits hold at the gridpoints, so where a path turns sharply (riding a joint lim
 exceeded between them: the grid segments where a limit is exceeded by more than
 LIMIT_SLACK are quartered and TOPP-RA is run again, as are those where TOPP-RA's speed stalls
 near a corner of the path. Segments where the path turns fast are quartered beforehand, since
-there the discretisation is conservative (see CURVED). How far the spline strays from the path
-is reported. An infeasible problem becomes a status.
+there the discretisation is conservative (see CURVED). The velocity and acceleration limits
+then hold everywhere: what remains of an excess (at most LIMIT_SLACK once the grid is fine
+enough) is removed by slowing the whole trajectory uniformly (see SLOWED), which lengthens it
+by at most as much (Trajectory.slowdown). How far the spline strays from the path is reported.
+An infeasible problem becomes a status.
 """
 
 from __future__ import annotations
@@ -37,7 +40,11 @@ GRIDPOINTS = 201        # TOPP-RA's first discretisation of s (refined below whe
 # exceed the quick check's largest ratio between its samples). The first segments' midpoints are
 # the spline's other knots, where q''' jumps.
 QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
-LIMIT_SLACK = 1e-3      # a larger excess of a limit (see segment_ratios) refines the grid there
+LIMIT_SLACK = 1e-3      # a larger excess of a limit (see slowed_ratios) refines the grid there
+# A trajectory slowed uniformly by k (path speed / k) has velocities / k and accelerations / k^2,
+# exactly: k = max(velocity ratio, sqrt(acceleration ratio)) times this (for the rounding of the
+# ratios recomputed) brings both to at most 1. Torques (gravity does not scale) keep their check.
+SLOWED = 1 + 1e-12
 REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
 # A segment whose path speed at both ends is below STALL times the largest has stalled: near a
 # corner of the path (a geodesic passing the joint-1 axis turns joint 1 in a sliver of s) the
@@ -96,14 +103,15 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
             grid = _quartered(grid, stalled)
             continue
         evaluate = ConstantAcceleration(spline, grid, path_speed)
+        if np.isfinite(evaluate.duration):  # (a stalled path fails below)
+            evaluate, in_segment, excess, slowdown = slowed_ratios(evaluate, spline, limits, torques)
         duration = evaluate.duration
         if not duration / sample_period < MAX_ROWS:  # also catches an infinite duration
-            return Trajectory("failed", _too_long(spline, grid, path_speed, duration, sample_period),
+            return Trajectory("failed", _too_long(spline, grid, evaluate.speed, duration, sample_period),
                               path_tolerance_rad=tolerance, retime_time_s=time.perf_counter() - clock,
                               limits=limits)
-        in_segment = segment_ratios(evaluate, spline, limits, torques)  # (kind, segment)
         ratios = tuple(float(r) for r in in_segment.max(axis=1)) + (0.0,) * (3 - len(in_segment))
-        over = np.flatnonzero(in_segment.max(axis=0) > 1 + LIMIT_SLACK)
+        over = np.flatnonzero(excess > 1 + LIMIT_SLACK)
         if not len(over):
             break
         if not _room(grid, over):
@@ -132,6 +140,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         limits=limits,
         spline=spline,
         knots=knots,
+        slowdown=slowdown,
     )
 
 
@@ -163,7 +172,8 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
         path_deviation_rad=max(part.path_deviation_rad for part in parts), path_tolerance_rad=tolerance,
         retime_time_s=spent, evaluate=evaluate, limits=limits,
         spline=Sequence([part.spline for part in parts], ends, scaled=True),
-        knots=np.unique(np.concatenate([a + (b - a) * part.knots for a, b, part in zip(ends, ends[1:], parts)])))
+        knots=np.unique(np.concatenate([a + (b - a) * part.knots for a, b, part in zip(ends, ends[1:], parts)])),
+        slowdown=max(part.slowdown for part in parts))
 
 
 class Sequence:
@@ -307,20 +317,37 @@ def _quartered(grid: np.ndarray, segments: np.ndarray) -> np.ndarray:
     return np.sort(np.concatenate([grid, split.ravel()]))
 
 
-def segment_ratios(evaluate, spline, limits: Limits, torques=None) -> np.ndarray:
-    """The largest |value| / limit on each grid segment of ``evaluate`` (a ConstantAcceleration
-    along ``spline``), (kinds, segments): velocity and acceleration exactly
-    (:func:`kinematic_extremes`) and, with ``torques`` and torque limits, torque at QUICK_CHECK
-    evenly spaced s per segment, and at FINE_CHECK where that comes within FINE_MARGIN of it."""
+def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
+    """(``evaluate`` (a ConstantAcceleration along ``spline``) slowed uniformly just enough for its
+    velocity and acceleration limits to hold (see SLOWED; itself where they do), its largest
+    |value| / limit on each grid segment (kinds, segments), the largest excess on each segment
+    that a finer grid would cut (the same but for velocity and acceleration before the
+    slow-down), the slow-down k >= 1). Velocity and acceleration exactly
+    (:func:`kinematic_extremes`) and, with ``torques`` and torque limits, torque
+    (:func:`torque_check`)."""
     velocity, acceleration = kinematic_extremes(evaluate, spline)
-    rows = [(velocity / limits.velocity).max(axis=1), (acceleration / limits.acceleration).max(axis=1)]
-    if torques is not None and limits.torque is not None:
-        torque = _torque_ratios(evaluate, limits, torques, QUICK_CHECK)
-        near = np.flatnonzero(torque >= 1 - FINE_MARGIN)
-        if len(near):
-            torque = np.maximum(torque, _torque_ratios(evaluate, limits, torques, FINE_CHECK, near))
-        rows.append(torque)
-    return np.array(rows)
+    kinematic = np.array([(velocity / limits.velocity).max(axis=1), (acceleration / limits.acceleration).max(axis=1)])
+    excess = kinematic.max(axis=0)
+    slow = max(kinematic[0].max(), np.sqrt(kinematic[1].max()))
+    if slow > 1.0:
+        slow *= SLOWED
+        evaluate = ConstantAcceleration(evaluate.path, evaluate.s, evaluate.speed / slow)
+        kinematic /= np.array([[slow], [slow**2]])  # exact: qd / k, qdd / k^2
+    slow = max(float(slow), 1.0)
+    if torques is None or limits.torque is None:
+        return evaluate, kinematic, excess, slow
+    torque = torque_check(evaluate, limits, torques)
+    return evaluate, np.vstack([kinematic, torque]), np.maximum(excess, torque), slow
+
+
+def torque_check(evaluate, limits: Limits, torques) -> np.ndarray:
+    """The largest |torque| / limit on each grid segment of ``evaluate``: at QUICK_CHECK evenly
+    spaced s per segment, and at FINE_CHECK where that comes within FINE_MARGIN of it."""
+    torque = _torque_ratios(evaluate, limits, torques, QUICK_CHECK)
+    near = np.flatnonzero(torque >= 1 - FINE_MARGIN)
+    if len(near):
+        torque = np.maximum(torque, _torque_ratios(evaluate, limits, torques, FINE_CHECK, near))
+    return torque
 
 
 def _torque_ratios(evaluate, limits: Limits, torques, per_segment: int,

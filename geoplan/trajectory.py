@@ -33,6 +33,9 @@ class Trajectory:
     limits: Limits | None = None
     spline: object = field(default=None, repr=False)    # the C2 spline path(s, order) it follows
     knots: np.ndarray | None = field(default=None, repr=False)  # its knots in s
+    # k >= 1: TOPP-RA's solution on its grid slowed uniformly by k (velocities / k, accelerations
+    # / k^2) so that the velocity and acceleration limits hold between the gridpoints too
+    slowdown: float = 1.0
 
     @property
     def solved(self) -> bool:

@@ -28,16 +28,17 @@ def paper_trajectory(paper_result):
 
 
 def test_limits_hold_on_dense_resample(paper_trajectory):
-    """Velocity and acceleration ratios <= 1.005, torque <= 1.01, recomputed here on 20001 samples."""
+    """Velocity and acceleration within their limits (ratios <= 1), torque <= 1.01, recomputed
+    here on 20001 samples; the acceleration limit binds (ratio >= 0.999)."""
     traj = paper_trajectory
     assert traj.solved
     t = np.linspace(0, traj.duration_s, 20001)
     q, qd, qdd = traj.evaluate(t), traj.evaluate(t, 1), traj.evaluate(t, 2)
-    assert np.max(np.abs(qd) / VEL) <= 1.005
-    assert np.max(np.abs(qdd) / ACC) <= 1.005
+    assert np.max(np.abs(qd) / VEL) <= 1.0
+    assert 0.999 <= np.max(np.abs(qdd) / ACC) <= 1.0
     tau = dynamics(YOUBOT).torques(q, qd, qdd)
     assert np.max(np.abs(tau) / YOUBOT.torque_limits) <= 1.01
-    assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
+    assert traj.max_velocity_ratio <= 1.0 and traj.max_acceleration_ratio <= 1.0
 
 
 def resampled_ratios(traj, limits, samples=20001) -> tuple[float, float]:
@@ -56,13 +57,14 @@ def between_knots(knots, per_interval=64):
 def test_limits_hold_where_the_path_turns_sharply(name):
     """Paths riding a joint limit turn sharply in joint space (|q''| up to 1.4e5 rad per unit s^2
     on youbot_several_minima), where TOPP-RA's gridpoints alone let the acceleration reach 2-3
-    times its limit in between. The grid is refined there: ratios <= 1.005 on 20001 samples."""
+    times its limit in between. The grid is refined there, and what remains of the excess is
+    removed by a uniform slow-down: ratios <= 1 on 20001 samples and in the closed forms."""
     problem = geoplan.load_problem(ROOT / "problems" / f"{name}.yaml")
     result = geoplan.plan(replace(problem, compare=()))
     traj, limits = result.trajectory, result.problem.timing.limits
     assert traj.solved
-    assert max(resampled_ratios(traj, limits)) <= 1.005
-    assert traj.max_velocity_ratio <= 1.005 and traj.max_acceleration_ratio <= 1.005
+    assert max(resampled_ratios(traj, limits)) <= 1.0
+    assert traj.max_velocity_ratio <= 1.0 and traj.max_acceleration_ratio <= 1.0
 
 
 @pytest.mark.parametrize("name", ["youbot_paper", "youbot_several_minima"])
@@ -131,8 +133,9 @@ def test_a_geodesic_past_the_joint_1_axis_retimes():
     """A 200-interval geodesic passing 3 um from the joint-1 axis turns joint 1 by 2.5 rad in
     2 % of s; TOPP-RA's speed fell to 0 on neighbouring gridpoints there (a 6e7 s duration,
     failed). The segments where it stalls are quartered as those that break a limit are: solved,
-    within the limits to 1.005 on 20001 samples, and no faster than moving every joint at its
-    velocity limit allows (int max_j |q_j'| / v_j ds, a lower bound)."""
+    velocity and acceleration within the limits on 20001 samples (torque to 1.005 on its check),
+    and no faster than moving every joint at its velocity limit allows (int max_j |q_j'| / v_j ds,
+    a lower bound)."""
     doc = paper_document(start=[-1.083628, 0.378818, -1.708037, np.pi / 2, 0],
                          goal=[1.392267, 0.475402, -0.861912, np.pi / 2, 0],
                          collocation={"intervals": 200}, compare=[],
@@ -140,15 +143,16 @@ def test_a_geodesic_past_the_joint_1_axis_retimes():
     result = geoplan.plan(geoplan.problem_from_dict(doc))
     traj, limits = result.trajectory, result.problem.timing.limits
     assert result.solved and traj.solved, traj.message
-    assert max(resampled_ratios(traj, limits)) <= 1.005 and traj.max_torque_ratio <= 1.005
+    assert max(resampled_ratios(traj, limits)) <= 1.0 and traj.max_torque_ratio <= 1.005
     s = np.linspace(0, 1, 200001)
     assert traj.duration_s >= np.trapezoid(np.max(np.abs(result.path(s, 1)) / limits.velocity, axis=1), s)
 
 
 def test_limits_hold_on_random_problems(monkeypatch):
     """Ten seeded random youBot problems (joints 1-3 uniform in 90 % of their ranges, as in the
-    benchmarks): every retimed collocation path keeps velocity and acceleration within 1.005 of
-    the limits on 20001 samples. Without the grid refinement most of them do not."""
+    benchmarks): every retimed collocation path keeps velocity and acceleration within the
+    limits on 20001 samples. Without the grid refinement, the slow-down that keeps them costs
+    more than 0.5 % of the duration on most of them; with it, at most LIMIT_SLACK / 2."""
     from geoplan import timing
 
     rng = np.random.default_rng(11)
@@ -162,11 +166,12 @@ def test_limits_hold_on_random_problems(monkeypatch):
     results = [geoplan.plan(p) for p in problems]
     for result in results:
         assert result.solved
-        assert max(resampled_ratios(result.trajectory, result.problem.timing.limits)) <= 1.005
+        assert max(resampled_ratios(result.trajectory, result.problem.timing.limits)) <= 1.0
+        assert 1.0 <= result.trajectory.slowdown <= 1 + timing.LIMIT_SLACK + 1e-12
     monkeypatch.setattr(timing, "REFINEMENTS", 0)
-    unrefined = [max(resampled_ratios(geoplan.timing.retime_for(r.problem, r.path),
-                                      r.problem.timing.limits)) for r in results]
-    assert sum(ratio > 1.005 for ratio in unrefined) >= 5
+    unrefined = [geoplan.timing.retime_for(r.problem, r.path) for r in results]
+    assert all(max(resampled_ratios(t, r.problem.timing.limits)) <= 1.0 for t, r in zip(unrefined, results))
+    assert sum(t.slowdown > 1.005 for t in unrefined) >= 5
 
 
 def test_rest_at_both_ends(paper_trajectory):
@@ -311,8 +316,10 @@ def test_durations_of_every_method(paper_result):
 
 def test_a_compared_path_that_is_collocations_takes_its_duration(paper_result):
     """The paper example's shooting geodesic is collocation's path (2e-11 rad apart): it takes
-    collocation's duration, which its own retiming gives to 1e-7; a path apart, or a plan at rest
-    at stops, is retimed on its own."""
+    collocation's duration, which its own retiming gives to 1e-6 (TOPP-RA's to 1e-8; the uniform
+    slow-down after it follows the largest acceleration between gridpoints, a pointwise value
+    that the two paths' splines set 1e-7 apart); a path apart, or a plan at rest at stops, is
+    retimed on its own."""
     from geoplan.compare import SAME_PATH, comparison_durations
 
     problem, comparison, trajectory = paper_result.problem, paper_result.comparison, paper_result.timing.trajectory
@@ -320,7 +327,7 @@ def test_a_compared_path_that_is_collocations_takes_its_duration(paper_result):
     assert shooting.max_deviation_rad <= SAME_PATH
     assert shooting.duration_s == trajectory.duration_s
     own = retime_for(problem, shooting.path).duration_s
-    assert own == pytest.approx(trajectory.duration_s, rel=1e-7) and own != trajectory.duration_s
+    assert own == pytest.approx(trajectory.duration_s, rel=1e-6) and own != trajectory.duration_s
     at_rest = comparison_durations(problem, comparison, trajectory, stops=(0.5,))
     assert at_rest["shooting"] == own
     assert at_rest["joint_linear"] == comparison.methods["joint_linear"].duration_s
