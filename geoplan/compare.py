@@ -95,6 +95,12 @@ def prepare(problem) -> None:
 
 def compare_methods(problem, plan) -> Comparison:
     """collocation's row for the PathPlan ``plan``, and a row for each method in ``problem.compare``."""
+    from .errors import instance_of
+    from .problem import checked_problem
+    from .result import PathPlan
+
+    checked_problem("compare_methods: problem", problem)
+    instance_of("compare_methods: plan", plan, PathPlan, "geoplan.plan_path(problem)")
     rows = {"collocation": CollocationMethod(plan.status, plan.path_length_m, plan.solve_time_s,
                                              geodesic_residual(problem, plan))}
     for name in problem.compare:

@@ -76,3 +76,12 @@ def whole_count(name: str, value) -> int:
     if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
         raise ValueError(f"{name}: got {value!r}: must be a whole number of at least 1")
     return value
+
+
+def instance_of(name: str, value, kind: type, how: str):
+    """``value`` if it is a ``kind``, else a TypeError naming ``name``, the value and ``how`` to
+    make one: an argument of the Python API's stages."""
+    if not isinstance(value, kind):
+        raise TypeError(f"{name}: got {in_one_line(value)} ({type(value).__name__}): "
+                        f"must be a geoplan {kind.__name__} ({how})")
+    return value

@@ -119,6 +119,10 @@ def write_results(result, folder) -> Path:
     shooting.csv and shooting_from_collocation.csv (when those methods solved) and
     trajectory.csv and trajectory.yaml (ROS 2, when retimed); files of these names
     that this result has not are removed (see the module docstring)."""
+    from .errors import instance_of
+    from .result import Result
+
+    instance_of("write_results: result", result, Result, "geoplan.plan(problem)")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     summary = json.dumps(result.summary(), indent=2, allow_nan=False) + "\n"

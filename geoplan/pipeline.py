@@ -14,7 +14,7 @@ from __future__ import annotations
 from .compare import compare_methods, comparison_durations, prepare
 from .errors import whole_count
 from .planner import plan_path
-from .problem import Problem
+from .problem import Problem, checked_problem
 from .result import Result
 
 
@@ -22,6 +22,7 @@ def plan(problem: Problem, jobs: int = 1) -> Result:
     """Plan, compare and (with a ``timing`` section) retime ``problem``, as its file asks: a Result
     with status "solved" or "failed", never an exception for numerical failure. With ``jobs`` > 1
     the planner's starts are solved in that many forked processes (see plan_path)."""
+    checked_problem("plan: problem", problem)
     whole_count("jobs", jobs)  # before prepare, which may set the compiler going
     prepare(problem)
     planned = plan_path(problem, jobs)

@@ -17,7 +17,7 @@ from .kinematics import kinematics
 from .measures import PathMeasures, limit_violation, path_measures
 from .passages import axis_crossing, limit_passage, plan_through
 from .path import BezierPath, joint_linear
-from .problem import Problem
+from .problem import Problem, checked_problem
 from .refinement import Mesh, refine
 from .result import SOLVER_NAMES, Clearance, PathPlan, Start
 
@@ -53,6 +53,7 @@ def plan_path(problem: Problem, jobs: int = 1) -> PathPlan:
     passage turning in place there (geoplan.passages) is planned first; the other starts are
     tried only if it does not reach the line's length. With ``jobs`` > 1 the starts after the
     line's are solved in that many forked processes, to the same result."""
+    checked_problem("plan_path: problem", problem)
     whole_count("jobs", jobs)
     nlp = build_nlp(*nlp_structure(problem))
     crossing = axis_crossing(problem, nlp)

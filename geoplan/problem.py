@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .documents import Reader, read_yaml
-from .errors import ProblemError, in_one_line
+from .errors import ProblemError, in_one_line, instance_of
 from .collision import Obstacles
 from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
@@ -112,6 +112,11 @@ def default_regularization(robot: Robot, metric, active: tuple[int, ...]) -> flo
     """1e-10, or 1e-4 when G is singular everywhere on the active joints (rank below their number)."""
     rank = structural_rank(robot, metric, active)
     return REGULARIZATION_REDUNDANT if rank < len(active) else REGULARIZATION
+
+
+def checked_problem(name: str, value) -> Problem:
+    """``value`` if it is a Problem, else a TypeError naming ``name`` (an API stage's argument)."""
+    return instance_of(name, value, Problem, "geoplan.load_problem(FILE) or geoplan.problem_from_dict(DOC)")
 
 
 def load_problem(path) -> Problem:

@@ -479,8 +479,12 @@ def time_path(problem, path, stops=()):
     """The timing stage: ``path`` retimed under the problem's ``timing`` section (at rest at
     ``stops``, see :func:`retime`), as a result.Timing with the checks of the spline the
     trajectory follows (joint limits, and clearance with obstacles) when it is solved."""
+    from .problem import checked_problem
     from .result import Timing
 
+    if checked_problem("time_path: problem", problem).timing is None:
+        raise ValueError("time_path: problem: it has no timing section (a problem file's timing: key; "
+                         "timing: {} takes the robot's limits)")
     trajectory = retime_for(problem, path, stops)
     if not trajectory.solved:
         return Timing(trajectory)

@@ -110,6 +110,40 @@ def test_api_raises_the_same_message(tmp_path):
         geoplan.load_problem(path)
 
 
+@pytest.mark.parametrize("call, message", [
+    (lambda g, p, plan: g.plan(str(PAPER_FILE)), r"^plan: problem: got '.*youbot_paper\.yaml' \(str\): must be a "
+     r"geoplan Problem \(geoplan\.load_problem\(FILE\) or geoplan\.problem_from_dict\(DOC\)\)$"),
+    (lambda g, p, plan: g.plan({"robot": "youbot"}), r"^plan: problem: got \{'robot': 'youbot'\} \(dict\)"),
+    (lambda g, p, plan: g.plan_path(None), r"^plan_path: problem: got None \(NoneType\): must be a geoplan Problem"),
+    (lambda g, p, plan: g.compare_methods(p, None), r"^compare_methods: plan: got None \(NoneType\): must be a "
+     r"geoplan PathPlan \(geoplan\.plan_path\(problem\)\)$"),
+    (lambda g, p, plan: g.compare_methods(plan, plan), r"^compare_methods: problem: got PathPlan\("),
+    (lambda g, p, plan: g.time_path("problem", plan.path), r"^time_path: problem: got 'problem' \(str\)"),
+    (lambda g, p, plan: g.write_results(plan, "unwritten"), r"^write_results: result: got PathPlan\(.*\(PathPlan\): "
+     r"must be a geoplan Result \(geoplan\.plan\(problem\)\)$"),
+])
+def test_api_stages_name_a_wrong_argument(call, message, paper_result, tmp_path, monkeypatch):
+    """The Python API's stages given something else than a Problem, PathPlan or Result (a file
+    name, a dict, None): a TypeError naming the stage, the argument, what it got and how to make
+    the right one, and nothing written."""
+    import geoplan
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(TypeError, match=message):
+        call(geoplan, paper_result.problem, paper_result.planned)
+    assert not any(tmp_path.iterdir())
+
+
+def test_time_path_of_a_problem_without_timing_says_so(paper_result):
+    from dataclasses import replace
+
+    import geoplan
+
+    with pytest.raises(ValueError, match=r"^time_path: problem: it has no timing section \(a problem file's timing: "
+                                         r"key; timing: \{\} takes the robot's limits\)$"):
+        geoplan.time_path(replace(paper_result.problem, timing=None), paper_result.path)
+
+
 @pytest.mark.parametrize("command", ["run", "check"])
 def test_every_invalid_file_of_a_folder_is_named(command, tmp_path, capsys, monkeypatch):
     """A folder with two invalid files and a valid one: exit 2, one line for each invalid file
