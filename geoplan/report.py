@@ -278,6 +278,15 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
                           "energy is lower)"}
 
 
+def residual_hint(summary: dict) -> str:
+    """What makes the geodesic-equation residual large on this problem: a joint limit the path
+    rides, and where the summary has them, obstacles and turns in place on an axis."""
+    held = ["rides a joint limit"] + ["wraps round an obstacle"] * ("obstacles" in summary) + [
+        "turns in place on an axis"] * bool(summary.get("passages"))
+    *first, last = held
+    return "0 for a free geodesic; large where the path " + (f"{', '.join(first)} or {last}" if first else last)
+
+
 def _passages_hint(summary: dict) -> str:
     """Where an arc-length plan stopped refining next to a rank loss with collocation.passages
     off: how to plan the limit, where that is a turn in place on a joint's axis."""
@@ -371,8 +380,7 @@ def problem_report(folder: Path) -> Path:
                      "trajectory comes to rest at both ends of the turn)")
     if "collocation" in methods:
         facts.append(f"- geodesic-equation residual of the collocation path: "
-                     f"{_fmt(methods['collocation']['geodesic_residual'], 3)} (0 for a free geodesic; "
-                     "large where the path rides on a joint limit)")
+                     f"{_fmt(methods['collocation']['geodesic_residual'], 3)} ({residual_hint(summary)})")
     for name in ("shooting", "shooting_from_collocation"):
         if name not in methods:
             continue

@@ -159,6 +159,18 @@ def test_reports_leave_out_damaged_csv_files_and_say_which(reported, tmp_path, c
     assert not (out / "a" / "report.md").exists()
 
 
+def test_the_residual_line_names_what_holds_the_path():
+    """The report's geodesic-residual line names joint limits always, obstacles and turns in
+    place where the summary has them (the obstacle problem's residual, 1.3, was put down to a
+    joint limit it does not touch)."""
+    from geoplan.report import residual_hint
+
+    assert residual_hint({}) == "0 for a free geodesic; large where the path rides a joint limit"
+    assert residual_hint({"obstacles": {}, "passages": []}).endswith("rides a joint limit or wraps round an obstacle")
+    assert residual_hint({"obstacles": {}, "passages": [{}]}).endswith(
+        "rides a joint limit, wraps round an obstacle or turns in place on an axis")
+
+
 def test_committed_results_cover_every_problem():
     """results/ holds a folder with a report for every shipped problem file."""
     for problem in sorted((ROOT / "problems").glob("*.yaml")):
