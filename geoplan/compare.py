@@ -49,8 +49,10 @@ def _shooting(problem, plan, seed: str, guess) -> ShootingMethod:
     s = dense_samples(plan.path)
     return replace(row, max_deviation_rad=float(np.abs(shot.path(s) - plan.path(s)).max()),
                    path_length_m=end_effector_length(kinematics(p.robot), shot.path),
-                   # shooting knows nothing of joint limits: say whether its geodesic keeps to them
-                   max_limit_violation_rad=limit_violation(p.robot, shot.path), path=shot.path)
+                   # shooting knows nothing of joint limits or obstacles: say whether its
+                   # geodesic keeps to them
+                   max_limit_violation_rad=limit_violation(p.robot, shot.path),
+                   min_clearance_m=_clearance(p, shot.path), path=shot.path)
 
 
 def joint_linear(problem, plan) -> JointLinearMethod:
@@ -59,7 +61,15 @@ def joint_linear(problem, plan) -> JointLinearMethod:
     from .path import joint_linear as line
 
     path = line(plan.start, plan.goal)
-    return JointLinearMethod(end_effector_length(kinematics(problem.robot), path), path=path)
+    return JointLinearMethod(end_effector_length(kinematics(problem.robot), path),
+                             min_clearance_m=_clearance(problem, path), path=path)
+
+
+def _clearance(problem, path) -> float | None:
+    """The smallest clearance [m] of ``path``'s link capsules on the dense check (None: no obstacles)."""
+    from .avoidance import dense_clearance
+
+    return None if problem.obstacles is None else dense_clearance(problem, path)
 
 
 # [rad] a compared path this close to collocation's at every dense sample is the same path: retimed

@@ -316,7 +316,9 @@ def comparison_rows(summary: dict) -> list[list[str]]:
         endpoint = m.get("endpoint_error_rad", 0.0)
         solve = m.get("solve_time_s")
         status = m.get("status", "")
-        rows.append([LABELS[name] + (f" ({status})" if status == "failed" else ""),
+        clearance = m.get("min_clearance_m")
+        rows.append([LABELS[name] + (f" ({status})" if status == "failed" else "")
+                     + (f" (enters an obstacle by {-clearance:.3g} m)" if clearance is not None and clearance < 0 else ""),
                      _fmt(length, 7, " m"), _fmt(ratio, 8), _fmt(endpoint, 3, " rad"),
                      _fmt(None if solve is None else 1e3 * solve, 4, " ms"),
                      _fmt(m.get("duration_s"), 4, " s")])
@@ -405,7 +407,9 @@ def problem_report(folder: Path) -> Path:
                      f"{block['margin_m']:.3g} m)"
                      + (f", along the retimed trajectory {block['trajectory_min_clearance_m']:.4g} m"
                         if "trajectory_min_clearance_m" in block else "")
-                     + ". The ODE shooting and the joint-linear path ignore obstacles")
+                     + ". The ODE shooting and the joint-linear path ignore obstacles"
+                     + "".join(f"; {LABELS[name]}: smallest clearance {methods[name]['min_clearance_m']:.4g} m"
+                               for name in METHOD_ORDER[1:] if "min_clearance_m" in methods.get(name, {})))
     if "timing" in summary and summary["timing"]["status"] == "solved":
         timing = summary["timing"]
         ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "

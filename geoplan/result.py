@@ -148,6 +148,9 @@ class ShootingMethod(Method):
     duration_s: float | None = None   # [s] retimed (collocation's, where the same path: compare.SAME_PATH)
     seed: str | None = None                       # "joint_linear_slope" or "collocation"
     seed_velocity: np.ndarray | None = None       # (k,) Newton's first q_a'(0) [rad per unit s]
+    # [m] with obstacles, when solved: the smallest exact clearance of the link capsules on the
+    # dense check (avoidance.dense_clearance; < 0: it enters one, as shooting ignores them)
+    min_clearance_m: float | None = None
     path: object = field(default=None, compare=False)
 
 
@@ -157,6 +160,7 @@ class JointLinearMethod(Method):
 
     path_length_m: float              # [m]
     duration_s: float | None = None
+    min_clearance_m: float | None = None  # [m] with obstacles, as ShootingMethod's
     path: object = field(default=None, compare=False)
 
 

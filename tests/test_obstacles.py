@@ -193,6 +193,29 @@ def feasible_detour():
     raise AssertionError("no feasible detour found")
 
 
+def test_the_compared_paths_clearances_are_reported(avoided):
+    """The ODE shooting and the joint-linear path ignore obstacles: each method's min_clearance_m
+    is its capsules' clearance (brute force on the closed-form chain, 100 samples per interval,
+    to 1e-6 m), and the report's table says by how much each enters the sphere. The shooting
+    geodesic is the straight line, which passes through the sphere's centre (70 % along it): it
+    enters by the sphere's and the capsules' radii, 0.015 + 0.04 m (to 1e-5 m: the centre is
+    given to 5 digits)."""
+    from geoplan.report import comparison_rows
+
+    obstacles, summary = avoided.problem.obstacles, avoided.summary()
+    s = np.linspace(0, 1, avoided.problem.intervals * 100 + 1)
+    for name in ("shooting", "joint_linear"):
+        path = avoided.comparison.methods[name].path
+        worst = brute_capsule_clearance(path(s), obstacles.centers[0], obstacles.radii[0], obstacles.floor, 1001)
+        assert abs(summary["methods"][name]["min_clearance_m"] - worst) <= 1e-6, name
+        assert worst < 0
+    assert abs(summary["methods"]["shooting"]["min_clearance_m"] + 0.015 + YOUBOT.collision_radius) <= 1e-5
+    labels = [row[0] for row in comparison_rows(summary)]
+    assert labels[1] == "ODE shooting (paper; joint-linear seed) (enters an obstacle by 0.055 m)"
+    assert labels[2].startswith("joint-linear (traditional) (enters an obstacle by 0.048")
+    assert "min_clearance_m" not in summary["methods"]["collocation"]
+
+
 def test_longer_than_the_line_shorter_than_a_detour(avoided):
     """Longer than the straight line, shorter than a feasible hand-built detour over the sphere."""
     line = np.linalg.norm(B - A)
