@@ -299,9 +299,10 @@ def _table(args) -> int:
 
     results = Path(args.results)
     if not any(results.glob("*/summary.json")):
-        one = "; it holds one problem's results, and a table is of a folder of them, as 'geoplan run DIR' writes"
-        print(f"geoplan: error: {results}: no results to tabulate (no <name>/summary.json)"
-              f"{one if (results / 'summary.json').is_file() else ''}", file=sys.stderr)
+        one = ("; it holds one problem's results, and a table is of a folder of them, as "
+               "'geoplan run DIR' writes") if (results / "summary.json").is_file() else ""
+        print(f"geoplan: error: {results}: no results to tabulate (no <name>/summary.json){one}",
+              file=sys.stderr)
         return EXIT_INVALID
     path, rows, left_out = write_table(results)
     _say_left_out(left_out, "the table")

@@ -80,7 +80,8 @@ def read_table(path: Path, columns: list[str]) -> np.ndarray | None:
     except (ValueError, UserWarning) as error:
         raise ResultsError(f"{path}: unreadable ({' '.join(str(error).split())})") from None
     if list(table.dtype.names or ()) != columns:
-        raise ResultsError(f"{path}: columns {','.join(table.dtype.names or ())}, expected {','.join(columns)}")
+        found = ",".join(table.dtype.names or ())
+        raise ResultsError(f"{path}: columns {found}, expected {','.join(columns)}")
     if table.ndim != 1 or len(table) < 2:
         raise ResultsError(f"{path}: {table.size} rows, expected at least 2")
     return table

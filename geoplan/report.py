@@ -284,7 +284,7 @@ def residual_hint(summary: dict) -> str:
     held = ["rides a joint limit"] + ["wraps round an obstacle"] * ("obstacles" in summary) + [
         "turns in place on an axis"] * bool(summary.get("passages"))
     *first, last = held
-    return "0 for a free geodesic; large where the path " + (f"{', '.join(first)} or {last}" if first else last)
+    return "0 for a free geodesic; large where the path " + (f"{', '.join(first)} or " if first else "") + last
 
 
 def _passages_hint(summary: dict) -> str:
@@ -317,8 +317,9 @@ def comparison_rows(summary: dict) -> list[list[str]]:
         solve = m.get("solve_time_s")
         status = m.get("status", "")
         clearance = m.get("min_clearance_m")
+        enters = clearance is not None and clearance < 0  # a compared path ignores obstacles
         rows.append([LABELS[name] + (f" ({status})" if status == "failed" else "")
-                     + (f" (enters an obstacle by {-clearance:.3g} m)" if clearance is not None and clearance < 0 else ""),
+                     + (f" (enters an obstacle by {-clearance:.3g} m)" if enters else ""),
                      _fmt(length, 7, " m"), _fmt(ratio, 8), _fmt(endpoint, 3, " rad"),
                      _fmt(None if solve is None else 1e3 * solve, 4, " ms"),
                      _fmt(m.get("duration_s"), 4, " s")])
@@ -409,7 +410,8 @@ def problem_report(folder: Path) -> Path:
                         if "trajectory_min_clearance_m" in block else "")
                      + ". The ODE shooting and the joint-linear path ignore obstacles"
                      + "".join(f"; {LABELS[name]}: smallest clearance {methods[name]['min_clearance_m']:.4g} m"
-                               for name in METHOD_ORDER[1:] if "min_clearance_m" in methods.get(name, {})))
+                               for name in METHOD_ORDER[1:]
+                               if "min_clearance_m" in methods.get(name, {})))
     if "timing" in summary and summary["timing"]["status"] == "solved":
         timing = summary["timing"]
         ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "

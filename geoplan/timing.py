@@ -326,7 +326,8 @@ def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
     (:func:`kinematic_extremes`) and, with ``torques`` and torque limits, torque
     (:func:`torque_check`)."""
     velocity, acceleration = kinematic_extremes(evaluate, spline)
-    kinematic = np.array([(velocity / limits.velocity).max(axis=1), (acceleration / limits.acceleration).max(axis=1)])
+    kinematic = np.array([(velocity / limits.velocity).max(axis=1),
+                          (acceleration / limits.acceleration).max(axis=1)])
     excess = kinematic.max(axis=0)
     slow = max(kinematic[0].max(), np.sqrt(kinematic[1].max()))
     if slow > 1.0:
