@@ -25,7 +25,7 @@ def write_animation(folder: Path) -> Path | None:
     from .view import motion, pedestal
 
     summary = json.loads((folder / "summary.json").read_text())
-    robot, frames = _robot(summary), motion(folder, summary)
+    robot, frames = _robot(summary, folder), motion(folder, summary)
     if robot is None or frames is None:
         return None
     pick = np.unique(np.linspace(0, len(frames["q"]) - 1, FRAMES).round().astype(int))

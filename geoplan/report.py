@@ -1,8 +1,9 @@
 """Reports: figures and tables from what ``geoplan run`` wrote, one page per problem and an index.
 
-Reads only the results folder (summary.json and the CSV files), so a report can be remade at any
-time. Figures are matplotlib Figures on an Agg canvas (headless, no pyplot state), 1100 x 650 px.
-Each method keeps one colour across every figure.
+Reads the results folder (summary.json and the CSV files), and for an arm from a robot file or
+URDF that file (see _robot), so a report can be remade at any time. Figures are matplotlib
+Figures on an Agg canvas (headless, no pyplot state), 1100 x 650 px. Each method keeps one
+colour across every figure.
 """
 
 from __future__ import annotations
@@ -70,22 +71,33 @@ def _columns(table, prefix: str) -> np.ndarray:
     return np.column_stack([table[n] for n in names])
 
 
-def _robot(summary: dict):
-    """The run's robot: built-in, or its robot file or URDF when that can still be read (else None)."""
+def _robot(summary: dict, folder: Path | None = None):
+    """The run's robot: built-in, or its robot file or URDF as the run named it (relative to the
+    folder it ran in), found from here or, for a relative name, from a folder above the results
+    ``folder`` (results/ beside problems/, reported from elsewhere), with the content the run
+    read (summary.json robot_sha256); None where there is no such file."""
     from .errors import ProblemError
     from .robot import BUILTIN_ROBOTS
     from .robot_file import load_robot
+    from .urdf import load_urdf
 
-    if summary.get("robot_file"):
+    name = summary.get("robot_file")
+    if not name:
+        return BUILTIN_ROBOTS.get(summary["robot"])
+    above = [] if folder is None or Path(name).is_absolute() else Path(folder).resolve().parents
+    for path in [Path(name), *(parent / name for parent in above)]:
+        if not path.is_file():
+            continue
         try:
-            if summary["robot_file"].endswith(".urdf"):  # the chain named by the problem file
-                from .urdf import load_urdf
-
-                return load_urdf(summary["robot_file"], summary["urdf"]["tip"], summary["urdf"]["base"])
-            return load_robot(summary["robot_file"])
+            if name.endswith(".urdf"):  # the chain named by the problem file
+                robot = load_urdf(path, summary["urdf"]["tip"], summary["urdf"]["base"])
+            else:
+                robot = load_robot(path)
         except ProblemError:
-            return None
-    return BUILTIN_ROBOTS.get(summary["robot"])
+            continue
+        if summary.get("robot_sha256") in (None, robot.notes.get("sha256")):
+            return robot
+    return None
 
 
 def shown_shooting(folder: Path, dof: int):
@@ -164,7 +176,7 @@ def end_effector_figure(summary, path_t, shot, out: Path) -> None:
     xyz = np.column_stack([path_t["x"], path_t["y"], path_t["z"]])
     p0, p1 = np.array(summary["start_position_m"]), np.array(summary["goal_position_m"])
     everything = [xyz, p0[None], p1[None]]
-    robot = _robot(summary)
+    robot = _robot(summary, out.parent)
     if robot is not None:
         kin = kinematics(robot)
         start, goal = np.array(summary["start"]), np.array(summary["goal"])
@@ -221,7 +233,7 @@ def timing_figure(summary, traj_t, out: Path) -> None:
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
     ax_v.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), title="dashed: limits")
-    robot = _robot(summary)
+    robot = _robot(summary, out.parent)
     if robot is not None:
         kin = kinematics(robot)
         speed = tool_speeds(kin, _columns(traj_t, "q"), qd)
@@ -419,6 +431,10 @@ def problem_report(folder: Path) -> Path:
         if "max_torque_ratio" in timing:
             ratios += f", torque {timing['max_torque_ratio']:.4f} (on a dense resample)"
         facts.append(f"- retiming: largest |value| / limit: {ratios}")
+    if summary.get("robot_file") and _robot(summary, folder) is None:
+        facts.append(f"- **the arm is not drawn** (no motion, no 3-D view, no arm in the figures): its robot "
+                     f"file {summary['robot_file']} is not found from {Path.cwd()} or above {folder} with "
+                     "the content the run read; report from the folder `geoplan run` ran in")
     lines += facts + ["", "## Figures", ""]
     from .animation import write_animation
     from .view import write_view

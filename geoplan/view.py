@@ -68,7 +68,7 @@ def write_view(folder: Path) -> Path | None:
     from .report import _robot, shown_shooting
 
     summary = json.loads((folder / "summary.json").read_text())
-    robot, frames = _robot(summary), motion(folder, summary)
+    robot, frames = _robot(summary, folder), motion(folder, summary)
     if robot is None or frames is None:
         return None
     kin = kinematics(robot)

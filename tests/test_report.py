@@ -159,6 +159,37 @@ def test_reports_leave_out_damaged_csv_files_and_say_which(reported, tmp_path, c
     assert not (out / "a" / "report.md").exists()
 
 
+def test_a_robot_file_is_found_from_another_folder_or_said_missing(tmp_path, monkeypatch, capsys):
+    """`geoplan report` of planar3r's results (its robot file named relative to the folder
+    `geoplan run` ran in) from another folder: the robot file is found above the results, with
+    the content the run read, so the page shows the motion as the committed one does; with the
+    robot file edited, or gone, the page says the arm is not drawn and there is no motion."""
+    import shutil
+
+    repo = tmp_path / "repo"
+    shutil.copytree(ROOT / "results" / "planar3r", repo / "results" / "planar3r")
+    (repo / "problems" / "robots").mkdir(parents=True)
+    robot_file = repo / "problems" / "robots" / "planar3r.yaml"
+    shutil.copyfile(ROOT / "problems" / "robots" / "planar3r.yaml", robot_file)
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    folder = repo / "results" / "planar3r"
+    assert main(["report", str(folder)]) == 0
+    page = (folder / "report.md").read_text()
+    assert page == (ROOT / "results" / "planar3r" / "report.md").read_text()
+    assert "arm.gif" in page and (folder / "view.html").exists()
+    for change in ("edit", "remove"):
+        if change == "edit":
+            robot_file.write_text(robot_file.read_text().replace("collision_radius: 0.03", "collision_radius: 0.04"))
+        else:
+            robot_file.unlink()
+        assert main(["report", str(folder)]) == 0
+        page = (folder / "report.md").read_text()
+        assert "**the arm is not drawn**" in page and "problems/robots/planar3r.yaml is not found" in page, change
+        assert "arm.gif" not in page and not (folder / "arm.gif").exists() and not (folder / "view.html").exists()
+    capsys.readouterr()
+
+
 def test_the_residual_line_names_what_holds_the_path():
     """The report's geodesic-residual line names joint limits always, obstacles and turns in
     place where the summary has them (the obstacle problem's residual, 1.3, was put down to a
