@@ -148,9 +148,17 @@ def obstacle_rows(row, work: Path) -> None:
     nlp = build_nlp(*nlp_structure(p))
     guess = initial_guesses(p, nlp)["straight_line_ik"]
     solution = solve_clear(nlp, p, guess, p.regularization, None)[0]
+    # the best a start can do: the solution for a slightly smaller sphere, next to this one's
+    smaller = geoplan.problem_from_dict(dict(doc, obstacles=[dict(doc["obstacles"][0], radius=0.012)]),
+                                        file=str(OBSTACLE))
+    near = solve_clear(nlp, smaller, guess, p.regularization, None)[0].path
+    from_near = solve_clear(nlp, p, near, p.regularization, None)[0]
+    near_time = median_time(lambda: solve_clear(nlp, p, near, p.regularization, None), 5)
     row("one obstacle start (youbot_obstacle at 50 intervals, from the straight line's IK; median of 5)",
         1e3 * median_time(lambda: solve_clear(nlp, p, guess, p.regularization, None), 5), "ms", 50,
-        f"{solution.iterations} IPOPT iterations, from a start through the sphere (traced at 73: the first "
+        f"from next to the solution (the path for a 12 mm sphere) IPOPT still takes {from_near.iterations} "
+        f"iterations, {1e3 * near_time:.3g} ms: a better start alone does not reach the target, an iteration "
+        f"must cost less too. From the line: {solution.iterations} IPOPT iterations, from a start through the sphere (traced at 73: the first "
         "16 with the Hessian shifted by 1e6 to 3e8 for its inertia, 17 more undoing that shift a third at a "
         "time, and half the time in the adaptive barrier's search; options that cut this start's iterations "
         "did not cut the 60 random obstacle problems' 9000-odd (at b4c3323): IPOPT's first multipliers at 0 and slacks "
