@@ -292,9 +292,11 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
 
 def residual_hint(summary: dict) -> str:
     """What makes the geodesic-equation residual large on this problem: a joint limit the path
-    rides, and where the summary has them, obstacles and turns in place on an axis."""
+    rides, and where the summary has them, obstacles, turns in place on an axis and a rank loss
+    of the metric next to the path (mesh.stopped "singular")."""
     held = ["rides a joint limit"] + ["wraps round an obstacle"] * ("obstacles" in summary) + [
-        "turns in place on an axis"] * bool(summary.get("passages"))
+        "turns in place on an axis"] * bool(summary.get("passages")) + [
+        "passes next to a rank loss of the metric"] * (summary.get("mesh", {}).get("stopped") == "singular")
     *first, last = held
     return "0 for a free geodesic; large where the path " + (f"{', '.join(first)} or " if first else "") + last
 

@@ -191,15 +191,18 @@ def test_a_robot_file_is_found_from_another_folder_or_said_missing(tmp_path, mon
 
 
 def test_the_residual_line_names_what_holds_the_path():
-    """The report's geodesic-residual line names joint limits always, obstacles and turns in
-    place where the summary has them (the obstacle problem's residual, 1.3, was put down to a
-    joint limit it does not touch)."""
+    """The report's geodesic-residual line names joint limits always, and obstacles, turns in
+    place and a rank loss next to the path where the summary has them (the obstacle problem's
+    residual, 1.3, was put down to a joint limit it does not touch)."""
     from geoplan.report import residual_hint
 
     assert residual_hint({}) == "0 for a free geodesic; large where the path rides a joint limit"
     assert residual_hint({"obstacles": {}, "passages": []}).endswith("rides a joint limit or wraps round an obstacle")
     assert residual_hint({"obstacles": {}, "passages": [{}]}).endswith(
         "rides a joint limit, wraps round an obstacle or turns in place on an axis")
+    assert residual_hint({"mesh": {"stopped": "singular"}}).endswith(
+        "rides a joint limit or passes next to a rank loss of the metric")
+    assert residual_hint({"mesh": {"stopped": "tolerance"}}).endswith("rides a joint limit")
 
 
 def test_committed_results_cover_every_problem():
