@@ -52,7 +52,8 @@ def random_obstacle_problems(count: int, seed: int = 5) -> list:
             continue
         center = a + rng.uniform(0.3, 0.7) * (b - a) + rng.normal(size=3) * 0.01
         doc = dict(template, name=f"obstacle_{len(problems):02d}", start=start.tolist(), goal=goal.tolist(),
-                   compare=[], obstacles=[{"center": center.tolist(), "radius": float(rng.uniform(0.01, 0.03))}])
+                   compare=[], obstacles=[{"center": center.tolist(), "radius": float(rng.uniform(0.01, 0.03))}],
+                   description=f"Random obstacle problem {len(problems)} (benchmarks/obstacles.py, seed {seed})")
         try:
             problems.append(geoplan.problem_from_dict(doc))
         except ProblemError:

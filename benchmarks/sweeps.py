@@ -43,7 +43,8 @@ def random_files(folder: Path, count: int, seed: int = 1) -> Path:
     for i in range(count):
         start, goal = (rng.uniform(robot.lower * 0.95, robot.upper * 0.95) for _ in range(2))
         start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
-        doc = dict(template, name=f"random_{i:04d}", start=start.tolist(), goal=goal.tolist())
+        doc = dict(template, name=f"random_{i:04d}", start=start.tolist(), goal=goal.tolist(),
+                   description=f"Random paper-like youBot problem {i} (benchmarks/sweeps.py, seed {seed})")
         (folder / f"random_{i:04d}.yaml").write_text(yaml.safe_dump(doc))
     return folder
 

@@ -29,7 +29,8 @@ def random_problem_files(folder, count, seed=0, **changes):
     for i in range(count):
         start, goal = (rng.uniform(YOUBOT.lower * 0.95, YOUBOT.upper * 0.95) for _ in range(2))
         start[3:], goal[3:] = (np.pi / 2, 0), (np.pi / 2, 0)
-        doc = dict(template, name=f"random_{i:03d}", start=start.tolist(), goal=goal.tolist())
+        doc = dict(template, name=f"random_{i:03d}", start=start.tolist(), goal=goal.tolist(),
+                   description=f"Random paper-like youBot problem {i} (seed {seed})")
         (folder / f"random_{i:03d}.yaml").write_text(yaml.safe_dump(doc))
     return folder
 
