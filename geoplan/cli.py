@@ -240,10 +240,11 @@ def _run(args) -> int:
         from .cluster import solve_on_cluster, ClusterError
 
         try:
-            outcomes = solve_on_cluster(tasks, args.scheduler, args.jobs)
+            outcomes, where = solve_on_cluster(tasks, args.scheduler, args.jobs)
         except ClusterError as error:
             print(f"geoplan: error: --scheduler {args.scheduler or repr('')}: {error}", file=sys.stderr)
             return EXIT_INVALID
+        print(f"dask: {where}", flush=True)
     else:
         outcomes = solve_all(tasks, args.jobs)
     with Progress(len(tasks) if len(problems) > 1 else 0) as progress:

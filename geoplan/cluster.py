@@ -7,7 +7,9 @@ that the sweep's distinct problem structures need, once (``Client.run``), so no 
 them. A worker that dies costs only its tasks: the scheduler reruns them elsewhere, once
 (``distributed.scheduler.allowed-failures`` = 1 for a local cluster; give the same setting to a
 scheduler of your own), and a task that fails again is reported failed. Ctrl-C cancels the
-tasks not yet finished; results already written are complete.
+tasks not yet finished; results already written are complete. The run says where it runs: the
+scheduler, its workers, and a local cluster's dashboard where bokeh (which dask's needs) is
+installed.
 """
 
 from __future__ import annotations
@@ -21,10 +23,11 @@ class ClusterError(Exception):
     """The cluster cannot be used (dask missing, no scheduler at the address)."""
 
 
-def solve_on_cluster(tasks: list[tuple], address: str, jobs: int):
-    """Outcomes of ``tasks`` (problem, folder, report) as they finish on the cluster at
+def solve_on_cluster(tasks: list[tuple], address: str, jobs: int) -> tuple:
+    """(the outcomes of ``tasks`` (problem, folder, report) as they finish on the cluster at
     ``address`` (tcp://host:port), or on a local cluster of ``jobs`` single-threaded worker
-    processes (``address`` "local"). Raises ClusterError before solving anything."""
+    processes (``address`` "local"); a line saying where: the scheduler, its workers and its
+    dashboard, where it has one). Raises ClusterError before solving anything."""
     try:
         import dask
         from distributed import Client, LocalCluster, as_completed
@@ -33,16 +36,30 @@ def solve_on_cluster(tasks: list[tuple], address: str, jobs: int):
     if address != "local" and not _looks_like_address(address):
         raise ClusterError("not a scheduler address; give local, or a scheduler's address such as "
                            "tcp://127.0.0.1:8786")
-    cluster = None
+    cluster, dashboard = None, address == "local" and _has("bokeh")  # what dask's dashboard needs
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
             if address == "local":
                 cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                                       dashboard_address=":0" if dashboard else None)
             client = Client(cluster or address, timeout="10s")
     except OSError as error:
         raise ClusterError(f"no scheduler answers ({error})") from None
-    return _outcomes(client, cluster, tasks, as_completed)
+    return _outcomes(client, cluster, tasks, as_completed), _where(client, dashboard)
+
+
+def _has(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
+
+
+def _where(client, dashboard: bool) -> str:
+    """'scheduler ADDRESS, N workers' and, with ``dashboard``, the local cluster's dashboard
+    link (a scheduler of your own serves its own, at its address's port 8787 by default)."""
+    count = len(client.scheduler_info().get("workers", {}))
+    return (f"scheduler {client.scheduler.address}, {count} worker{'' if count == 1 else 's'}"
+            + (f", dashboard {client.dashboard_link}" if dashboard else ""))
 
 
 def _looks_like_address(address: str) -> bool:

@@ -4,6 +4,7 @@ loses a worker."""
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -209,6 +210,7 @@ def test_a_loopback_cluster_that_loses_a_worker_completes_the_sweep(tmp_path):
         os.killpg(workers[0].pid, signal.SIGKILL)
         stdout, stderr = run.communicate(timeout=300)
         assert run.returncode in (0, 3), stderr
+        assert stdout.startswith(f"dask: scheduler {address}, "), stdout[:200]
         assert "failed on the cluster" not in stderr
         folders = sorted(p.parent.name for p in out.glob("*/summary.json"))
         assert folders == [f"random_{i:03d}" for i in range(50)]
@@ -219,6 +221,22 @@ def test_a_loopback_cluster_that_loses_a_worker_completes_the_sweep(tmp_path):
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGKILL)
             process.wait()
+
+
+def test_a_local_cluster_runs_the_sweep_and_says_where(tmp_path, capsys, monkeypatch):
+    """--scheduler local --jobs 2: a local dask cluster of 2 workers plans every problem, and the
+    run's first line names its scheduler and workers (and, where bokeh is installed, which dask's
+    dashboard needs, the dashboard's link; not here)."""
+    from geoplan import cluster
+
+    monkeypatch.setattr(cluster, "_has", lambda module: False)
+    problems = random_problem_files(tmp_path / "problems", 4, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    assert main(["run", str(problems), "--out", str(out), "--scheduler", "local", "--jobs", "2"]) in (0, 3)
+    first = capsys.readouterr().out.splitlines()[0]
+    assert re.fullmatch(r"dask: scheduler tcp://127\.0\.0\.1:\d+, 2 workers", first), first
+    assert sorted(p.parent.name for p in out.glob("*/summary.json")) == [f"random_{i:03d}" for i in range(4)]
+    assert len(table_rows(out)) == 4
 
 
 @pytest.mark.parametrize("address", ["bogus", "http://host:8786", "tcp://host:port", ""])
