@@ -15,7 +15,9 @@ near a corner of the path. Segments where the path turns fast are quartered befo
 there the discretisation is conservative (see CURVED). The velocity and acceleration limits
 then hold everywhere: what remains of an excess (at most LIMIT_SLACK once the grid is fine
 enough) is removed by slowing the whole trajectory uniformly (see SLOWED), which lengthens it
-by at most as much (Trajectory.slowdown). How far the spline strays from the path is reported.
+by at most as much (Trajectory.slowdown); where MAX_GRIDPOINTS cannot resolve the path (one
+leaving a singular configuration), by what it takes, and the message says so. How far the
+spline strays from the path is reported.
 An infeasible problem becomes a status.
 """
 
@@ -115,16 +117,23 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         if not len(over):
             break
         if not _room(grid, over):
-            break  # as fine as allowed: the message says by how much the limits are exceeded
+            break  # as fine as allowed: the slow-down keeps the limits, the message says at what cost
         grid = _quartered(grid, over)  # the limits hold at the gridpoints only
     times = sample_times(duration, sample_period)
     positions, velocities, accelerations = evaluate.states(times)
+    notes = []
+    if slowdown > 1 + LIMIT_SLACK:  # more than a refined grid needs: the grid could not resolve the path
+        notes.append(f"slowed down uniformly by {100 * (slowdown - 1):.3g} % from the time-optimal timing "
+                     f"to keep them, as {len(grid):,} gridpoints could not resolve the path where it turns "
+                     "sharpest")
+    if max(ratios) > 1 + LIMIT_SLACK:  # torque, which the slow-down need not bring down
+        notes.append(f"the check still exceeds them by {max(ratios) - 1:.2%}")
+    if deviation > tolerance:
+        notes.append(f"the spline it follows strays from the path by up to {deviation:.2g} rad where it "
+                     f"turns sharply (tolerance {tolerance:g} rad)")
     return Trajectory(
         status="solved",
-        message="TOPP-RA: time-optimal under the limits" + (
-            "" if not len(over) else f"; the check still exceeds them by {max(ratios) - 1:.2%}") + (
-            "" if deviation <= tolerance else f"; the spline it follows strays from the path by "
-            f"up to {deviation:.2g} rad where it turns sharply (tolerance {tolerance:g} rad)"),
+        message="; ".join([_head(slowdown), *notes]),
         duration_s=duration,
         times=times,
         positions=positions,
@@ -165,7 +174,7 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
     ratio = (lambda name: None if getattr(parts[0], name) is None
              else max(getattr(part, name) for part in parts))
     return Trajectory(
-        "solved", "; ".join(["TOPP-RA: time-optimal under the limits, at rest at s = "
+        "solved", "; ".join([_head(max(part.slowdown for part in parts)) + ", at rest at s = "
                              + ", ".join(f"{stop:.4f}" for stop in stops)] + notes),
         duration, times, *evaluate.derivatives(times),
         ratio("max_velocity_ratio"), ratio("max_acceleration_ratio"), ratio("max_torque_ratio"),
@@ -213,6 +222,12 @@ def sample_times(duration: float, sample_period: float) -> np.ndarray:
     if len(times) > 1 and duration - times[-2] < 1e-9:
         times = np.delete(times, -2)
     return times
+
+
+def _head(slowdown: float) -> str:
+    """A solved trajectory's message: time-optimal, unless slowed down more than a refined grid
+    needs (see SLOWED; its note says by how much)."""
+    return "TOPP-RA: " + ("time-optimal " if slowdown <= 1 + LIMIT_SLACK else "") + "under the limits"
 
 
 def _still(q: np.ndarray, limits: Limits, tolerance: float, clock: float) -> Trajectory:
