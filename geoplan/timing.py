@@ -173,8 +173,9 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
     notes = sorted({note for part in parts for note in part.message.split("; ")[1:]})
     ratio = (lambda name: None if getattr(parts[0], name) is None
              else max(getattr(part, name) for part in parts))
+    slowdown = ratio("slowdown")
     return Trajectory(
-        "solved", "; ".join([_head(max(part.slowdown for part in parts)) + ", at rest at s = "
+        "solved", "; ".join([_head(slowdown) + ", at rest at s = "
                              + ", ".join(f"{stop:.4f}" for stop in stops)] + notes),
         duration, times, *evaluate.derivatives(times),
         ratio("max_velocity_ratio"), ratio("max_acceleration_ratio"), ratio("max_torque_ratio"),
@@ -182,7 +183,7 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
         retime_time_s=spent, evaluate=evaluate, limits=limits,
         spline=Sequence([part.spline for part in parts], ends, scaled=True),
         knots=np.unique(np.concatenate([a + (b - a) * part.knots for a, b, part in zip(ends, ends[1:], parts)])),
-        slowdown=max(part.slowdown for part in parts))
+        slowdown=slowdown)
 
 
 class Sequence:
@@ -344,12 +345,11 @@ def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
     kinematic = np.array([(velocity / limits.velocity).max(axis=1),
                           (acceleration / limits.acceleration).max(axis=1)])
     excess = kinematic.max(axis=0)
-    slow = max(kinematic[0].max(), np.sqrt(kinematic[1].max()))
+    slow = max(1.0, float(kinematic[0].max()), float(np.sqrt(kinematic[1].max())))
     if slow > 1.0:
         slow *= SLOWED
         evaluate = ConstantAcceleration(evaluate.path, evaluate.s, evaluate.speed / slow)
         kinematic /= np.array([[slow], [slow**2]])  # exact: qd / k, qdd / k^2
-    slow = max(float(slow), 1.0)
     if torques is None or limits.torque is None:
         return evaluate, kinematic, excess, slow
     torque = torque_check(evaluate, limits, torques)
