@@ -18,14 +18,21 @@ COLOURS = 32  # of the GIF's one palette
 
 def write_animation(folder: Path) -> Path | None:
     """Write ``folder``/arm.gif (None when the robot or the path cannot be read)."""
+    from .report import _robot
+
+    summary = json.loads((folder / "summary.json").read_text())
+    return write_animation_for(folder, summary, _robot(summary, folder))
+
+
+def write_animation_for(folder: Path, summary: dict, robot) -> Path | None:
+    """:func:`write_animation` with ``folder``'s summary and robot (None: not found) read already."""
     from PIL import Image
 
     from .kinematics import kinematics
-    from .report import COLORS, LABELS, _figure, _robot, equal_axes, sphere_surface
+    from .report import COLORS, LABELS, _figure, equal_axes, sphere_surface
     from .view import motion, pedestal
 
-    summary = json.loads((folder / "summary.json").read_text())
-    robot, frames = _robot(summary, folder), motion(folder, summary)
+    frames = motion(folder, summary)
     if robot is None or frames is None:
         return None
     pick = np.unique(np.linspace(0, len(frames["q"]) - 1, FRAMES).round().astype(int))

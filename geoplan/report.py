@@ -167,8 +167,9 @@ def joints_figure(summary, path_t, shot, out: Path) -> None:
     _save(fig, out)
 
 
-def end_effector_figure(summary, path_t, shot, out: Path) -> None:
-    """End-effector paths in 3-D with the straight line and the arm at start and goal (Fig. 4)."""
+def end_effector_figure(summary, path_t, shot, robot, out: Path) -> None:
+    """End-effector paths in 3-D with the straight line and, with the ``robot`` (None: not found),
+    the joint-linear path and the arm at start and goal (Fig. 4)."""
     from .kinematics import kinematics
 
     fig = _figure()
@@ -176,7 +177,6 @@ def end_effector_figure(summary, path_t, shot, out: Path) -> None:
     xyz = np.column_stack([path_t["x"], path_t["y"], path_t["z"]])
     p0, p1 = np.array(summary["start_position_m"]), np.array(summary["goal_position_m"])
     everything = [xyz, p0[None], p1[None]]
-    robot = _robot(summary, out.parent)
     if robot is not None:
         kin = kinematics(robot)
         start, goal = np.array(summary["start"]), np.array(summary["goal"])
@@ -207,8 +207,9 @@ def end_effector_figure(summary, path_t, shot, out: Path) -> None:
     _save(fig, out)
 
 
-def timing_figure(summary, traj_t, out: Path) -> None:
-    """TOPP-RA profiles: joint velocities and accelerations with limits, end-effector speed."""
+def timing_figure(summary, traj_t, robot, out: Path) -> None:
+    """TOPP-RA profiles: joint velocities and accelerations with limits, and with the ``robot``
+    (None: not found) the end-effector speed."""
     from matplotlib import colormaps
 
     from .kinematics import kinematics
@@ -233,7 +234,6 @@ def timing_figure(summary, traj_t, out: Path) -> None:
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
     ax_v.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), title="dashed: limits")
-    robot = _robot(summary, out.parent)
     if robot is not None:
         kin = kinematics(robot)
         speed = tool_speeds(kin, _columns(traj_t, "q"), qd)
@@ -433,23 +433,24 @@ def problem_report(folder: Path) -> Path:
         if "max_torque_ratio" in timing:
             ratios += f", torque {timing['max_torque_ratio']:.4f} (on a dense resample)"
         facts.append(f"- retiming: largest |value| / limit: {ratios}")
-    if summary.get("robot_file") and _robot(summary, folder) is None:
+    robot = _robot(summary, folder)  # for every figure, the motion and the view
+    if summary.get("robot_file") and robot is None:
         facts.append(f"- **the arm is not drawn** (no motion, no 3-D view, no arm in the figures): its robot "
                      f"file {summary['robot_file']} is not found from {Path.cwd()} or above {folder} with "
                      "the content the run read; report from the folder `geoplan run` ran in")
     lines += facts + ["", "## Figures", ""]
-    from .animation import write_animation
-    from .view import write_view
+    from .animation import write_animation_for
+    from .view import write_view_for
 
-    if write_animation(folder) is not None:
+    if write_animation_for(folder, summary, robot) is not None:
         lines += ["### The motion", "", "![The arm moving along the plan](arm.gif)", ""]
-    if write_view(folder) is not None:
+    if write_view_for(folder, summary, robot) is not None:
         lines += ["[Open the interactive 3-D view](view.html) (view.html: orbit, pan, zoom, play, "
                   "scrub, the joint-linear ghost; works offline).", ""]
     figures = [("joints.png", "Joint angles along the path", joints_figure, (summary, path_t, shot)),
-               ("end_effector.png", "End-effector path", end_effector_figure, (summary, path_t, shot))]
+               ("end_effector.png", "End-effector path", end_effector_figure, (summary, path_t, shot, robot))]
     if traj_t is not None:
-        figures.append(("timing.png", "TOPP-RA profiles", timing_figure, (summary, traj_t)))
+        figures.append(("timing.png", "TOPP-RA profiles", timing_figure, (summary, traj_t, robot)))
     if shot is not None:
         figures.append(("deviation.png", f"Collocation minus {LABELS[shot[0]]}",
                         deviation_figure, (summary, path_t, shot)))

@@ -64,11 +64,18 @@ def motion(folder: Path, summary: dict) -> dict | None:
 def write_view(folder: Path) -> Path | None:
     """Write ``folder``/view.html (and plotly.min.js next to ``folder``, once); None when the
     robot or the path cannot be read."""
-    from .kinematics import kinematics
-    from .report import _robot, shown_shooting
+    from .report import _robot
 
     summary = json.loads((folder / "summary.json").read_text())
-    robot, frames = _robot(summary, folder), motion(folder, summary)
+    return write_view_for(folder, summary, _robot(summary, folder))
+
+
+def write_view_for(folder: Path, summary: dict, robot) -> Path | None:
+    """:func:`write_view` with ``folder``'s summary and robot (None: not found) read already."""
+    from .kinematics import kinematics
+    from .report import shown_shooting
+
+    frames = motion(folder, summary)
     if robot is None or frames is None:
         return None
     kin = kinematics(robot)
