@@ -75,7 +75,10 @@ def _robot(summary: dict, folder: Path | None = None):
     """The run's robot: built-in, or its robot file or URDF as the run named it (relative to the
     folder it ran in), found from here or, for a relative name, from a folder above the results
     ``folder`` (results/ beside problems/, reported from elsewhere), with the content the run
-    read (summary.json robot_sha256); None where there is no such file."""
+    read (summary.json robot_sha256) and, for a URDF, the capsule radius it planned with (which
+    the problem file may override); None where there is no such file."""
+    from dataclasses import replace
+
     from .errors import ProblemError
     from .robot import BUILTIN_ROBOTS
     from .robot_file import load_robot
@@ -89,8 +92,9 @@ def _robot(summary: dict, folder: Path | None = None):
         if not path.is_file():
             continue
         try:
-            if name.endswith(".urdf"):  # the chain named by the problem file
+            if name.endswith(".urdf"):  # the chain named by the problem file, its capsules' radius
                 robot = load_urdf(path, summary["urdf"]["tip"], summary["urdf"]["base"])
+                robot = replace(robot, collision_radius=summary.get("collision_radius_m", robot.collision_radius))
             else:
                 robot = load_robot(path)
         except ProblemError:

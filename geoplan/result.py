@@ -277,6 +277,7 @@ class Result:
             "robot_file": p.robot.notes.get("file"),  # as resolved from the problem file
             **({"urdf": p.robot.notes["urdf"]} if "urdf" in p.robot.notes else {}),  # base, tip links
             "joint_names": list(p.robot.names),
+            "collision_radius_m": p.robot.collision_radius,  # of the capsules round each link
             "problem_sha256": p.source_sha256,  # of the problem file's bytes: --resume compares it
             # of the URDF, or of the robot file's text with the URDF it names (None: built in)
             "robot_sha256": p.robot.notes.get("sha256"),

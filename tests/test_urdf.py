@@ -1,6 +1,7 @@
 """URDF arms against Pinocchio (an independent implementation of the same rigid-body algorithms),
 shipped URDF problems, the ROS 2 trajectory and MoveIt limits, and bad URDF input."""
 
+import json
 import site
 from pathlib import Path
 
@@ -413,3 +414,20 @@ def test_an_effort_that_is_no_limit_leaves_the_torque_limits_to_the_problem(effo
     (tmp_path / "p.yaml").write_text(yaml.safe_dump(problem))
     with pytest.raises(geoplan.ProblemError, match="timing.torque_limits: missing: robot 'toy' has no such limits"):
         geoplan.load_problem(tmp_path / "p.yaml")
+
+
+def test_the_report_draws_the_capsules_a_problem_file_gave_a_urdf(tmp_path):
+    """A problem file's URDF mapping may override the capsule radius (collision_radius); the
+    report rebuilds the arm from the URDF and the chain summary.json names, so it takes the
+    radius from summary.json too: the 3-D view draws and labels capsules of 0.07 m, not the
+    URDF robot's default 0.04 m."""
+    doc = yaml.safe_load((ROOT / "problems" / "ur5_urdf.yaml").read_text())
+    doc["robot"] = dict(doc["robot"], urdf=str(ROOT / "problems" / "robots" / "ur5.urdf"), collision_radius=0.07)
+    doc.update(compare=[], timing=None)
+    doc = {key: value for key, value in doc.items() if value is not None}
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump(doc))
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "p.yaml"), "--out", str(out), "--report"]) == 0
+    assert json.loads((out / "summary.json").read_text())["collision_radius_m"] == 0.07
+    page = (out / "view.html").read_text()
+    assert "arm (capsules of radius 0.07 m)" in page and "capsules of radius 0.04 m" not in page
