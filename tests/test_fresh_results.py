@@ -2,8 +2,10 @@
 
 Numbers agree to 1e-6 relative or 1e-9 absolute, except the geodesic residual (5e-2 relative: it
 is the largest of a rounding-dominated residual, and moves by a per cent between CPUs). Wall
-times, iteration counts and messages (which quote them) are left out; every other string, the
-statuses among them, must be equal. A block whose status is "failed" holds its solver's last
+times, iteration counts and messages (which quote them) are left out, and so is which solver
+solved (Newton's steps need the compiled functions: a machine without a compiler, or a process
+where a test built an NLP interpreted, solves by IPOPT, to the same numbers); every other
+string, the statuses among them, must be equal. A block whose status is "failed" holds its solver's last
 iterate, not an answer: only its status and its keys are compared.
 """
 
@@ -35,7 +37,7 @@ def _flat(tree, prefix="", failed=False):
         path = f"{prefix}.{key}" if prefix else str(key)
         if isinstance(value, (dict, list)):
             out.update(_flat(value, path))
-        elif not (str(key).endswith("time_s") or str(key) in ("iterations", "coarse_iterations", "message")):
+        elif not (str(key).endswith("time_s") or str(key) in ("iterations", "coarse_iterations", "message", "solver")):
             out[path] = value
     return out
 
