@@ -7,16 +7,18 @@ passes are geoplan.reachability's (compiled, or the same in numpy; checked again
 own), and the output is toppra's "ParametrizeConstAccel" (evaluated here,
 vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
 verified and the largest ratio of |value| / limit is reported: velocity and acceleration exactly,
-from their closed forms on each piece (see kinematic_extremes), torque on a dense resample. The
+from their closed forms on each piece (see kinematic_extremes), torque at samples (see
+torque_check; between them a denser resample finds it up to 5e-4 higher). The
 limits hold at the gridpoints, so where a path turns sharply (riding a joint limit) they can be
 exceeded between them: the grid segments where a limit is exceeded by more than
 LIMIT_SLACK are quartered and TOPP-RA is run again, as are those where TOPP-RA's speed stalls
 near a corner of the path. Segments where the path turns fast are quartered beforehand, since
 there the discretisation is conservative (see CURVED). The velocity and acceleration limits
-then hold everywhere: what remains of an excess (at most LIMIT_SLACK once the grid is fine
-enough) is removed by slowing the whole trajectory uniformly (see SLOWED), which lengthens it
-by at most as much (Trajectory.slowdown); where MAX_GRIDPOINTS cannot resolve the path (one
-leaving a singular configuration), by what it takes, and the message says so. How far the
+then hold everywhere, and the torque limits at the check's samples: what remains of an excess
+(at most LIMIT_SLACK once the grid is fine enough) is removed by slowing the whole trajectory
+uniformly (see SLOWED), which lengthens it by about as much (Trajectory.slowdown; more for a
+torque that gravity nearly fills); where MAX_GRIDPOINTS cannot resolve the path (one leaving a
+singular configuration), by what it takes, and the message says so. How far the
 spline strays from the path is reported.
 An infeasible problem becomes a status.
 """
@@ -45,7 +47,8 @@ QUICK_CHECK, FINE_CHECK, FINE_MARGIN = 8, 32, 0.05
 LIMIT_SLACK = 1e-3      # a larger excess of a limit (see slowed_ratios) refines the grid there
 # A trajectory slowed uniformly by k (path speed / k) has velocities / k and accelerations / k^2,
 # exactly: k = max(velocity ratio, sqrt(acceleration ratio)) times this (for the rounding of the
-# ratios recomputed) brings both to at most 1. Torques (gravity does not scale) keep their check.
+# ratios recomputed) brings both to at most 1, and torques their dynamic part / k^2 (gravity
+# does not scale; see _torque_slowdown).
 SLOWED = 1 + 1e-12
 REFINEMENTS = 16        # rounds of quartering grid segments (a limit exceeded, a stall)
 # A segment whose path speed at both ends is below STALL times the largest has stalled: near a
@@ -122,18 +125,18 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     times = sample_times(duration, sample_period)
     positions, velocities, accelerations = evaluate.states(times)
     notes = []
-    if slowdown > 1 + LIMIT_SLACK:  # more than a refined grid needs: the grid could not resolve the path
+    if slowdown > 1 + LIMIT_SLACK:  # more than a refined grid needs, or torques that gravity nearly fills
+        why = f", as {len(grid):,} gridpoints could not resolve the path where it turns sharpest" if len(over) else ""
         notes.append(f"slowed down uniformly by {100 * (slowdown - 1):.3g} % from the time-optimal timing "
-                     f"to keep them, as {len(grid):,} gridpoints could not resolve the path where it turns "
-                     "sharpest")
-    if max(ratios) > 1 + LIMIT_SLACK:  # torque, which the slow-down need not bring down
+                     f"to keep them{why}")
+    if max(ratios) > 1:  # a torque that gravity alone takes past its limit: no slow-down helps
         notes.append(f"the check still exceeds them by {max(ratios) - 1:.2%}")
     if deviation > tolerance:
         notes.append(f"the spline it follows strays from the path by up to {deviation:.2g} rad where it "
                      f"turns sharply (tolerance {tolerance:g} rad)")
     return Trajectory(
         status="solved",
-        message="; ".join([_head(slowdown), *notes]),
+        message="; ".join([_head(slowdown, max(ratios)), *notes]),
         duration_s=duration,
         times=times,
         positions=positions,
@@ -174,8 +177,9 @@ def _rest_to_rest(path, limits: Limits, sample_period: float, torques, tolerance
     ratio = (lambda name: None if getattr(parts[0], name) is None
              else max(getattr(part, name) for part in parts))
     slowdown = ratio("slowdown")
+    largest = max(ratio(name) or 0.0 for name in ("max_velocity_ratio", "max_acceleration_ratio", "max_torque_ratio"))
     return Trajectory(
-        "solved", "; ".join([_head(slowdown) + ", at rest at s = "
+        "solved", "; ".join([_head(slowdown, largest) + ", at rest at s = "
                              + ", ".join(f"{stop:.4f}" for stop in stops)] + notes),
         duration, times, *evaluate.derivatives(times),
         ratio("max_velocity_ratio"), ratio("max_acceleration_ratio"), ratio("max_torque_ratio"),
@@ -225,10 +229,12 @@ def sample_times(duration: float, sample_period: float) -> np.ndarray:
     return times
 
 
-def _head(slowdown: float) -> str:
+def _head(slowdown: float, ratio: float) -> str:
     """A solved trajectory's message: time-optimal, unless slowed down more than a refined grid
-    needs (see SLOWED; its note says by how much)."""
-    return "TOPP-RA: " + ("time-optimal " if slowdown <= 1 + LIMIT_SLACK else "") + "under the limits"
+    needs (see SLOWED; its note says by how much), under the limits where its largest |value| /
+    limit ``ratio`` is at most 1 (else its note says by how much it is over)."""
+    return ("TOPP-RA: " + ("time-optimal " if slowdown <= 1 + LIMIT_SLACK else "")
+            + ("under the limits" if ratio <= 1 else "over the limits"))
 
 
 def _still(q: np.ndarray, limits: Limits, tolerance: float, clock: float) -> Trajectory:
@@ -352,29 +358,58 @@ def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
         kinematic /= np.array([[slow], [slow**2]])  # exact: qd / k, qdd / k^2
     if torques is None or limits.torque is None:
         return evaluate, kinematic, excess, slow
-    torque = torque_check(evaluate, limits, torques)
-    return evaluate, np.vstack([kinematic, torque]), np.maximum(excess, torque), slow
+    segment, q, tau = _checked_torques(evaluate, limits, torques)
+    torque = _by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel))
+    excess = np.maximum(excess, torque)
+    more = _torque_slowdown(q, tau, limits, torques) if torque.max() > 1 else 1.0
+    if more > 1.0:
+        slow *= more
+        evaluate = ConstantAcceleration(evaluate.path, evaluate.s, evaluate.speed / more)
+        kinematic /= np.array([[more], [more**2]])
+        torque = torque_check(evaluate, limits, torques)
+    return evaluate, np.vstack([kinematic, torque]), excess, slow
 
 
 def torque_check(evaluate, limits: Limits, torques) -> np.ndarray:
     """The largest |torque| / limit on each grid segment of ``evaluate``: at QUICK_CHECK evenly
     spaced s per segment, and at FINE_CHECK where that comes within FINE_MARGIN of it."""
-    torque = _torque_ratios(evaluate, limits, torques, QUICK_CHECK)
-    near = np.flatnonzero(torque >= 1 - FINE_MARGIN)
-    if len(near):
-        torque = np.maximum(torque, _torque_ratios(evaluate, limits, torques, FINE_CHECK, near))
-    return torque
+    segment, _, tau = _checked_torques(evaluate, limits, torques)
+    return _by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel))
 
 
-def _torque_ratios(evaluate, limits: Limits, torques, per_segment: int,
-                   segments: np.ndarray | None = None) -> np.ndarray:
-    """The largest |torque| / limit in each grid segment (0 where unchecked), at ``per_segment``
-    evenly spaced s in ``segments`` (default all, and the end)."""
-    segment, q, qd, qdd = evaluate.check_states(per_segment, segments)
-    ratio = np.abs(torques(q, qd, qdd)) / limits.torque
-    largest = np.zeros(len(evaluate.accel))
-    np.maximum.at(largest, segment, np.maximum.reduce([ratio[:, j] for j in range(ratio.shape[1])]))
+def _checked_torques(evaluate, limits: Limits, torques) -> tuple[np.ndarray, ...]:
+    """(segment, q, tau) at the samples of :func:`torque_check` [rad, N m]."""
+    segment, q, qd, qdd = evaluate.check_states(QUICK_CHECK)
+    tau = torques(q, qd, qdd)
+    near = np.flatnonzero(_by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel)) >= 1 - FINE_MARGIN)
+    if not len(near):
+        return segment, q, tau
+    fine_segment, fine_q, fine_qd, fine_qdd = evaluate.check_states(FINE_CHECK, near)
+    return (np.concatenate([segment, fine_segment]), np.vstack([q, fine_q]),
+            np.vstack([tau, torques(fine_q, fine_qd, fine_qdd)]))
+
+
+def _by_segment(segment: np.ndarray, ratio: np.ndarray, segments: int) -> np.ndarray:
+    """The largest of each sample's ``ratio`` (samples, n) on each segment (0 where unchecked)."""
+    largest = np.zeros(segments)
+    np.maximum.at(largest, segment, ratio.max(axis=1))
     return largest
+
+
+def _torque_slowdown(q: np.ndarray, tau: np.ndarray, limits: Limits, torques) -> float:
+    """The uniform slow-down k >= 1 (see SLOWED) that brings the torques ``tau`` at the samples
+    ``q`` of :func:`torque_check` [rad, N m] within their limits. Slowed by k, tau = (tau - g) /
+    k^2 + g with g = tau(q, 0, 0), gravity, which does not scale (TOPP-RA's torques are quadratic
+    in the path speed too); a torque that gravity alone takes past its limit is left to the
+    check: no slow-down helps there."""
+    gravity = torques(q, np.zeros_like(q), np.zeros_like(q))
+    limit = np.broadcast_to(limits.torque, tau.shape)
+    over = (np.abs(tau) > limit) & (np.abs(gravity) < limit)
+    if not over.any():
+        return 1.0
+    # |(tau - g) u + g| <= limit for u = 1 / k^2 up to this, which is in (0, 1)
+    u = (np.sign(tau[over]) * limit[over] - gravity[over]) / (tau[over] - gravity[over])
+    return SLOWED / float(np.sqrt(u.min()))
 
 
 def kinematic_extremes(evaluate, spline) -> tuple[np.ndarray, np.ndarray]:

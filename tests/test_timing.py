@@ -100,8 +100,8 @@ def test_a_looser_path_tolerance_cuts_the_sharp_turns_and_is_faster():
     """timing.path_tolerance 1e-2 rad on youbot_several_minima: the trajectory keeps within 1.1
     times that of the path (64 points per knot interval), is shorter in time than at the
     default 1e-4 rad (it cuts the turn past the joint-1 axis; 41 random paths: 7.8 % shorter,
-    median), still keeps the limits to 1.005 on 20001 samples, and the summary says its
-    tolerance."""
+    median), still keeps the limits on 20001 samples (ratios <= 1, as every trajectory's since
+    the uniform slow-down), and the summary says its tolerance."""
     doc = yaml.safe_load((ROOT / "problems" / "youbot_several_minima.yaml").read_text())
     tight = geoplan.plan(geoplan.problem_from_dict(dict(doc, compare=[])))
     doc["timing"] = {"path_tolerance": 1e-2}
@@ -111,7 +111,7 @@ def test_a_looser_path_tolerance_cuts_the_sharp_turns_and_is_faster():
     s = between_knots(knots)
     assert traj.solved and 1e-3 < np.abs(traj.spline(s) - loose.path(s)).max() <= 1.1e-2
     assert traj.duration_s < 0.95 * tight.trajectory.duration_s
-    assert max(resampled_ratios(traj, limits)) <= 1.005
+    assert max(resampled_ratios(traj, limits)) <= 1.0
     assert traj.summary()["path_tolerance_rad"] == 1e-2 and tight.trajectory.summary()["path_tolerance_rad"] == 1e-4
 
 
@@ -613,3 +613,25 @@ def test_retime_refuses_arguments_that_do_not_fit_the_path(changes, said):
     with pytest.raises(ValueError) as error:
         retime(**arguments)
     assert str(error.value) == said
+
+
+@pytest.mark.parametrize("name, between", [("youbot_paper", 1e-4), ("youbot_several_minima", 1e-3)])
+def test_torque_limits_hold_at_the_check_after_a_uniform_slow_down(name, between):
+    """With velocity and acceleration limits too high to bind (20 rad/s, 400 rad/s^2) the youBot's
+    torque limits bind. TOPP-RA keeps them at its gridpoints; what the check (8 samples per grid
+    segment, 32 near a limit) still finds over them went out as "under the limits": 1.00099 on the
+    paper example, 1.0325 on youbot_several_minima, whose grid reached its largest. It is removed
+    by slowing the trajectory uniformly, as a kinematic excess is (torque minus gravity scales as
+    1 / k^2): the check's ratio is at most 1 and the message says so. Inverse dynamics on 200001
+    uniform samples (this test's) find at most ``between`` more between the check's samples
+    (measured 3.1e-5 and 4.9e-4: the sharp turns of youbot_several_minima)."""
+    doc = dict(yaml.safe_load((ROOT / "problems" / f"{name}.yaml").read_text()), compare=[],
+               timing={"velocity": [20] * 5, "acceleration": [400] * 5, "torque": True})
+    result = geoplan.plan(geoplan.problem_from_dict(doc, file=str(ROOT / "problems" / f"{name}.yaml")))
+    traj = result.trajectory
+    assert traj.solved and traj.slowdown > 1 and traj.max_torque_ratio <= 1
+    assert traj.message.startswith("TOPP-RA: ") and "under the limits" in traj.message
+    assert "exceeds" not in traj.message
+    t = np.linspace(0, traj.duration_s, 200001)
+    tau = dynamics(YOUBOT).torques(traj.evaluate(t), traj.evaluate(t, 1), traj.evaluate(t, 2))
+    assert 0.999 <= np.max(np.abs(tau) / YOUBOT.torque_limits) <= 1 + between
