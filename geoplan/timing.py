@@ -8,7 +8,7 @@ own), and the output is toppra's "ParametrizeConstAccel" (evaluated here,
 vectorised), which keeps to the limits where toppra's default overshoots them. Every output is
 verified and the largest ratio of |value| / limit is reported: velocity and acceleration exactly,
 from their closed forms on each piece (see kinematic_extremes), torque at samples (see
-torque_check; between them a denser resample finds it up to 5e-4 higher). The
+torque_check; between them, 200001 samples found it up to 4.9e-4 higher where it binds). The
 limits hold at the gridpoints, so where a path turns sharply (riding a joint limit) they can be
 exceeded between them: the grid segments where a limit is exceeded by more than
 LIMIT_SLACK are quartered and TOPP-RA is run again, as are those where TOPP-RA's speed stalls
