@@ -17,8 +17,8 @@ there the discretisation is conservative (see CURVED). The velocity and accelera
 then hold everywhere, and the torque limits at the check's samples: what remains of an excess
 (at most LIMIT_SLACK once the grid is fine enough) is removed by slowing the whole trajectory
 uniformly (see SLOWED), which lengthens it by about as much (Trajectory.slowdown; more for a
-torque that gravity nearly fills); where MAX_GRIDPOINTS cannot resolve the path (one leaving a
-singular configuration), by what it takes, and the message says so. How far the
+torque that gravity nearly fills); where MAX_GRIDPOINTS cannot resolve the path (one leaving its
+start as s^(1/4)), by what it takes, and the message says so. How far the
 spline strays from the path is reported.
 An infeasible problem becomes a status.
 """

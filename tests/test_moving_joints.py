@@ -73,3 +73,19 @@ def test_a_moving_wrist_in_the_kinetic_energy_metric_minimises_the_whole_energy(
     for joint in problem.active:
         slope = (whole_energy(joint, 1e-4) - whole_energy(joint, -1e-4)) / 2e-4
         assert abs(slope) <= 1e-6 * e0, (joint, slope / e0)
+
+
+def test_a_moving_joint_stays_linear_in_s_on_a_refined_mesh():
+    """The paper's goal from the stretched arm (q = 0): joint 4, not planned, turns from 0 to
+    pi/2, and the mesh is refined where the path leaves the singular start (non-uniform
+    intervals). Joint 4 moves linearly in s, as the NLP's energy assumes, to 1e-12 rad on 1001
+    samples; the path's end-effector length is within 1e-6 of the straight line, its lower bound
+    (measured 7.4e-8 above). The path used to space joint 4's control points evenly by column,
+    which only a uniform mesh makes linear: at s = 0.1 it stood at 0.53 rad instead of 0.157,
+    and the length was reported 6.8 % above the line."""
+    result = geoplan.plan(geoplan.problem_from_dict(paper_document(start=[0.0] * 5, compare=[])))
+    assert result.solved and result.summary()["mesh"]["refinements"] > 0
+    s, q, _ = result.samples(1001)
+    assert np.abs(q[:, 3] - s * np.pi / 2).max() <= 1e-12
+    line = np.linalg.norm(oracle.position(result.planned.goal) - oracle.position(result.planned.start))
+    assert 1 <= result.path_length_m / line <= 1 + 1e-6

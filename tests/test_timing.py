@@ -149,24 +149,26 @@ def test_a_geodesic_past_the_joint_1_axis_retimes():
 
 
 def test_a_path_the_grid_cannot_resolve_is_slowed_down_and_says_so():
-    """The paper's goal from the stretched arm (q = 0, a singular start): the path leaves it with
-    |q''| up to 1e12 rad per unit s^2 in a sliver of s, which no grid of MAX_GRIDPOINTS resolves
-    (the old check exceeded the acceleration limit 22-fold there). The trajectory still keeps the
-    velocity and acceleration limits on 20001 samples, slowed down uniformly, and its message
-    says by how much and no longer calls it time-optimal."""
+    """A path leaving its start as s^(1/4) (|q''| unbounded at s = 0), which no grid of
+    MAX_GRIDPOINTS resolves: the trajectory still keeps the velocity and acceleration limits on
+    20001 samples, slowed down uniformly, and its message says by how much and no longer calls
+    it time-optimal."""
     import re
 
     from geoplan import timing as stage
 
-    timing = yaml.safe_load(PAPER_FILE.read_text())["timing"]
-    result = geoplan.plan(geoplan.problem_from_dict(paper_document(start=[0, 0, 0, 0, 0], compare=[],
-                                                                   timing=timing)))
-    traj, limits = result.trajectory, result.problem.timing.limits
+    def path(s):
+        s = np.asarray(s, dtype=float)
+        return np.stack(np.broadcast_arrays(s**0.25, 0.3 * s, 0.0 * s), axis=-1)
+
+    limits = Limits(VEL[:3], ACC[:3])
+    traj = retime(path, limits)
     assert traj.solved and traj.slowdown > 1 + stage.LIMIT_SLACK
     assert max(resampled_ratios(traj, limits)) <= 1.0
-    said = re.search(r"slowed down uniformly by ([0-9.]+) % from the time-optimal timing", traj.message)
+    said = re.search(r"slowed down uniformly by ([0-9.e+]+) % from the time-optimal timing", traj.message)
     assert said and float(said.group(1)) == pytest.approx(100 * (traj.slowdown - 1), rel=5e-3), traj.message
     assert traj.message.startswith("TOPP-RA: under the limits;") and "exceeds" not in traj.message
+    assert "gridpoints could not resolve the path" in traj.message
 
 
 def test_limits_hold_on_random_problems(monkeypatch):

@@ -439,8 +439,11 @@ class CollocationNLP:
         a = list(self.active)
         control = np.empty((self.robot.dof, self.columns))
         control[a] = x.reshape((len(a), self.columns), order="F")
+        # the inactive joints linear in s: a Bezier piece's control points are then its values at
+        # the control points' s (evenly spaced within each interval, which a refined mesh is not)
+        s = mesh_samples(self.mesh, self.degree)
         for j in self.inactive:
-            control[j] = np.linspace(start[j], goal[j], self.columns)
+            control[j] = start[j] + (goal[j] - start[j]) * s
         if not np.all(np.isfinite(control)):  # a diverged iterate: keep a finite path
             control = guess.control.copy()
         return CollocationSolution(
