@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+import geoplan
+from conftest import ROOT
 from geoplan.path import BezierPath, gauss_legendre
 
 
@@ -109,3 +111,24 @@ def test_result_samples_refuse_a_count_that_is_not_one_or_more(count):
     assert [len(a) for a in result.samples(1)] == [1, 1, 1]
     with pytest.raises(ValueError, match=rf"^count: got {count!r}: must be a whole number of at least 1$"):
         result.samples(count)
+
+
+def test_the_length_is_the_paths_where_the_tool_turns_sharply_inside_an_interval():
+    """youbot_several_minima's path rides a joint limit, where the tool's speed turns sharply
+    inside mesh intervals. Its reported end-effector length agrees with scipy's adaptive quad
+    (QUADPACK) over each mesh interval to 1e-12 relative (measured 3e-16), and its energy too.
+    200 fixed pieces of 8 Gauss points each, as before, put it 1.3e-6 too long."""
+    from scipy.integrate import quad
+
+    from geoplan.kinematics import kinematics
+    from geoplan.measures import end_effector_speeds
+
+    problem = geoplan.load_problem(ROOT / "problems" / "youbot_several_minima.yaml")
+    plan = geoplan.plan_path(problem)
+    kin, mesh = kinematics(problem.robot), plan.path.mesh
+    speed = lambda s: float(end_effector_speeds(kin, plan.path, np.array([s]))[0])  # noqa: E731
+    pieces = [quad(f, a, b, epsabs=0, epsrel=1e-13, limit=200)[0]
+              for f in (speed, lambda s: speed(s) ** 2) for a, b in zip(mesh[:-1], mesh[1:])]
+    length, energy = sum(pieces[:len(mesh) - 1]), sum(pieces[len(mesh) - 1:])
+    assert abs(plan.path_length_m / length - 1) <= 1e-12
+    assert abs(plan.sqrt_energy**2 / energy - 1) <= 1e-12
