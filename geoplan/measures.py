@@ -1,7 +1,7 @@
 """Measures of a joint path: end-effector length, energy in a metric, joint-limit violation.
 
 Integrals use Gauss-Legendre quadrature on pieces aligned with a piecewise polynomial path's
-intervals, where its derivative may jump, and halved where the rule has not converged: the
+intervals, where its derivative may jump, and split where the rule has not converged: the
 tool's speed |dp/ds| can turn sharply inside an interval (a path riding a joint limit), where
 200 fixed pieces left lengths up to 1.6e-5 relative off (24 of 200 random youBot problems
 above 1e-7).

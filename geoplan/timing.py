@@ -341,10 +341,11 @@ def _quartered(grid: np.ndarray, segments: np.ndarray) -> np.ndarray:
 
 def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
     """(``evaluate`` (a ConstantAcceleration along ``spline``) slowed uniformly just enough for its
-    velocity and acceleration limits to hold (see SLOWED; itself where they do), its largest
+    velocity and acceleration limits to hold, and its torque limits at the torque check's samples
+    (see SLOWED and _torque_slowdown; itself where they do), its largest
     |value| / limit on each grid segment (kinds, segments), the largest excess on each segment
-    that a finer grid would cut (the same but for velocity and acceleration before the
-    slow-down), the slow-down k >= 1). Velocity and acceleration exactly
+    that a finer grid would cut (the same before the slow-down; torque's after the velocity and
+    acceleration part of it), the slow-down k >= 1). Velocity and acceleration exactly
     (:func:`kinematic_extremes`) and, with ``torques`` and torque limits, torque
     (:func:`torque_check`)."""
     velocity, acceleration = kinematic_extremes(evaluate, spline)
