@@ -58,12 +58,13 @@ class JointSpace:
         return ca.SX.eye(len(active))
 
     def embedding(self, robot: Robot, q, active) -> ca.SX:
-        return q[list(active)]
+        """q itself: every joint's rate counts (an unplanned joint's too, where it moves)."""
+        return q
 
     def energy_lower_bound(self, robot: Robot, start, goal, active) -> float:
-        """|q_a(goal) - q_a(start)|^2, the energy of the straight line itself [rad^2]."""
-        a = list(active)
-        return float(np.sum((np.asarray(goal)[a] - np.asarray(start)[a]) ** 2))
+        """|q(goal) - q(start)|^2, the energy of the straight line itself [rad^2] (unplanned
+        joints move linearly, so their part of it is theirs on any path)."""
+        return float(np.sum((np.asarray(goal, dtype=float) - np.asarray(start, dtype=float)) ** 2))
 
 
 @dataclass(frozen=True)

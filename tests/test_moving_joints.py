@@ -89,3 +89,24 @@ def test_a_moving_joint_stays_linear_in_s_on_a_refined_mesh():
     assert np.abs(q[:, 3] - s * np.pi / 2).max() <= 1e-12
     line = np.linalg.norm(oracle.position(result.planned.goal) - oracle.position(result.planned.start))
     assert 1 <= result.path_length_m / line <= 1 + 1e-6
+
+
+def test_the_joint_space_metric_sees_a_moving_joint_and_its_bound_holds():
+    """joint_space with joints 1 and 2 moving unplanned: the geodesic is the joint-space line, of
+    energy |q(goal) - q(start)|^2 over every joint (closed form). The planned path is that line
+    (1e-9 rad), its energy is the closed form (1e-9 relative), and reaching the lower bound ends
+    the search after the first start. The metric's embedding was the planned joints alone and
+    its bound theirs: the bound (5.65 rad^2 here) sat below every path's energy (17.14), so no
+    start ever reached it and the NLP's objective left the moving joints out."""
+    start = np.array([1.49793, -0.825883, 1.97381, 0.846715, -0.941013])
+    goal = np.array([-1.649647, 0.431166, 0.401793, -0.749217, -1.737671])
+    problem = geoplan.problem_from_dict(paper_document(start=start.tolist(), goal=goal.tolist(), active=[3, 4, 5],
+                                                       metric="joint_space", compare=[]))
+    result = geoplan.plan(problem)
+    s = np.linspace(0, 1, 201)
+    closed_form = float(np.sum((goal - start) ** 2))
+    assert result.solved and result.summary()["mesh"]["stopped"] == "lower_bound"
+    assert np.abs(result.path(s) - (start + np.outer(s, goal - start))).max() <= 1e-9
+    assert abs(result.sqrt_energy**2 / closed_form - 1) <= 1e-9
+    assert abs(result.planned.chosen.objective / closed_form - 1) <= 1e-9
+    assert len(result.starts) == 1
