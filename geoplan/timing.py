@@ -355,8 +355,7 @@ def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
     slow = max(1.0, float(kinematic[0].max()), float(np.sqrt(kinematic[1].max())))
     if slow > 1.0:
         slow *= SLOWED
-        evaluate = ConstantAcceleration(evaluate.path, evaluate.s, evaluate.speed / slow)
-        kinematic /= np.array([[slow], [slow**2]])  # exact: qd / k, qdd / k^2
+        evaluate, kinematic = _slowed(evaluate, kinematic, slow)
     if torques is None or limits.torque is None:
         return evaluate, kinematic, excess, slow
     segment, q, tau = _checked_torques(evaluate, limits, torques)
@@ -365,10 +364,16 @@ def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
     more = _torque_slowdown(q, tau, limits, torques) if torque.max() > 1 else 1.0
     if more > 1.0:
         slow *= more
-        evaluate = ConstantAcceleration(evaluate.path, evaluate.s, evaluate.speed / more)
-        kinematic /= np.array([[more], [more**2]])
+        evaluate, kinematic = _slowed(evaluate, kinematic, more)
         torque = torque_check(evaluate, limits, torques)
     return evaluate, np.vstack([kinematic, torque]), excess, slow
+
+
+def _slowed(evaluate, kinematic: np.ndarray, k: float) -> tuple:
+    """(``evaluate`` at its path speed / k, its velocity and acceleration ratios ``kinematic``
+    (2, segments) then: / k and / k^2, exactly)."""
+    return (ConstantAcceleration(evaluate.path, evaluate.s, evaluate.speed / k),
+            kinematic / np.array([[k], [k**2]]))
 
 
 def torque_check(evaluate, limits: Limits, torques) -> np.ndarray:
