@@ -291,7 +291,7 @@ def _resume(tasks: list[tuple], report: bool) -> tuple[list[tuple], int]:
         else:
             todo.append(task)
     print(f"resume: skipped {len(tasks) - len(todo)} of {len(tasks)} problems (complete results of the "
-          "same problem file and geoplan version)")
+          "same problem file, robot and limits files, and geoplan version)")
     return todo, failed
 
 

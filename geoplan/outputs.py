@@ -155,14 +155,15 @@ SUMMARY_KEYS = ("name", "robot", "metric", "active", "status", "message", "strai
 
 def current_summary(folder, problem, report: bool = False) -> dict | None:
     """The summary of ``folder``'s results when they are complete results (complete_summary) of
-    ``problem`` from this geoplan, else None: the problem file's and robot file's hashes and the
-    version of this run, and with ``report`` its report.md."""
+    ``problem`` from this geoplan, else None: the hashes of the problem file, the robot file and
+    the limits file, and the version of this run, and with ``report`` its report.md."""
     from . import __version__
 
+    limits_sha256 = None if problem.timing is None else problem.timing.limits_sha256
     summary, _ = complete_summary(folder)
-    if summary is None or problem.source_sha256 is None or (
-            summary.get("problem_sha256"), summary.get("robot_sha256"), summary.get("geoplan_version")) != (
-            problem.source_sha256, problem.robot.notes.get("sha256"), __version__):
+    if summary is None or problem.source_sha256 is None or tuple(summary.get(key) for key in (
+            "problem_sha256", "robot_sha256", "limits_sha256", "geoplan_version")) != (
+            problem.source_sha256, problem.robot.notes.get("sha256"), limits_sha256, __version__):
         return None
     return summary if not report or (Path(folder) / "report.md").is_file() else None
 

@@ -66,6 +66,7 @@ class TimingSettings:
     torque: bool = False          # also limit joint torques by the robot's dynamics
     sample_period: float = 0.01   # [s] between rows of trajectory.csv
     path_tolerance: float = PATH_TOLERANCE  # [rad] how far the trajectory may stray from the path
+    limits_sha256: str | None = None  # of the bytes of its limits_file (resume compares it), or None
 
 
 @dataclass(frozen=True)
@@ -278,11 +279,11 @@ def reach(robot: Robot) -> tuple[np.ndarray, float]:
 
 
 def _moveit_limits(r: "Reader", value, robot: Robot, velocity, acceleration):
-    """(velocity, acceleration limits) with those of a MoveIt joint_limits.yaml (relative to the
-    problem file) by joint name: ``joint_limits: {NAME: {has_velocity_limits, max_velocity,
-    has_acceleration_limits, max_acceleration}}``; joints it leaves out keep the robot's. Its
-    default scaling factors are not applied (MoveIt scales requests by them; geoplan plans at
-    the limits)."""
+    """(velocity, acceleration limits, the file's sha256) with those of a MoveIt
+    joint_limits.yaml (relative to the problem file) by joint name: ``joint_limits: {NAME:
+    {has_velocity_limits, max_velocity, has_acceleration_limits, max_acceleration}}``; joints it
+    leaves out keep the robot's. Its default scaling factors are not applied (MoveIt scales
+    requests by them; geoplan plans at the limits)."""
     key = "timing.limits_file"
     path = r.path(value, key)
     if not path.is_file():
@@ -315,7 +316,9 @@ def _moveit_limits(r: "Reader", value, robot: Robot, velocity, acceleration):
             missing = [robot.names[i] for i in np.flatnonzero(np.isnan(values))]
             raise ProblemError(f"no {kind} limit for joint(s) {', '.join(missing)} in the robot or the file",
                                file=str(path), key="joint_limits")
-    return out["velocity"], out["acceleration"]
+    import hashlib
+
+    return out["velocity"], out["acceleration"], hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
@@ -324,9 +327,10 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
     r.mapping(data, "timing", optional=("velocity", "acceleration", "torque", "torque_limits",
                                         "sample_period", "path_tolerance", "limits_file"))
     n = robot.dof
-    velocity, acceleration = robot.velocity_limits, robot.acceleration_limits
+    velocity, acceleration, limits_sha256 = robot.velocity_limits, robot.acceleration_limits, None
     if "limits_file" in data:
-        velocity, acceleration = _moveit_limits(r, data["limits_file"], robot, velocity, acceleration)
+        velocity, acceleration, limits_sha256 = _moveit_limits(r, data["limits_file"], robot, velocity,
+                                                               acceleration)
 
     def limits(key, default, unit):
         if key not in data:
@@ -353,4 +357,5 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
                                low=0.0, low_open=True, high=10.0, unit=" s"),
         path_tolerance=r.number(data.get("path_tolerance", PATH_TOLERANCE), "timing.path_tolerance",
                                 low=0.0, low_open=True, high=0.1, unit=" rad"),
+        limits_sha256=limits_sha256,
     )

@@ -146,6 +146,34 @@ def test_resume_skips_current_results_and_plans_the_rest(tmp_path, capsys):
     assert len(table_rows(out)) == 12
 
 
+def test_resume_plans_again_a_problem_whose_limits_file_changed(tmp_path, capsys):
+    """A problem's timing.limits_file is an input too: --resume keeps its results while the
+    file is unchanged, and retimes it once the file's limits change (before, the trajectory
+    of the old limits was kept)."""
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    doc = dict(yaml.safe_load(PAPER_FILE.read_text()), compare=[], multistart=False)
+    doc["timing"] = {"limits_file": "limits/joint_limits.yaml"}
+    (problems / "paper.yaml").write_text(yaml.safe_dump(doc))
+    limits = problems / "limits" / "joint_limits.yaml"
+    limits.parent.mkdir()
+    entry = "{has_velocity_limits: true, max_velocity: %s, has_acceleration_limits: true, max_acceleration: 2.0}"
+    limits.write_text("joint_limits:\n" + "".join(f"  joint{j}: {entry % 1.5}\n" for j in range(1, 6)))
+    out = tmp_path / "out"
+
+    def duration(*options):
+        assert main(["run", str(problems), "--out", str(out), "--jobs", "1", *options]) == 0
+        said = capsys.readouterr().out
+        return json.loads((out / "youbot_paper" / "summary.json").read_text())["timing"]["duration_s"], said
+
+    first, _ = duration()
+    again, said = duration("--resume")
+    assert "skipped 1 of 1" in said and again == first
+    limits.write_text(limits.read_text().replace("max_velocity: 1.5", "max_velocity: 0.1"))
+    slower, said = duration("--resume")
+    assert "skipped 0 of 1" in said and slower > 2 * first
+
+
 FAULTS = """
 import resource, numpy as np
 from geoplan.cluster import _untrimmed_malloc
