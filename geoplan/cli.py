@@ -141,34 +141,42 @@ def _problem_files(paths: list[str]) -> tuple[list[Path], list]:
     return list(named.values()), errors
 
 
-def _load_all(paths: list[str]) -> tuple[list, list]:
-    """(every valid problem, a ProblemError for every invalid file or folder): all are validated
-    before anything is solved, so a sweep's broken files are named at once. Names must be
-    distinct."""
+def _load_all(paths: list[str]) -> tuple[list, list, list[str]]:
+    """(every valid problem, a ProblemError for every invalid file or folder, a note for every
+    file skipped): all are validated before anything is solved, so a sweep's broken files are
+    named at once. Names must be distinct. A file that is no problem but that a problem reads (a
+    robot file or MoveIt limits file next to the problem files) is skipped, with a note."""
     from .errors import ProblemError
     from .problem import load_problem
 
     files, errors = _problem_files(paths)
-    problems, seen = [], {}
+    problems, seen, failed = [], {}, []  # failed: (the file that is no problem, or None; why), in order
     for file in files:
         try:
             problem = load_problem(file)
         except ProblemError as error:
-            errors.append(error)
+            failed.append((file.resolve(), error))
             continue
         if problem.name in seen:
-            errors.append(ProblemError(f"name '{problem.name}' is also used by {seen[problem.name]}; "
-                                       "each problem needs its own results folder",
-                                       file=problem.source, key="name"))
+            failed.append((None, ProblemError(f"name '{problem.name}' is also used by {seen[problem.name]}; "
+                                              "each problem needs its own results folder",
+                                              file=problem.source, key="name")))
             continue
         seen[problem.name] = problem.source
         problems.append(problem)
-    return problems, errors
+    read = {Path(path).resolve(): (problem.source, key)
+            for problem in problems for key, path in problem.files_read}
+    skipped = [f"{error.file}: not a problem file ({read[file][0]} reads it as {read[file][1]}); skipped"
+               for file, error in failed if file in read]
+    return problems, errors + [error for file, error in failed if file not in read], skipped
 
 
 def _load_or_say(paths: list[str]):
-    """Every problem, or None after one line on stderr for each file that is invalid."""
-    problems, errors = _load_all(paths)
+    """Every problem, or None after one line on stderr for each file that is invalid (and a note
+    for each file skipped)."""
+    problems, errors, skipped = _load_all(paths)
+    for line in skipped:
+        print(f"geoplan: note: {line}", file=sys.stderr)
     for error in errors:
         print(f"geoplan: error: {error}", file=sys.stderr)
     return None if errors else problems

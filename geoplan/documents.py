@@ -98,6 +98,7 @@ class Reader:
 
     def __init__(self, file: str | None):
         self.file = file
+        self.files_read: list[tuple[str, Path]] = []  # (key, file) of every file :meth:`path` named
 
     def fail(self, key: str, value, what: str):
         raise ProblemError(what, file=self.file, key=key or None, value=value, has_value=True)
@@ -123,7 +124,9 @@ class Reader:
 
     def path(self, value, key: str) -> Path:
         """A file named by a string, relative to this document's folder (or the working one)."""
-        return (Path(self.file).parent if self.file else Path(".")) / self.text(value, key)
+        path = (Path(self.file).parent if self.file else Path(".")) / self.text(value, key)
+        self.files_read.append((key, path))
+        return path
 
     def boolean(self, value, key: str) -> bool:
         if not isinstance(value, bool):

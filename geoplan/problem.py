@@ -9,7 +9,7 @@ in ``problems/README.md``.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +96,8 @@ class Problem:
     obstacles: Obstacles | None = None  # spheres and floor every link sphere must clear
     source: str | None = field(default=None, compare=False)  # the problem file, if any
     source_sha256: str | None = field(default=None, compare=False)  # of its bytes (resume)
+    # (key, path) of the other files it names: a robot file, a URDF, a limits file
+    files_read: tuple[tuple[str, str], ...] = field(default=(), compare=False)
     start_position: np.ndarray | None = None  # (3,) Cartesian start [m]: start is then a guess
     goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
 
@@ -123,7 +125,6 @@ def checked_problem(name: str, value) -> Problem:
 def load_problem(path) -> Problem:
     """Read and validate the YAML problem file at ``path``; raises ProblemError."""
     import hashlib
-    from dataclasses import replace
 
     file = str(path)
     problem = problem_from_dict(read_yaml(file), file=file)
@@ -178,7 +179,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
             if not free and worst < 0:
                 r.fail(key, data[key], f"the arm there overlaps an obstacle or the floor by {-worst:.4f} m "
                        f"(link capsules of radius {robot.collision_radius:g} m)")
-    return Problem(
+    problem = Problem(
         name=name,
         description=r.text(data.get("description", ""), "description"),
         robot=robot,
@@ -204,6 +205,7 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
         start_position=start_position,
         goal_position=goal_position,
     )
+    return replace(problem, files_read=tuple((key, str(path)) for key, path in r.files_read))
 
 
 def _obstacles(r: "Reader", items, floor) -> Obstacles | None:

@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -180,6 +181,27 @@ def test_two_files_with_one_name_are_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "second.yaml: name" in err and "also used by" in err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_a_file_a_problem_reads_is_skipped_not_refused(command, tmp_path, capsys):
+    """A robot file and a MoveIt joint_limits.yaml next to the problem files that read them are
+    no problems: each is skipped with a note naming the problem that reads it and as what, the
+    problem runs; a file no problem reads is still an error."""
+    robot = (Path(__file__).parents[1] / "problems" / "robots" / "youbot.yaml").read_text()
+    (tmp_path / "arm.yaml").write_text(robot)
+    (tmp_path / "joint_limits.yaml").write_text(
+        "joint_limits:\n  joint1: {has_velocity_limits: true, max_velocity: 1.0}\n")
+    (tmp_path / "p.yaml").write_text(PAPER.replace("robot: youbot ", "robot: arm.yaml ").replace(
+        "  sample_period: 0.01", "  sample_period: 0.01\n  limits_file: joint_limits.yaml"))
+    out = ["--out", str(tmp_path / "out")] if command == "run" else []
+    assert main([command, str(tmp_path), *out]) == 0
+    notes = capsys.readouterr().err.strip().splitlines()
+    assert notes == [f"geoplan: note: {tmp_path / name}: not a problem file ({tmp_path / 'p.yaml'} reads it as "
+                     f"{key}); skipped" for name, key in (("arm.yaml", "robot"), ("joint_limits.yaml", "timing.limits_file"))]
+    (tmp_path / "other.yaml").write_text(robot)
+    assert main([command, str(tmp_path), *out]) == 2
+    assert "other.yaml: " in capsys.readouterr().err.splitlines()[-1]
 
 
 def test_check_validates_without_solving(tmp_path, capsys):
