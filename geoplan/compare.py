@@ -111,8 +111,9 @@ def compare_methods(problem, plan) -> Comparison:
 
     checked_problem("compare_methods: problem", problem)
     instance_of("compare_methods: plan", plan, PathPlan, "geoplan.plan_path(problem)")
-    rows = {"collocation": CollocationMethod(plan.status, plan.path_length_m, plan.solve_time_s,
-                                             geodesic_residual(problem, plan))}
+    residual, where, condition = residual_and_where(problem, plan)
+    rows = {"collocation": CollocationMethod(plan.status, plan.path_length_m, plan.solve_time_s, residual,
+                                             geodesic_residual_s=where, metric_condition_at_residual=condition)}
     for name in problem.compare:
         rows[name] = METHODS[name](problem, plan)
     return Comparison(rows)
@@ -135,12 +136,24 @@ def comparison_durations(problem, comparison: Comparison, trajectory, stops=()) 
 def geodesic_residual(problem, plan) -> float:
     """The scaled geodesic-equation residual of a PathPlan's path (see the module docstring), in
     the metric it minimised, G + eps I with eps its final regularisation."""
-    from .geodesic import equation_for
-    from .metrics import Regularized
+    return residual_and_where(problem, plan)[0]
 
-    p, path = problem, plan.path
-    eq = equation_for(p.robot, Regularized(p.metric, plan.final_regularization), p.active, plan.start, plan.goal)
+
+def residual_and_where(problem, plan) -> tuple[float, float, float]:
+    """(:func:`geodesic_residual`, the s where it is largest, the condition number of the
+    active joints' G + eps I there). The equation's acceleration solves with G + eps I, so
+    where that is ill-conditioned (near a singular configuration) it magnifies the path's
+    discretisation error: the residual is large there though the path and its length converge."""
+    from .geodesic import equation_for
+    from .metrics import Regularized, metric_batch
+
+    p, path, eps = problem, plan.path, plan.final_regularization
+    eq = equation_for(p.robot, Regularized(p.metric, eps), p.active, plan.start, plan.goal)
     s = mesh_samples(path.mesh, SAMPLES_PER_INTERVAL, interior=True)  # none on a node, where q'' jumps
-    residual = eq.residual(path, s, plan.start, plan.goal)
+    residual = np.abs(eq.residual(path, s, plan.start, plan.goal)).max(axis=1)
     speed = np.abs(path(s, 1)[:, list(p.active)]).max()
-    return float(np.abs(residual).max() / speed**2) if speed > 0 else 0.0
+    worst = int(np.argmax(residual))
+    k = len(p.active)
+    g = metric_batch(p.robot, p.metric, p.active)(path(s[worst:worst + 1]))[0].reshape(k, k) + eps * np.eye(k)
+    return (float(residual[worst] / speed**2) if speed > 0 else 0.0, float(s[worst]),
+            float(np.linalg.cond(g)))

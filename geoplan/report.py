@@ -297,12 +297,19 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
 def residual_hint(summary: dict) -> str:
     """What makes the geodesic-equation residual large on this problem: a joint limit the path
     rides, and where the summary has them, obstacles, turns in place on an axis and a rank loss
-    of the metric next to the path (mesh.stopped "singular")."""
+    of the metric next to the path (mesh.stopped "singular"); and where the residual is largest,
+    the condition number of the metric there (compare.residual_and_where)."""
     held = ["rides a joint limit"] + ["wraps round an obstacle"] * ("obstacles" in summary) + [
         "turns in place on an axis"] * bool(summary.get("passages")) + [
         "passes next to a rank loss of the metric"] * (summary.get("mesh", {}).get("stopped") == "singular")
     *first, last = held
-    return "0 for a free geodesic; large where the path " + (f"{', '.join(first)} or " if first else "") + last
+    hint = "0 for a free geodesic; large where the path " + (f"{', '.join(first)} or " if first else "") + last
+    row = summary.get("methods", {}).get("collocation", {})
+    if row.get("metric_condition_at_residual") is not None:
+        hint += (", or where an ill-conditioned metric magnifies the discretisation error; largest at "
+                 f"s = {row['geodesic_residual_s']:.4g}, where G + eps I has condition number "
+                 f"{row['metric_condition_at_residual']:.2g}")
+    return hint
 
 
 def _passages_hint(summary: dict) -> str:

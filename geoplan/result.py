@@ -130,6 +130,9 @@ class CollocationMethod(Method):
     solve_time_s: float               # [s] IPOPT, all starts
     geodesic_residual: float          # see compare.geodesic_residual
     duration_s: float | None = None   # [s] retimed, with a timing section
+    geodesic_residual_s: float | None = None  # where along the path the residual is largest
+    # the condition number of the active joints' G + eps I there (see compare.residual_and_where)
+    metric_condition_at_residual: float | None = None
 
 
 @dataclass(frozen=True)

@@ -193,7 +193,8 @@ def test_a_robot_file_is_found_from_another_folder_or_said_missing(tmp_path, mon
 def test_the_residual_line_names_what_holds_the_path():
     """The report's geodesic-residual line names joint limits always, and obstacles, turns in
     place and a rank loss next to the path where the summary has them (the obstacle problem's
-    residual, 1.3, was put down to a joint limit it does not touch)."""
+    residual, 1.3, was put down to a joint limit it does not touch), and the metric's condition
+    number where the residual peaks (youbot_pose's, 0.018, was put down to a joint limit)."""
     from geoplan.report import residual_hint
 
     assert residual_hint({}) == "0 for a free geodesic; large where the path rides a joint limit"
@@ -203,6 +204,10 @@ def test_the_residual_line_names_what_holds_the_path():
     assert residual_hint({"mesh": {"stopped": "singular"}}).endswith(
         "rides a joint limit or passes next to a rank loss of the metric")
     assert residual_hint({"mesh": {"stopped": "tolerance"}}).endswith("rides a joint limit")
+    where = {"methods": {"collocation": {"geodesic_residual_s": 0.9995, "metric_condition_at_residual": 16100.2}}}
+    assert residual_hint(where).endswith("rides a joint limit, or where an ill-conditioned metric magnifies the "
+                                         "discretisation error; largest at s = 0.9995, where G + eps I has "
+                                         "condition number 1.6e+04")
 
 
 def test_committed_results_cover_every_problem():

@@ -148,6 +148,38 @@ def test_geodesic_residual_is_small_and_shrinks():
     assert residuals[0] > residuals[1] > residuals[2]
 
 
+def test_the_residual_says_where_it_peaks_and_how_ill_conditioned_the_metric_is_there():
+    """youbot_pose's residual (0.018 at 50 intervals, while its length has converged to 1e-12
+    and shooting from collocation's slope stays within 1e-7 rad of its path) peaks next to the
+    goal, where G + eps I is ill-conditioned and magnifies the path's discretisation error:
+    the reported s is where the residual peaks, and the condition number there is that of the
+    pose metric from central differences of the tool pose (to 1e-4; the differences' error in G
+    is 1e-10 against its smallest eigenvalue, 2e-5)."""
+    from geoplan.compare import residual_and_where
+    from geoplan.kinematics import tool_pose
+    from geoplan.path import mesh_samples
+
+    problem = geoplan.load_problem(ROOT / "problems" / "youbot_pose.yaml")
+    plan = geoplan.plan_path(problem)
+    residual, s, condition = residual_and_where(problem, plan)
+    samples = mesh_samples(plan.path.mesh, 20, interior=True)
+    eq = equation_for(YOUBOT, Regularized(problem.metric, plan.final_regularization), problem.active,
+                      plan.start, plan.goal)
+    profile = np.abs(eq.residual(plan.path, samples, plan.start, plan.goal)).max(axis=1)
+    assert s == samples[np.argmax(profile)] and s > 0.99 and residual > 1e-3
+    q_sym = ca.SX.sym("q", 5)
+    pose = ca.Function("pose", [q_sym], [tool_pose(YOUBOT, q_sym)])
+    q, h, w = plan.path(s)[0], 1e-6, problem.metric.rotation_weight
+    rotation, columns = np.asarray(pose(q))[:3, :3], []
+    for j in range(5):
+        plus, minus = (np.asarray(pose(q + sign * h * np.eye(5)[j])) for sign in (1, -1))
+        omega = rotation.T @ (plus[:3, :3] - minus[:3, :3]) / (2 * h)  # skew: the body rate
+        columns.append(np.r_[w * omega[2, 1], w * omega[0, 2], w * omega[1, 0], (plus[:3, 3] - minus[:3, 3]) / (2 * h)])
+    jacobian = np.array(columns).T
+    g = jacobian.T @ jacobian + plan.final_regularization * np.eye(5)
+    assert condition == pytest.approx(np.linalg.cond(g), rel=1e-4) and condition > 1e4
+
+
 def test_identity_metric_gives_joint_linear_path():
     """With G = I both collocation and shooting give the joint-space straight line (1e-9 rad)."""
     doc = paper_document(metric="joint_space")
