@@ -6,9 +6,14 @@ based on hierarchical bases", 1993; Deuflhard's Newton decrease): for each inter
 that halving it would save, its two halves' interior control points free and every other one
 held, by one Newton step from the current solution, eta_k = g^T H^-1 g / 2 (g, H the energy's
 gradient and Hessian in those points; the halves hold the solution exactly). Where the path
-rides a joint limit the control points there that the gradient pushes outward are held, and the
-step is cut short at the first limit it would cross. Degree-d paths converge as
-E_h - E* ~ h^(2d), so E_h - E* ~ sum eta_k / (1 - 4^-d), and since E >= L^2 with equality at
+rides a joint limit the control points there that the gradient pushes outward are held, and so
+is each point that the step would take past a limit, on it, the others' step solved again until
+none crosses (the minimum of the quadratic model inside the limits: within 10 % of what a
+re-solve saves on youbot_joint_limit, where cutting the step short at the first limit crossed
+left 1/7000 of it). The control points bound the path, so it leaves a limit at a mesh node; the
+gain of moving that point off the node is no halving's, and there the estimate can understate
+the error (a random problem's refined mesh: 1.1e-11 estimated, 9.1e-10 true). Degree-d paths
+converge as E_h - E* ~ h^(2d), so E_h - E* ~ sum eta_k / (1 - 4^-d), and since E >= L^2 with equality at
 constant speed, the relative error of the length in the metric is at most about half the
 relative error of the energy:
 
@@ -104,21 +109,35 @@ def interval_errors(nlp, path: BezierPath, start: np.ndarray, goal: np.ndarray, 
     values = np.concatenate([points[:, 0, :], points[:, 1, 1:]], axis=1).reshape(count, full)[:, interior]
     lo = np.tile(robot.lower[active], 2 * d + 1)[interior]
     hi = np.tile(robot.upper[active], 2 * d + 1)[interior]
-    # A point at a limit that the gradient pushes outward stays where it is.
-    held = ((values - lo <= AT_LIMIT) & (g_in > 0)) | ((hi - values <= AT_LIMIT) & (g_in < 0))
-    g_in = np.where(held, 0.0, g_in)
-    h_in = np.where(held[:, :, None] | held[:, None, :], 0.0, h_in) + np.einsum(
-        "ij,ni->nij", np.eye(len(interior)), held.astype(float))
+    # The energy the halves' quadratic model saves at its minimum inside the limits (the new
+    # control points values - step): a point that a step would take past a limit is fixed there,
+    # and the others' step solved again, until no point crosses (an active set; a point at a
+    # limit that the gradient pushes outward starts fixed where it is).
+    low, high = values - hi, values - lo  # the steps that keep each point inside its limits
+    fixed = ((values - lo <= AT_LIMIT) & (g_in > 0)) | ((hi - values <= AT_LIMIT) & (g_in < 0))
+    bound = np.zeros_like(values)  # the step of a fixed point: 0, or onto the limit it crossed
+    for _ in range(len(interior) + 1):
+        step = _step_with_fixed(h_in, g_in, fixed, bound)
+        crossing = ((step > high) | (step < low)) & ~fixed
+        if not crossing.any():
+            break
+        bound = np.where(crossing, np.clip(step, low, high), bound)
+        fixed = fixed | crossing
+    step = np.clip(step, low, high)  # (should the active set not have settled)
+    saved = np.einsum("ni,ni->n", g_in, step) - 0.5 * np.einsum("ni,nij,nj->n", step, h_in, step)
+    return np.maximum(saved, 0.0), energy
+
+
+def _step_with_fixed(h: np.ndarray, g: np.ndarray, fixed: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """Each interval's Newton step H^-1 g with the ``fixed`` points' steps set to ``bound``."""
+    free = ~fixed
+    rhs = np.where(free, g - np.einsum("nij,nj->ni", h, np.where(fixed, bound, 0.0)), bound)
+    system = np.where(free[:, :, None] & free[:, None, :], h, 0.0) + np.einsum(
+        "ij,ni->nij", np.eye(h.shape[1]), fixed.astype(float))
     try:
-        step = np.linalg.solve(h_in, g_in[:, :, None])[:, :, 0]
+        return np.linalg.solve(system, rhs[:, :, None])[:, :, 0]
     except np.linalg.LinAlgError:
-        step = np.einsum("nij,nj->ni", np.linalg.pinv(h_in), g_in)
-    # The Newton step (values - step) cut short at the first limit it would cross: the
-    # decrease (a - a^2 / 2) g^T step of that shorter step, none of it outside the limits.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(step > 0, (values - lo) / step, np.where(step < 0, (values - hi) / step, np.inf))
-    a = np.clip(room.min(axis=1), 0.0, 1.0)
-    return np.maximum((a - a**2 / 2) * np.einsum("ni,ni->n", g_in, step), 0.0), energy
+        return np.einsum("nij,nj->ni", np.linalg.pinv(system), rhs)
 
 
 def error_estimate(errors: np.ndarray, energy: float, degree: int) -> float:

@@ -284,7 +284,8 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
            "max_rounds": ": 12 re-solves were done",
            "stagnation": ": a re-solve cut the estimate by less than 4",
            "joint_limit": ": its largest part sits where the path meets a joint limit, which halving "
-                          "resolves slowly",
+                          "resolves slowly; there the estimate can understate the error (the path "
+                          "leaves the limit at a mesh node)",
            "singular": ": its largest part sits next to a rank loss of the metric, where the path "
                        "approximates a limit that no mesh resolves (turning in place on an axis, or "
                        "a stretched elbow); there the estimate can understate the error",

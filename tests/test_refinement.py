@@ -85,6 +85,37 @@ def test_the_error_estimate_is_the_true_error():
     assert 0.1 <= min(ratios) and max(ratios) <= 10, (min(ratios), max(ratios))
 
 
+def test_the_estimate_at_a_joint_limit_is_what_halving_saves():
+    """youbot_joint_limit rides joint 2's lower limit. The energy that halving an interval there
+    would save (a local quadratic model whose points that a step would take past a limit are held
+    on it) is within 10 % of what a re-solve with that interval halved saves (seen: 5.80e-9
+    against 6.30e-9). The step used to be cut short at the first limit crossed, which left 1/7000
+    of it: the plan reported 2.5e-12, within the tolerance, while its length is 2.3e-8 above that
+    of 400 intervals of degree 8. Now it reports 1.7e-8 and the tolerance not met."""
+    import yaml
+
+    from conftest import ROOT
+    from geoplan.collocation import CollocationNLP, build_nlp
+    from geoplan.planner import nlp_structure
+    from geoplan.refinement import interval_errors
+
+    file = ROOT / "problems" / "youbot_joint_limit.yaml"
+    problem = geoplan.load_problem(file)
+    plan = geoplan.plan_path(problem)
+    path, eps = plan.path, plan.final_regularization
+    errors, energy = interval_errors(build_nlp(*nlp_structure(problem)), path, problem.start, problem.goal, eps)
+    k = int(np.argmax(errors))
+    mesh = np.sort(np.append(path.mesh, path.mesh[k:k + 2].mean()))
+    finer = CollocationNLP(problem.robot, problem.metric, problem.active, len(mesh) - 1, problem.degree,
+                           mesh=tuple(mesh.tolist()))
+    halved = finer.solve(problem.start, problem.goal, path.split(np.array([k])), eps, None, refined=True)
+    assert halved.success and errors[k] == pytest.approx(energy - halved.objective, rel=0.1)
+    doc = yaml.safe_load(file.read_text())
+    reference = geoplan.plan_path(geoplan.problem_from_dict(dict(doc, collocation={"degree": 8, "intervals": 400}), file=str(file)))
+    true = plan.path_length_m / reference.path_length_m - 1
+    assert not plan.mesh.tolerance_met and 0.5 <= true / plan.mesh.error_estimate <= 2, (true, plan.mesh.error_estimate)
+
+
 def test_a_plan_at_the_energy_bound_reports_a_bound_of_its_error():
     """Where the energy comes within the tolerance of its lower bound |p1 - p0|^2 (eq. 14), the
     plan is not refined further and mesh.error_estimate is sqrt(E / |p1 - p0|^2) - 1 (plus 1e-14
