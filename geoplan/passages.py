@@ -342,8 +342,8 @@ def _joined_plan(problem, halves: list[Half], crossing: Crossing, message: str):
     estimates = [h.mesh.error_estimate for h in halves]
     estimate = None if None in estimates else float(np.dot(estimates, lengths) / lengths.sum())
     stops = [h.mesh.stopped for h in halves]
-    mesh = Mesh(path.intervals, sum(h.mesh.refinements for h in halves), estimate,
-                None if estimate is None else bool(estimate <= problem.tolerance),
+    met = None if estimate is None else bool(estimate <= problem.tolerance) and "limit_contact" not in stops
+    mesh = Mesh(path.intervals, sum(h.mesh.refinements for h in halves), estimate, met,
                 next((why for why in stops if why != "tolerance"), stops[0]))  # the halves' worse
     chosen = Start("axis_passage", True, f"{first.status}, {second.status}",
                    sum(h.iterations for h in halves), sum(h.solve_time_s for h in halves),

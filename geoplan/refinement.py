@@ -12,10 +12,12 @@ none crosses (the minimum of the quadratic model inside the limits: within 10 % 
 re-solve saves on youbot_joint_limit, where cutting the step short at the first limit crossed
 left 1/7000 of it). The control points bound the path, so it leaves a limit at a mesh node; the
 gain of moving that point off the node is no halving's, and there the estimate can understate
-the error (a random problem's refined mesh: 1.1e-11 estimated, 9.1e-10 true). Degree-d paths
-converge as E_h - E* ~ h^(2d), so E_h - E* ~ sum eta_k / (1 - 4^-d), and since E >= L^2 with equality at
-constant speed, the relative error of the length in the metric is at most about half the
-relative error of the energy:
+the error (a random problem's refined mesh: 1.1e-11 estimated, 9.1e-10 true; youbot_joint_limit
+refined once: 9.5e-17 and 4.8e-9), so a path on a limit never counts as within the tolerance
+(Mesh.stopped "limit_contact"). Degree-d paths converge as E_h - E* ~ h^(2d), so
+E_h - E* ~ sum eta_k / (1 - 4^-d), and since E >= L^2 with equality at constant speed, the
+relative error of the length in the metric is at most about half the relative error of the
+energy:
 
     error_estimate = sum eta_k / ((1 - 4^-d) 2 E_h).
 
@@ -65,9 +67,13 @@ class Mesh:
     refinements: int                # re-solves on a refined mesh that converged
     error_estimate: float | None    # estimated relative error of the metric length (a bound of it:
                                     # stopped "lower_bound"); None: not estimated
-    tolerance_met: bool | None = None  # error_estimate <= collocation.tolerance
+    # error_estimate <= collocation.tolerance, where the estimate sees the whole error (not
+    # stopped "limit_contact")
+    tolerance_met: bool | None = None
     # Why refinement ended: "tolerance", "max_intervals", "max_rounds", "stagnation" (a re-solve
     # gained less than 1 / STAGNATION), "joint_limit", "singular" (see _at_limits, _near_singular),
+    # "limit_contact" (the estimate is within the tolerance, but the path rides a joint limit:
+    # see _rides_a_limit),
     # "solve_failed", "not_refined" (collocation.refine false), "lower_bound" (the energy came
     # within the tolerance of the metric's lower bound: the estimate is then planner.bound_gap,
     # a bound of the error, and nothing is refined); None: not estimated.
@@ -179,14 +185,15 @@ def refine(nlp, path: BezierPath, start, goal, eps: float, targets, tolerance: f
             stopped = "solve_failed"
             break
         nlp, path, refinements, previous = finer, solution.path, refinements + 1, estimate
-    return path, Mesh(path.intervals, refinements, estimate, bool(estimate <= tolerance), stopped)
+    met = bool(estimate <= tolerance) and stopped != "limit_contact"
+    return path, Mesh(path.intervals, refinements, estimate, met, stopped)
 
 
 def _stop(nlp, path, errors, estimate, previous, refinements, solve, tolerance, max_intervals,
           smooth) -> str | None:
     """Why refinement ends here (see Mesh.stopped), or None to go on."""
     if estimate <= tolerance:
-        return "tolerance"
+        return "limit_contact" if _rides_a_limit(nlp, path) else "tolerance"
     if not solve:
         return "not_refined"
     if path.intervals >= max_intervals:
@@ -211,6 +218,16 @@ def _at_limits(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
     d, active = path.degree, list(nlp.active)
     columns = (intervals[:, None] * d + np.arange(d + 1)).ravel()
     points = path.control[active][:, columns]
+    lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
+    return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
+
+
+def _rides_a_limit(nlp, path: BezierPath) -> bool:
+    """Whether a control point of ``path`` other than its ends' is at a joint limit: the path
+    then leaves the limit at a mesh node (the control points bound it), an error of the node's
+    place that no halving's estimate sees (see the module docstring)."""
+    active = list(nlp.active)
+    points = path.control[active][:, 1:-1]
     lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
     return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
 

@@ -116,6 +116,27 @@ def test_the_estimate_at_a_joint_limit_is_what_halving_saves():
     assert not plan.mesh.tolerance_met and 0.5 <= true / plan.mesh.error_estimate <= 2, (true, plan.mesh.error_estimate)
 
 
+def test_a_path_on_a_limit_never_counts_as_within_the_tolerance(monkeypatch):
+    """The control points bound the path, so it leaves a joint limit at a mesh node: an error no
+    halving's estimate sees. youbot_joint_limit refined once at its limit (which the planner does
+    not try) estimates 9.5e-17, while its length is 4.8e-9 above that of 400 intervals of degree 8,
+    beyond the tolerance 1e-9: the mesh says limit_contact, not within the tolerance (it said
+    tolerance, within it)."""
+    import yaml
+
+    from conftest import ROOT
+    import geoplan.refinement
+
+    file = ROOT / "problems" / "youbot_joint_limit.yaml"
+    doc = yaml.safe_load(file.read_text())
+    reference = geoplan.plan_path(geoplan.problem_from_dict(dict(doc, collocation={"degree": 8, "intervals": 400}), file=str(file)))
+    monkeypatch.setattr(geoplan.refinement, "_at_limits", lambda *_: False)
+    plan = geoplan.plan_path(geoplan.load_problem(file))
+    assert plan.mesh.refinements >= 1 and plan.mesh.error_estimate <= 1e-12
+    assert plan.path_length_m / reference.path_length_m - 1 > 1e-9
+    assert plan.mesh.stopped == "limit_contact" and plan.mesh.tolerance_met is False
+
+
 def test_a_plan_at_the_energy_bound_reports_a_bound_of_its_error():
     """Where the energy comes within the tolerance of its lower bound |p1 - p0|^2 (eq. 14), the
     plan is not refined further and mesh.error_estimate is sqrt(E / |p1 - p0|^2) - 1 (plus 1e-14
