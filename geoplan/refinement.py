@@ -215,19 +215,21 @@ def _at_limits(nlp, path: BezierPath, intervals: np.ndarray) -> bool:
     """Whether a control point of ``intervals`` is at a joint limit: there the error sits where
     the path meets the limit (q'' jumps), halving gains about a factor 2 a time (measured: 1e-4
     to 1e-7 took 12 re-solves), and refining is not tried."""
-    d, active = path.degree, list(nlp.active)
-    columns = (intervals[:, None] * d + np.arange(d + 1)).ravel()
-    points = path.control[active][:, columns]
-    lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
-    return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
+    d = path.degree
+    return _any_at_a_limit(nlp, path, (intervals[:, None] * d + np.arange(d + 1)).ravel())
 
 
 def _rides_a_limit(nlp, path: BezierPath) -> bool:
     """Whether a control point of ``path`` other than its ends' is at a joint limit: the path
     then leaves the limit at a mesh node (the control points bound it), an error of the node's
     place that no halving's estimate sees (see the module docstring)."""
+    return _any_at_a_limit(nlp, path, np.arange(1, path.control.shape[1] - 1))
+
+
+def _any_at_a_limit(nlp, path: BezierPath, columns: np.ndarray) -> bool:
+    """Whether an active joint's control point in ``columns`` is within AT_LIMIT of a limit."""
     active = list(nlp.active)
-    points = path.control[active][:, 1:-1]
+    points = path.control[active][:, columns]
     lower, upper = nlp.robot.lower[active, None], nlp.robot.upper[active, None]
     return bool(np.any((points - lower <= AT_LIMIT) | (upper - points <= AT_LIMIT)))
 
