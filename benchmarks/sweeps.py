@@ -164,7 +164,11 @@ def obstacle_rows(row, work: Path) -> None:
         "time, and half the time in the adaptive barrier's search; options that cut this start's iterations "
         "did not cut the 60 random obstacle problems' 9000-odd (at b4c3323): IPOPT's first multipliers at 0 and slacks "
         "pushed 0.1 in took 36 here and 9406 on the 60, 2 of which then passed through their sphere between "
-        "two checks; nor did sphere rows smooth at the sphere's centre: 43 here, 10527 on the 60 against 9327)")
+        "two checks; nor did sphere rows smooth at the sphere's centre: 43 here, 10527 on the 60 against 9327; "
+        "nor IPOPT's alpha_for_y max or min-dual-infeas (at e00be0e): 43 and 41 here, 13479 and 13290 on the "
+        "60 against 9137, 55 solved against 57). An iteration here costs 5.1 ms: 51 % IPOPT's linear solves (the "
+        "KKT system of 753 variables and 413 clearance rows, refactored while the Hessian is shifted), 34 % the "
+        "NLP's functions, four fifths of those the clearance rows)")
     multi = geoplan.problem_from_dict(dict(yaml.safe_load(OBSTACLE.read_text()), multistart=True, compare=[]),
                                       file=str(OBSTACLE))
     jobs = os.cpu_count()  # as geoplan run FILE solves one problem's starts
