@@ -286,8 +286,8 @@ STOPPED = {"max_intervals": ": the mesh reached collocation.max_intervals",
            "joint_limit": ": its largest part sits where the path meets a joint limit, which halving "
                           "resolves slowly; there the estimate can understate the error (the path "
                           "leaves the limit at a mesh node)",
-           "limit_contact": " by its estimate, which does not count: the path rides a joint limit, and "
-                            "leaves it at a mesh node, an error that the estimate does not see",
+           "limit_contact": ": the estimate is within it but does not count, as the path rides a joint "
+                            "limit and leaves it at a mesh node, an error the estimate does not see",
            "singular": ": its largest part sits next to a rank loss of the metric, where the path "
                        "approximates a limit that no mesh resolves (turning in place on an axis, or "
                        "a stretched elbow); there the estimate can understate the error",
