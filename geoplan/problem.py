@@ -66,7 +66,7 @@ class TimingSettings:
     torque: bool = False          # also limit joint torques by the robot's dynamics
     sample_period: float = 0.01   # [s] between rows of trajectory.csv
     path_tolerance: float = PATH_TOLERANCE  # [rad] how far the trajectory may stray from the path
-    limits_sha256: str | None = None  # of the bytes of its limits_file (resume compares it), or None
+    limits_sha256: str | None = field(default=None, compare=False)  # of its limits_file's bytes (resume)
 
 
 @dataclass(frozen=True)
