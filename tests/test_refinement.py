@@ -1,5 +1,8 @@
 """Mesh refinement and its error estimate, against the exact answer of line-feasible problems:
-the straight line's length (notes/math.md), and its closed-form inverse kinematics (oracle)."""
+the straight line's length (notes/math.md), and its closed-form inverse kinematics (oracle); at a
+joint limit, against a re-solve on the halved interval and the path on 400 intervals of degree 8."""
+
+import functools
 
 import numpy as np
 import pytest
@@ -85,6 +88,18 @@ def test_the_error_estimate_is_the_true_error():
     assert 0.1 <= min(ratios) and max(ratios) <= 10, (min(ratios), max(ratios))
 
 
+@functools.cache
+def joint_limit_reference():
+    """(youbot_joint_limit's file, its plan on 400 intervals of degree 8: the reference length)."""
+    import yaml
+
+    from conftest import ROOT
+
+    file = ROOT / "problems" / "youbot_joint_limit.yaml"
+    doc = dict(yaml.safe_load(file.read_text()), collocation={"degree": 8, "intervals": 400})
+    return file, geoplan.plan_path(geoplan.problem_from_dict(doc, file=str(file)))
+
+
 def test_the_estimate_at_a_joint_limit_is_what_halving_saves():
     """youbot_joint_limit rides joint 2's lower limit. The energy that halving an interval there
     would save (a local quadratic model whose points that a step would take past a limit are held
@@ -92,14 +107,11 @@ def test_the_estimate_at_a_joint_limit_is_what_halving_saves():
     against 6.30e-9). The step used to be cut short at the first limit crossed, which left 1/7000
     of it: the plan reported 2.5e-12, within the tolerance, while its length is 2.3e-8 above that
     of 400 intervals of degree 8. Now it reports 1.7e-8 and the tolerance not met."""
-    import yaml
-
-    from conftest import ROOT
     from geoplan.collocation import CollocationNLP, build_nlp
     from geoplan.planner import nlp_structure
     from geoplan.refinement import interval_errors
 
-    file = ROOT / "problems" / "youbot_joint_limit.yaml"
+    file, reference = joint_limit_reference()
     problem = geoplan.load_problem(file)
     plan = geoplan.plan_path(problem)
     path, eps = plan.path, plan.final_regularization
@@ -110,8 +122,6 @@ def test_the_estimate_at_a_joint_limit_is_what_halving_saves():
                            mesh=tuple(mesh.tolist()))
     halved = finer.solve(problem.start, problem.goal, path.split(np.array([k])), eps, None, refined=True)
     assert halved.success and errors[k] == pytest.approx(energy - halved.objective, rel=0.1)
-    doc = yaml.safe_load(file.read_text())
-    reference = geoplan.plan_path(geoplan.problem_from_dict(dict(doc, collocation={"degree": 8, "intervals": 400}), file=str(file)))
     true = plan.path_length_m / reference.path_length_m - 1
     assert not plan.mesh.tolerance_met and 0.5 <= true / plan.mesh.error_estimate <= 2, (true, plan.mesh.error_estimate)
 
@@ -122,14 +132,9 @@ def test_a_path_on_a_limit_never_counts_as_within_the_tolerance(monkeypatch):
     not try) estimates 9.5e-17, while its length is 4.8e-9 above that of 400 intervals of degree 8,
     beyond the tolerance 1e-9: the mesh says limit_contact, not within the tolerance (it said
     tolerance, within it)."""
-    import yaml
-
-    from conftest import ROOT
     import geoplan.refinement
 
-    file = ROOT / "problems" / "youbot_joint_limit.yaml"
-    doc = yaml.safe_load(file.read_text())
-    reference = geoplan.plan_path(geoplan.problem_from_dict(dict(doc, collocation={"degree": 8, "intervals": 400}), file=str(file)))
+    file, reference = joint_limit_reference()
     monkeypatch.setattr(geoplan.refinement, "_at_limits", lambda *_: False)
     plan = geoplan.plan_path(geoplan.load_problem(file))
     assert plan.mesh.refinements >= 1 and plan.mesh.error_estimate <= 1e-12
