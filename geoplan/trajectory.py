@@ -26,7 +26,7 @@ class Trajectory:
     max_velocity_ratio: float = float("nan")
     max_acceleration_ratio: float = float("nan")
     max_torque_ratio: float | None = None
-    path_deviation_rad: float = float("nan")  # largest |spline - path| the trajectory follows
+    path_deviation_rad: float = float("nan")  # largest |spline - path| at 4 points per knot interval
     path_tolerance_rad: float = PATH_TOLERANCE  # the deviation allowed
     retime_time_s: float = 0.0
     evaluate: object = field(default=None, repr=False)  # evaluate(t, order) -> (len(t), n), dense
