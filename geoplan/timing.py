@@ -358,8 +358,7 @@ def slowed_ratios(evaluate, spline, limits: Limits, torques=None) -> tuple:
         evaluate, kinematic = _slowed(evaluate, kinematic, slow)
     if torques is None or limits.torque is None:
         return evaluate, kinematic, excess, slow
-    segment, q, tau = _checked_torques(evaluate, limits, torques)
-    torque = _by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel))
+    q, tau, torque = _checked_torques(evaluate, limits, torques)
     excess = np.maximum(excess, torque)
     more = _torque_slowdown(q, tau, limits, torques) if torque.max() > 1 else 1.0
     if more > 1.0:
@@ -379,20 +378,23 @@ def _slowed(evaluate, kinematic: np.ndarray, k: float) -> tuple:
 def torque_check(evaluate, limits: Limits, torques) -> np.ndarray:
     """The largest |torque| / limit on each grid segment of ``evaluate``: at QUICK_CHECK evenly
     spaced s per segment, and at FINE_CHECK where that comes within FINE_MARGIN of it."""
-    segment, _, tau = _checked_torques(evaluate, limits, torques)
-    return _by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel))
+    return _checked_torques(evaluate, limits, torques)[2]
 
 
 def _checked_torques(evaluate, limits: Limits, torques) -> tuple[np.ndarray, ...]:
-    """(segment, q, tau) at the samples of :func:`torque_check` [rad, N m]."""
+    """(q, tau) at the samples of :func:`torque_check` [rad, N m], and its result."""
+    def largest(segment, tau):
+        return _by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel))
+
     segment, q, qd, qdd = evaluate.check_states(QUICK_CHECK)
     tau = torques(q, qd, qdd)
-    near = np.flatnonzero(_by_segment(segment, np.abs(tau) / limits.torque, len(evaluate.accel)) >= 1 - FINE_MARGIN)
+    ratios = largest(segment, tau)
+    near = np.flatnonzero(ratios >= 1 - FINE_MARGIN)
     if not len(near):
-        return segment, q, tau
+        return q, tau, ratios
     fine_segment, fine_q, fine_qd, fine_qdd = evaluate.check_states(FINE_CHECK, near)
-    return (np.concatenate([segment, fine_segment]), np.vstack([q, fine_q]),
-            np.vstack([tau, torques(fine_q, fine_qd, fine_qdd)]))
+    fine_tau = torques(fine_q, fine_qd, fine_qdd)
+    return np.vstack([q, fine_q]), np.vstack([tau, fine_tau]), np.maximum(ratios, largest(fine_segment, fine_tau))
 
 
 def _by_segment(segment: np.ndarray, ratio: np.ndarray, segments: int) -> np.ndarray:
