@@ -159,11 +159,10 @@ def current_summary(folder, problem, report: bool = False) -> dict | None:
     the limits file, and the version of this run, and with ``report`` its report.md."""
     from . import __version__
 
-    limits_sha256 = None if problem.timing is None else problem.timing.limits_sha256
+    expected = dict(problem.input_sha256, geoplan_version=__version__)
     summary, _ = complete_summary(folder)
-    if summary is None or problem.source_sha256 is None or tuple(summary.get(key) for key in (
-            "problem_sha256", "robot_sha256", "limits_sha256", "geoplan_version")) != (
-            problem.source_sha256, problem.robot.notes.get("sha256"), limits_sha256, __version__):
+    if summary is None or problem.source_sha256 is None or any(
+            summary.get(key) != value for key, value in expected.items()):
         return None
     return summary if not report or (Path(folder) / "report.md").is_file() else None
 

@@ -102,6 +102,14 @@ class Problem:
     goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
 
     @property
+    def input_sha256(self) -> dict:
+        """The sha256 of each file it was read from, as summary.json records them and --resume
+        compares them: the problem file's bytes; the robot file's text with the URDF it names, or
+        the URDF's (None: built in); the timing section's MoveIt limits file (None: none)."""
+        return {"problem_sha256": self.source_sha256, "robot_sha256": self.robot.notes.get("sha256"),
+                "limits_sha256": None if self.timing is None else self.timing.limits_sha256}
+
+    @property
     def free_ends(self) -> tuple[bool, bool]:
         """Whether the start and the goal configurations are chosen by the planner."""
         return self.start_position is not None, self.goal_position is not None

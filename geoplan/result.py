@@ -281,11 +281,7 @@ class Result:
             **({"urdf": p.robot.notes["urdf"]} if "urdf" in p.robot.notes else {}),  # base, tip links
             "joint_names": list(p.robot.names),
             "collision_radius_m": p.robot.collision_radius,  # of the capsules round each link
-            "problem_sha256": p.source_sha256,  # of the problem file's bytes: --resume compares it
-            # of the URDF, or of the robot file's text with the URDF it names (None: built in)
-            "robot_sha256": p.robot.notes.get("sha256"),
-            # of the timing section's MoveIt limits file (None: none), which --resume compares too
-            "limits_sha256": None if p.timing is None else p.timing.limits_sha256,
+            **p.input_sha256,  # problem_sha256, robot_sha256, limits_sha256: --resume compares them
             "geoplan_version": __version__,
             "dynamics_model": p.robot.dynamics_model,  # inertia tensors, uniform cylinders or None
             "metric": p.metric.name,
