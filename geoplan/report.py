@@ -15,6 +15,7 @@ import numpy as np
 
 from .errors import ResultsError
 from .outputs import complete_results, path_columns, read_table, trajectory_columns, write_atomic
+from .timing import FINE_CHECK, FINE_MARGIN, QUICK_CHECK
 
 COLORS = {"collocation": "#1f77b4", "shooting": "#ff7f0e", "shooting_from_collocation": "#d62728",
           "joint_linear": "#2ca02c", "straight_line": "#000000"}
@@ -445,7 +446,9 @@ def problem_report(folder: Path) -> Path:
         ratios = (f"velocity {timing['max_velocity_ratio']:.4f}, acceleration "
                   f"{timing['max_acceleration_ratio']:.4f} (exact, from their closed forms along the spline)")
         if "max_torque_ratio" in timing:
-            ratios += f", torque {timing['max_torque_ratio']:.4f} (on a dense resample)"
+            ratios += (f", torque {timing['max_torque_ratio']:.4f} (at the torque check's samples: "
+                       f"{QUICK_CHECK} in every segment of TOPP-RA's grid, {FINE_CHECK} where within "
+                       f"{FINE_MARGIN:.0%} of a limit)")
         facts.append(f"- retiming: largest |value| / limit: {ratios}")
     robot = _robot(summary, folder)  # for every figure, the motion and the view
     if summary.get("robot_file") and robot is None:
