@@ -36,6 +36,9 @@ def solve_on_cluster(tasks: list[tuple], address: str, jobs: int) -> tuple:
     if address != "local" and not _looks_like_address(address):
         raise ClusterError("not a scheduler address; give local, or a scheduler's address such as "
                            "tcp://127.0.0.1:8786")
+    refused = address != "local" and _refused(address)
+    if refused:  # dask would retry for the whole timeout
+        raise ClusterError(f"no scheduler answers ({refused})")
     cluster, dashboard = None, address == "local" and _has("bokeh")  # what dask's dashboard needs
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
@@ -76,6 +79,29 @@ def _looks_like_address(address: str) -> bool:
     except (ValueError, TypeError):
         return False
     return scheme in backends and bool(location)
+
+
+def _refused(address: str) -> str:
+    """Why nothing listens at a tcp ``address`` when that is known at once (the host is unknown,
+    or refuses the connection), else "" (also for other schemes, and hosts that do not answer:
+    Client waits for them)."""
+    import socket
+
+    from distributed.comm import parse_address, parse_host_port
+
+    scheme, location = parse_address(address)
+    if scheme != "tcp":
+        return ""
+    host, port = parse_host_port(location)
+    try:
+        socket.create_connection((host, port), timeout=1.0).close()
+    except ConnectionRefusedError:
+        return f"connection to {host}:{port} refused"
+    except socket.gaierror:
+        return f"unknown host {host}"
+    except OSError:
+        pass  # a timeout or an unknown host: left to Client, which says so
+    return ""
 
 
 def _outcomes(client, cluster, tasks, as_completed):

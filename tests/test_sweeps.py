@@ -6,6 +6,7 @@ import json
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -278,3 +279,21 @@ def test_a_malformed_scheduler_address_is_invalid_input(tmp_path, capsys, addres
     assert len(said) == 1 and said[0].startswith(f"geoplan: error: --scheduler {address or repr('')}: ")
     assert "local" in said[0] and "tcp://" in said[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("host", ["127.0.0.1", "nosuchhost.invalid"])
+def test_no_scheduler_at_a_well_formed_address_is_said_at_once(tmp_path, capsys, host):
+    """--scheduler at a port nothing listens on (a loopback port just freed), or at an unknown
+    host: exit 2 in one line that says why, well before dask's 10 s connect timeout."""
+    with socket.socket() as free:
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    problems = random_problem_files(tmp_path / "problems", 2, **PLANNING_ONLY)
+    out, address = tmp_path / "out", f"tcp://{host}:{port}"
+    clock = time.monotonic()
+    assert main(["run", str(problems), "--out", str(out), "--scheduler", address]) == 2
+    assert time.monotonic() - clock < 5
+    said = capsys.readouterr().err.splitlines()
+    why = "refused" if host == "127.0.0.1" else "unknown host"
+    assert len(said) == 1 and said[0].startswith(f"geoplan: error: --scheduler {address}: no scheduler answers (")
+    assert why in said[0] and not out.exists()
