@@ -73,7 +73,9 @@ def _load(file: str, data: bytes, tip: str | None, base: str | None) -> Robot:
             upper.append(CONTINUOUS_RANGE)
         elif not float(j.limit.lower) < float(j.limit.upper):
             raise ProblemError(f"joint '{j.name}' has limits lower {j.limit.lower} >= upper "
-                               f"{j.limit.upper}", file=file, key="tip")
+                               f"{j.limit.upper}: a revolute joint needs lower < upper (a <limit> "
+                               "without them is 0 to 0); one without limits is continuous",
+                               file=file, key="tip")
         else:
             lower.append(float(j.limit.lower))
             upper.append(float(j.limit.upper))
