@@ -36,6 +36,9 @@ NEAR_BOUND = 1e-4
 # A larger regularisation is continued down to this one (see _polish). It lengthens a path by
 # about 40 eps^2 relative; going on to smaller eps costs hundreds of iterations a step.
 POLISHED_REGULARIZATION = 1e-6
+# Relative rise of the length that a polished solve may show and be kept (see _polish): the
+# dense quadrature's own tolerance (measures.QUADRATURE_TOL) and rounding.
+POLISH_SLACK = 1e-9
 # Cold starts are solved on a mesh this coarse first, then refined (see _run_starts): it finds
 # the best minimum as often as finer coarse meshes, for less IPOPT time.
 COARSE_INTERVALS = 3
@@ -102,8 +105,7 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
     path, chosen, measured, margin = runs[best].path, starts[best], runs[best].measures, runs[best].margin
     final_eps = p.regularization
     if converged and p.regularization > POLISHED_REGULARIZATION:
-        path, final_eps, polished = _polish(nlp, p, path, targets)
-        measured = path_measures(kin, p.metric, p.active, path)
+        path, final_eps, polished, measured = _polish(nlp, p, path, targets, measured)
         margin = polished or margin
     mesh = Mesh(p.intervals, 0, None)  # not estimated: a failed solve, or obstacles
     certified = None if bound is None else bound_gap(measured.energy, bound)
@@ -324,17 +326,28 @@ class _Made(Mapping):
         return len(self._makers)
 
 
-def _polish(nlp, problem: Problem, path, targets) -> tuple[object, float, tuple | None]:
+def _polish(nlp, problem: Problem, path, targets, measured: PathMeasures | None = None) -> tuple:
     """Continue the solution to smaller regularisations, eps / 100 at a time down to
     POLISHED_REGULARIZATION, each solve warm-started from the last: a large eps makes a
     rank-deficient problem well posed but bends the path by O(eps); its limit keeps the choice
-    of the least joint motion. Returns the last converged path, its eps and its (margin,
-    clearance bound) (None: no polished solve converged)."""
-    eps, clear = problem.regularization, None
+    of the least joint motion, and a smaller eps shortens the path. A solve is kept only if it
+    does: if its length in the metric on the dense quadrature is at most the last path's
+    (``measured``: the given path's), up to POLISH_SLACK. Where joint motion costs almost
+    nothing (a rank-3 metric on six joints), a solve at a small eps can swing the joints by
+    radians between the NLP's Gauss points, where its energy does not see them (a random UR5
+    problem: objective 0.889, dense energy 1.53, and 1.013 m against 0.951 m before; None:
+    measured here). Returns
+    the last path kept, its eps, its (margin, clearance bound) [m] (None: no polished solve was
+    kept) and its measures."""
+    kin, eps, clear = kinematics(problem.robot), problem.regularization, None
+    measured = measured or path_measures(kin, problem.metric, problem.active, path)
     while eps > POLISHED_REGULARIZATION:
         trial = max(eps / 100, POLISHED_REGULARIZATION)
         solution, *margin = solve_clear(nlp, problem, path, trial, targets, warm=True)
         if not solution.success:
             break
-        path, eps, clear = solution.path, trial, tuple(margin)
-    return path, eps, clear
+        polished = path_measures(kin, problem.metric, problem.active, solution.path)
+        if not polished.metric_length <= measured.metric_length * (1 + POLISH_SLACK):
+            break  # longer: it swings between the Gauss points; keep the last
+        path, eps, clear, measured = solution.path, trial, tuple(margin), polished
+    return path, eps, clear, measured

@@ -9,6 +9,8 @@ import oracle
 from conftest import ROOT, paper_document
 from geoplan.cli import main
 from geoplan.collision import clearance, sphere_centres
+from geoplan.kinematics import kinematics
+from geoplan.measures import end_effector_length
 from geoplan.robot import YOUBOT
 
 A, B = oracle.position(oracle.PAPER_START), oracle.position(oracle.PAPER_GOAL)
@@ -370,19 +372,29 @@ def test_a_re_solve_starts_from_the_last_solutions_multipliers():
     assert warm[0].iterations <= cold[0].iterations / 2
 
 
-def test_obstacle_avoidance_through_redundancy_is_polished():
+def test_obstacle_avoidance_through_redundancy_keeps_the_shorter_polish():
     """youbot_obstacle with all five joints (the paper's future work) on 50 intervals: solved at
-    eps 1e-4, then continued to 1e-6 from that solution with IPOPT's monotone barrier, in 91
-    iterations. With the adaptive barrier of the cold starts that step ran into IPOPT's limit of
-    500 iterations (5 s; 3000 did not converge either: the barrier fell to 1e-11 with the dual
-    infeasibility stuck at 7e-4), and the path kept eps 1e-4. Every link sphere stays clear."""
-    from geoplan.planner import POLISHED_REGULARIZATION
+    eps 1e-4, then continued to 1e-6 from that solution with IPOPT's monotone barrier, which
+    converges (with the adaptive barrier of the cold starts that step ran into IPOPT's limit of
+    500 iterations). At eps 1e-6 the joints move faster, so the clearance can fall faster
+    between two checks and the margin that proves the path clear grows (0.85 to 1.87 mm): the
+    polished path is 0.3 % longer, and the plan keeps the shorter one, at eps 1e-4. Every link
+    sphere stays clear."""
+    from geoplan.avoidance import solve_clear
+    from geoplan.collocation import build_nlp
+    from geoplan.planner import nlp_structure
 
     doc = yaml.safe_load((ROOT / "problems" / "youbot_obstacle.yaml").read_text())
     doc.update(active=[1, 2, 3, 4, 5], compare=[], collocation={"intervals": 50})
-    result = geoplan.plan(geoplan.problem_from_dict(doc))
-    assert result.solved and result.planned.final_regularization == POLISHED_REGULARIZATION
+    problem = geoplan.problem_from_dict(doc)
+    result = geoplan.plan(problem)
+    assert result.solved and result.planned.final_regularization == problem.regularization == 1e-4
     assert result.extras["obstacles"]["min_clearance_m"] >= 0.0
+    nlp = build_nlp(*nlp_structure(problem))
+    polished, margin, bound = solve_clear(nlp, problem, result.planned.path, 1e-6, None, warm=True)
+    assert polished.success and bound >= 0.0 and margin > result.extras["obstacles"]["margin_m"]
+    longer = end_effector_length(kinematics(problem.robot), polished.path)
+    assert longer > result.path_length_m * (1 + 1e-3)
 
 
 def test_the_retimed_trajectory_is_checked_against_the_obstacles_too(monkeypatch):

@@ -370,3 +370,22 @@ def test_plan_refuses_jobs_before_it_prepares_anything(monkeypatch):
     monkeypatch.setattr(pipeline, "prepare", lambda problem: pytest.fail("prepared for a refused call"))
     with pytest.raises(ValueError, match="^jobs: got 0"):
         geoplan.plan(geoplan.problem_from_dict(paper_document()), jobs=0)
+
+
+def test_polishing_never_lengthens_the_path():
+    """All six UR5 joints by arc length (rank 3: eps 1e-4, polished towards 1e-6). At eps 1e-6 this
+    problem's solve swings the joints by up to 5.9 rad between the NLP's Gauss points (objective
+    0.889, energy on the dense quadrature 1.53) and lengthens the path from 0.951 to 1.013 m; a
+    polished solve is kept only if it does not lengthen the path, so the plan is at most as long
+    as its chosen start's solution before polishing."""
+    doc = {"name": "ur5_six_joints", "robot": {"urdf": str(ROOT / "problems" / "robots" / "ur5.urdf"), "tip": "tool0"},
+           "metric": "arc_length", "active": [1, 2, 3, 4, 5, 6], "compare": [], "multistart": False,
+           "start": [0.7249860371262928, -0.7308754819569286, 2.9678590549779478, 3.021177535771528,
+                     1.1657946707540436, 0.9453635139748175],
+           "goal": [1.1840457287093609, -0.6979272767969258, -2.1781184642727256, 1.391652284819048,
+                    0.15930590645297404, -1.1922854594059253]}
+    problem = geoplan.problem_from_dict(doc)
+    assert problem.regularization == 1e-4
+    plan = geoplan.plan_path(problem)
+    assert plan.solved
+    assert plan.path_length_m <= plan.chosen.path_length_m * (1 + 1e-9), (plan.path_length_m, plan.chosen.path_length_m)
