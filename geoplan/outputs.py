@@ -108,7 +108,7 @@ def _flow(values) -> str:
 
 
 def _yaml_float(value: float) -> str:
-    text = "%.15g" % value
+    text = "%.15g" % (value + 0.0)  # + 0.0: -0.0 (a joint at rest, rounded) is written 0.0
     mantissa, _, exponent = text.partition("e")
     if "." not in mantissa:
         mantissa += ".0"

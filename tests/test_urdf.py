@@ -257,11 +257,14 @@ def test_torque_limited_trajectory_keeps_pinocchios_torques(tmp_path):
 def test_trajectory_yaml_is_the_csv_as_a_joint_trajectory(tmp_path):
     """trajectory.yaml is a trajectory_msgs/JointTrajectory: joint_names from the URDF, one point
     per trajectory.csv row with its positions, velocities and accelerations (to 1e-15 relative,
-    both printed to 15 digits) and time_from_start {sec, nanosec} equal to t to 1 ns, increasing."""
+    both printed to 15 digits; a rounded -0.0 as 0.0) and time_from_start {sec, nanosec} equal to t
+    to 1 ns, increasing."""
     out = tmp_path / "out"
     assert main(["run", str(ROOT / "problems" / "ur5_urdf.yaml"), "--out", str(out)]) == 0
-    message = yaml.safe_load((out / "trajectory.yaml").read_text())
+    text = (out / "trajectory.yaml").read_text()
+    message = yaml.safe_load(text)
     rows = read_csv(out / "trajectory.csv")
+    assert "-0.0," not in text and "-0.0]" not in text  # at rest: 0.0 (its first and last velocities)
     assert set(message) == {"header", "joint_names", "points"}
     assert message["joint_names"] == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
                                       "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]

@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
 points:
   - positions: [0.0, -0.785398163397448, 0.0, -2.35619449019234, 0.0, 1.5707963267949, 0.785398163397448]
-    velocities: [0.0, 0.0, -0.0, 0.0, 0.0, 0.0, -0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [14.9999992669468, 7.28563893704169, -5.51103481486325, 4.63460777256525, 5.79090010891991, 3.84095289000173, -3.18461680618364]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

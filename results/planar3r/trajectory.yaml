@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3]
 points:
   - positions: [0.3, 0.6, 0.9]
-    velocities: [-0.0, 0.0, -0.0]
+    velocities: [0.0, 0.0, 0.0]
     accelerations: [-1.89553471840213, 1.99999256742866, -0.403154712863793]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

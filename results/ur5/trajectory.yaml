@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5, joint6]
 points:
   - positions: [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]
-    velocities: [0.0, -0.0, -0.0, -0.0, -0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [2.99388171600398, -0.556735782509196, -0.356567592490811, -5.13396073895846e-13, -8.96617728004688e-13, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

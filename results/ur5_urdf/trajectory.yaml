@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]
 points:
   - positions: [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]
-    velocities: [0.0, -0.0, -0.0, -0.0, -0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [2.99389422951767, -0.556087464411514, -0.357368357359001, -5.1333670661718e-13, -8.96514046349876e-13, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}
@@ -507,7 +507,7 @@ points:
     effort: []
     time_from_start: {sec: 1, nanosec: 0}
   - positions: [0.6, -1.0, 1.0, -1.9, -1.57, 0.0]
-    velocities: [-1.12036872663483e-16, -1.20018863014041e-16, 2.22111082432194e-16, 4.24063867573456e-29, -6.70155438066399e-29, -0.0]
+    velocities: [-1.12036872663483e-16, -1.20018863014041e-16, 2.22111082432194e-16, 4.24063867573456e-29, -6.70155438066399e-29, 0.0]
     accelerations: [-1.51325344814427, -1.62106415486862, 2.99999770942485, 5.72772244157871e-13, -9.05161848360973e-13, 0.0]
     effort: []
     time_from_start: {sec: 1, nanosec: 763861}

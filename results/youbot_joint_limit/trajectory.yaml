@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5]
 points:
   - positions: [-1.566, -0.401, 0.139, 1.5707963267949, 0.0]
-    velocities: [0.0, -0.0, 0.0, -0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [0.254148436913928, -1.14449329467876, 1.99977299572892, -1.7026929756632e-13, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5]
 points:
   - positions: [1.6772, -1.0103, 1.6289, 1.5707963267949, 0.0]
-    velocities: [-0.0, -0.0, 0.0, 0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [-1.27037841935098e-10, -1.01127434067499, 1.9984117814151, 3.40972615351997e-13, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

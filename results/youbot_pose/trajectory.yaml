@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5]
 points:
   - positions: [0.0, 0.523598775598299, 1.0471975511966, 1.5707963267949, 0.0]
-    velocities: [0.0, -0.0, 0.0, 0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [0.368398312008099, -1.99939748175366, 0.126744705998212, 0.113888626778683, 1.16166970621656]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5]
 points:
   - positions: [1.1739, 0.1285, -2.0855, 1.5707963267949, 0.0]
-    velocities: [-0.0, -0.0, 0.0, -0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [-0.000932546172950596, -0.708729231259662, 1.83057318099193, -1.12051675292759e-13, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

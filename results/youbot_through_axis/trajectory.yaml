@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5]
 points:
   - positions: [0.4, -0.399079, 0.278811, 1.5707963267949, 0.0]
-    velocities: [0.0, -0.0, 0.0, -0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [1.0744067111017e-12, -1.99999999999579, 0.645313517545288, -1.15172873686072e-12, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}

@@ -2,7 +2,7 @@ header: {stamp: {sec: 0, nanosec: 0}, frame_id: ''}
 joint_names: [joint1, joint2, joint3, joint4, joint5]
 points:
   - positions: [-1.0, -0.370464, 0.266133, 1.0, 0.0]
-    velocities: [-0.0, -0.0, 0.0, 0.0, 0.0]
+    velocities: [0.0, 0.0, 0.0, 0.0, 0.0]
     accelerations: [-5.87076028874681e-17, -1.98739542677464, 1.99999999999595, 5.8824868789631e-17, 0.0]
     effort: []
     time_from_start: {sec: 0, nanosec: 0}
