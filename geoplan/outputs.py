@@ -35,9 +35,11 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def csv_text(header: list[str], rows: np.ndarray) -> str:
-    """CSV with a header line and rows printed to 15 significant digits (np.savetxt's text)."""
+    """CSV with a header line and rows printed to 15 significant digits (np.savetxt's text), a
+    rounded -0.0 as 0."""
     line = ",".join(["%.15g"] * len(header)) + "\n"
-    return ",".join(header) + "\n" + "".join(line % tuple(row) for row in np.asarray(rows).tolist())
+    rows = np.asarray(rows, dtype=float) + 0.0  # -0.0 + 0.0 is 0.0
+    return ",".join(header) + "\n" + "".join(line % tuple(row) for row in rows.tolist())
 
 
 def path_columns(dof: int) -> list[str]:

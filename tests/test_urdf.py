@@ -265,6 +265,8 @@ def test_trajectory_yaml_is_the_csv_as_a_joint_trajectory(tmp_path):
     message = yaml.safe_load(text)
     rows = read_csv(out / "trajectory.csv")
     assert "-0.0," not in text and "-0.0]" not in text  # at rest: 0.0 (its first and last velocities)
+    fields = [f for line in (out / "trajectory.csv").read_text().splitlines() for f in line.split(",")]
+    assert "0" in fields and "-0" not in fields
     assert set(message) == {"header", "joint_names", "points"}
     assert message["joint_names"] == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
                                       "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
