@@ -431,7 +431,9 @@ def problem_report(folder: Path) -> Path:
         bound = block.get("clearance_bound_m")
         proof = (f"proven >= {bound:.3g} m for every s" if bound is not None and bound >= 0
                  else "not proven between the checks")
-        facts.append(f"- obstacles: {block['count']} sphere(s), floor {block['floor_m']} m; smallest "
+        floor = "no floor" if block["floor_m"] is None else f"floor {block['floor_m']} m"
+        count = block["count"]
+        facts.append(f"- obstacles: {count} sphere{'' if count == 1 else 's'}, {floor}; smallest "
                      f"clearance of the link capsules (radius {block['collision_radius_m']} m) on the "
                      f"dense check {block['min_clearance_m']:.4g} m ({proof}; margin "
                      f"{block['margin_m']:.3g} m)"

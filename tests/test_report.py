@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 import struct
 
 import numpy as np
@@ -126,7 +127,6 @@ def test_reports_leave_out_damaged_csv_files_and_say_which(reported, tmp_path, c
     its header alone, a column renamed): `geoplan report` exits 0 with the intact copy's page
     and index row and one note per damaged copy naming the file and why, and writes nothing in
     those; `geoplan report` of one damaged copy exits 2 with one line naming the file."""
-    import shutil
 
     out = tmp_path / "out"
     for name in "abcde":
@@ -164,7 +164,6 @@ def test_a_robot_file_is_found_from_another_folder_or_said_missing(tmp_path, mon
     `geoplan run` ran in) from another folder: the robot file is found above the results, with
     the content the run read, so the page shows the motion as the committed one does; with the
     robot file edited, or gone, the page says the arm is not drawn and there is no motion."""
-    import shutil
 
     repo = tmp_path / "repo"
     shutil.copytree(ROOT / "results" / "planar3r", repo / "results" / "planar3r")
@@ -210,6 +209,26 @@ def test_the_residual_line_names_what_holds_the_path():
                                          "condition number 1.6e+04")
 
 
+def test_the_obstacle_line_counts_spheres_and_says_no_floor(tmp_path):
+    """The report's obstacle line: "1 sphere" or "2 spheres", and "no floor" where there is none
+    (it said "1 sphere(s), floor None m")."""
+    from geoplan.report import problem_report
+
+    out = tmp_path / "youbot_obstacle"
+    shutil.copytree(ROOT / "results" / "youbot_obstacle", out)
+    for name in ("report.md", "arm.gif", "view.html"):
+        (out / name).unlink(missing_ok=True)
+    summary = json.loads((out / "summary.json").read_text())
+    assert _obstacle_line(problem_report(out)).startswith("- obstacles: 1 sphere, floor -0.1 m; smallest clearance")
+    summary["obstacles"].update(floor_m=None, count=2)
+    (out / "summary.json").write_text(json.dumps(summary))
+    assert _obstacle_line(problem_report(out)).startswith("- obstacles: 2 spheres, no floor; smallest clearance")
+
+
+def _obstacle_line(page) -> str:
+    return next(line for line in page.read_text().splitlines() if line.startswith("- obstacles:"))
+
+
 def test_committed_results_cover_every_problem():
     """results/ holds a folder with a report for every shipped problem file."""
     for problem in sorted((ROOT / "problems").glob("*.yaml")):
@@ -219,7 +238,7 @@ def test_committed_results_cover_every_problem():
 
 
 def test_csv_text_is_numpys():
-    """The CSV writer prints exactly what np.savetxt(fmt="%.15g") would."""
+    """The CSV writer prints exactly what np.savetxt(fmt="%.15g") would, but -0.0 as 0."""
     import io
 
     from geoplan.outputs import csv_text
@@ -228,8 +247,9 @@ def test_csv_text_is_numpys():
     rows = rng.normal(size=(50, 4)) * 10.0 ** rng.integers(-12, 12, size=(50, 4))
     rows[0] = [0.0, -0.0, 1.0, np.pi]
     buffer = io.StringIO()
-    np.savetxt(buffer, rows, delimiter=",", fmt="%.15g", header="a,b,c,d", comments="")
-    assert csv_text(["a", "b", "c", "d"], rows) == buffer.getvalue()
+    np.savetxt(buffer, rows + 0.0, delimiter=",", fmt="%.15g", header="a,b,c,d", comments="")
+    text = csv_text(["a", "b", "c", "d"], rows)
+    assert text == buffer.getvalue() and text.splitlines()[1] == "0,0,1,3.14159265358979"
 
 
 def test_a_plan_stopped_next_to_an_axis_says_how_to_plan_the_limit():
