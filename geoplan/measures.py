@@ -124,7 +124,12 @@ class PathMeasures:
 
 def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> PathMeasures:
     """:func:`end_effector_length`, :func:`energy` and the metric length of ``path`` at once, on
-    the same points and weights (so the length is at most sqrt(energy), Cauchy-Schwarz)."""
+    the same points and weights (so the length is at most sqrt(energy), Cauchy-Schwarz). A
+    Bezier path at rest (every control point the same) measures 0: its derivatives' rounding
+    would sum to 1e-14 m."""
+    if isinstance(path, BezierPath) and not np.ptp(path.control, axis=1).any():
+        return PathMeasures(0.0, 0.0, 0.0)
+
     def values(s):
         q, dq = derivatives(path, s, (0, 1))
         speeds = tool_speeds(kin, q, dq)

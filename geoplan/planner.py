@@ -90,6 +90,8 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
+    if bound is None and np.array_equal(p.start, p.goal):
+        bound = 0.0  # at rest: no path's energy is below 0 in any metric, and staying attains it
     runs = _run_starts(p, nlp, guesses, targets, bound, jobs)
     starts = [run.start for run in runs]
 
@@ -256,7 +258,9 @@ def bound_gap(energy: float, bound: float) -> float:
     energy at most, since its length is at most sqrt(energy) and the shortest path's at least
     sqrt(bound). Of the dense quadrature's energy, whose length it bounds up to the sums' rounding
     (Cauchy-Schwarz on the same points and weights)."""
-    return max(float(np.sqrt(energy / bound)) - 1.0, 0.0) + BOUND_ROUNDING if bound > 0 else np.inf
+    if bound > 0:
+        return max(float(np.sqrt(energy / bound)) - 1.0, 0.0) + BOUND_ROUNDING
+    return BOUND_ROUNDING if energy <= 0 else np.inf  # a bound of 0: only a path at rest reaches it
 
 
 def _bound_slack(p: Problem) -> float:
@@ -297,8 +301,9 @@ def initial_guesses(problem: Problem, nlp) -> Mapping:
     metric's lower bound from the line never looks at the others."""
     p, kin = problem, kinematics(problem.robot)
     makers = {}
-    line = straight_line_ik(kin, p.start, p.goal, p.active, np.linspace(0.0, 1.0, nlp.columns))
-    if line is not None:
+    if np.array_equal(p.start, p.goal):  # the line is a point: staying at the start is exact
+        makers["straight_line_ik"] = lambda: BezierPath(np.tile(p.start[:, None], (1, nlp.columns)), p.degree)
+    elif (line := straight_line_ik(kin, p.start, p.goal, p.active, np.linspace(0.0, 1.0, nlp.columns))) is not None:
         makers["straight_line_ik"] = lambda: BezierPath.from_samples(line, p.degree)
     paths = {"joint_linear": joint_linear(p.start, p.goal)}
     if p.multistart:

@@ -389,3 +389,20 @@ def test_polishing_never_lengthens_the_path():
     plan = geoplan.plan_path(problem)
     assert plan.solved
     assert plan.path_length_m <= plan.chosen.path_length_m * (1 + 1e-9), (plan.path_length_m, plan.chosen.path_length_m)
+
+
+@pytest.mark.parametrize("metric", ["arc_length", "kinetic_energy"])
+def test_a_goal_equal_to_the_start_stays_there(metric):
+    """start == goal: the plan is the path at rest, of length and energy exactly 0 (the least in
+    any metric), found by the first start and certified so, and its trajectory one row at rest.
+    It was a path wiggling by 1e-11 rad after 8 starts and 2 refinements to 203 intervals (an
+    estimate of 2e-5 'not within the tolerance'), retimed at the acceleration limit for 0.4 ms."""
+    q = [0.0, 0.5, 1.0, 1.5, 0.0]
+    result = geoplan.plan(geoplan.problem_from_dict(paper_document(metric=metric, start=q, goal=q, timing={})))
+    plan = result.planned
+    assert result.solved and plan.path_length_m == 0.0 and plan.sqrt_energy == 0.0
+    assert np.all(plan.path.control == np.array(q)[:, None])
+    assert len(plan.starts) == 1 and plan.mesh.stopped == "lower_bound" and plan.mesh.tolerance_met
+    trajectory = result.trajectory
+    assert trajectory.duration_s == 0.0 and len(trajectory.times) == 1
+    assert np.all(trajectory.velocities == 0) and np.all(trajectory.accelerations == 0)
