@@ -100,7 +100,7 @@ def _refused(address: str) -> str:
     except socket.gaierror:
         return f"unknown host {host}"
     except OSError:
-        pass  # a timeout or an unknown host: left to Client, which says so
+        pass  # no answer in time: left to Client, which waits its timeout and says so
     return ""
 
 

@@ -336,16 +336,16 @@ def _polish(nlp, problem: Problem, path, targets, measured: PathMeasures | None 
     POLISHED_REGULARIZATION, each solve warm-started from the last: a large eps makes a
     rank-deficient problem well posed but bends the path by O(eps); its limit keeps the choice
     of the least joint motion, and a smaller eps shortens the path. A solve is kept only if it
-    does: if its length in the metric on the dense quadrature is at most the last path's
-    (``measured``: the given path's), up to POLISH_SLACK. Where joint motion costs almost
-    nothing (a rank-3 metric on six joints), a solve at a small eps can swing the joints by
-    radians between the NLP's Gauss points, where its energy does not see them (a random UR5
-    problem: objective 0.889, dense energy 1.53, and 1.013 m against 0.951 m before; None:
-    measured here). Returns
-    the last path kept, its eps, its (margin, clearance bound) [m] (None: no polished solve was
-    kept) and its measures."""
+    does: if its length in the metric on the dense quadrature is at most the last path's, up to
+    POLISH_SLACK. Where joint motion costs almost nothing (a rank-3 metric on six joints), a
+    solve at a small eps can swing the joints by radians between the NLP's Gauss points, where
+    its energy does not see them (a random UR5 problem: objective 0.889, dense energy 1.53, and
+    1.013 m against 0.951 m before). ``measured``: the given path's measures (None: taken here).
+    Returns the last path kept, its eps, its (margin, clearance bound) [m] (None: no polished
+    solve was kept) and its measures."""
     kin, eps, clear = kinematics(problem.robot), problem.regularization, None
-    measured = measured or path_measures(kin, problem.metric, problem.active, path)
+    if measured is None:
+        measured = path_measures(kin, problem.metric, problem.active, path)
     while eps > POLISHED_REGULARIZATION:
         trial = max(eps / 100, POLISHED_REGULARIZATION)
         solution, *margin = solve_clear(nlp, problem, path, trial, targets, warm=True)
