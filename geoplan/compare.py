@@ -139,15 +139,18 @@ def geodesic_residual(problem, plan) -> float:
     return residual_and_where(problem, plan)[0]
 
 
-def residual_and_where(problem, plan) -> tuple[float, float, float]:
+def residual_and_where(problem, plan) -> tuple[float, float | None, float | None]:
     """(:func:`geodesic_residual`, the s where it is largest, the condition number of the
-    active joints' G + eps I there). The equation's acceleration solves with G + eps I, so
-    where that is ill-conditioned (near a singular configuration) it magnifies the path's
-    discretisation error: the residual is large there though the path and its length converge."""
+    active joints' G + eps I there; for a path at rest 0, None, None). The equation's
+    acceleration solves with G + eps I, so where that is ill-conditioned (near a singular
+    configuration) it magnifies the path's discretisation error: the residual is large there
+    though the path and its length converge."""
     from .geodesic import equation_for
     from .metrics import Regularized, metric_batch
 
     p, path, eps = problem, plan.path, plan.final_regularization
+    if path.at_rest:  # q' = q'' = 0 solves the equation: it peaks nowhere
+        return 0.0, None, None
     eq = equation_for(p.robot, Regularized(p.metric, eps), p.active, plan.start, plan.goal)
     s = mesh_samples(path.mesh, SAMPLES_PER_INTERVAL, interior=True)  # none on a node, where q'' jumps
     residual = np.abs(eq.residual(path, s, plan.start, plan.goal)).max(axis=1)

@@ -127,7 +127,7 @@ def path_measures(kin: Kinematics, metric, active: tuple[int, ...], path) -> Pat
     the same points and weights (so the length is at most sqrt(energy), Cauchy-Schwarz). A
     Bezier path at rest (every control point the same) measures 0: its derivatives' rounding
     would sum to 1e-14 m."""
-    if isinstance(path, BezierPath) and not np.ptp(path.control, axis=1).any():
+    if isinstance(path, BezierPath) and path.at_rest:
         return PathMeasures(0.0, 0.0, 0.0)
 
     def values(s):

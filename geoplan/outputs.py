@@ -64,10 +64,10 @@ def trajectory_table(trajectory) -> tuple[list[str], np.ndarray]:
         [trajectory.times, trajectory.positions, trajectory.velocities, trajectory.accelerations])
 
 
-def read_table(path: Path, columns: list[str]) -> np.ndarray | None:
+def read_table(path: Path, columns: list[str], least: int = 2) -> np.ndarray | None:
     """The CSV file at ``path`` as a structured array (None: there is none), when it has exactly
-    ``columns`` and at least two rows of them, else a ResultsError naming the file and why (a
-    truncated copy, an edited file)."""
+    ``columns`` and at least ``least`` rows of them, else a ResultsError naming the file and why
+    (a truncated copy, an edited file)."""
     import warnings
 
     from .errors import ResultsError
@@ -84,8 +84,9 @@ def read_table(path: Path, columns: list[str]) -> np.ndarray | None:
     if list(table.dtype.names or ()) != columns:
         found = ",".join(table.dtype.names or ())
         raise ResultsError(f"{path}: columns {found}, expected {','.join(columns)}")
-    if table.ndim != 1 or len(table) < 2:
-        raise ResultsError(f"{path}: {table.size} rows, expected at least 2")
+    table = np.atleast_1d(table)  # one row reads as a 0-d array
+    if table.ndim != 1 or len(table) < least:
+        raise ResultsError(f"{path}: {table.size} rows, expected at least {least}")
     return table
 
 

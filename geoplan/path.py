@@ -53,6 +53,12 @@ class BezierPath:
         return self.control.shape[0]
 
     @property
+    def at_rest(self) -> bool:
+        """Every control point the same: the path does not move (its derivatives are exactly 0,
+        though their evaluation rounds to 1e-16 of the angles)."""
+        return not np.ptp(self.control, axis=1).any()
+
+    @property
     def mesh(self) -> np.ndarray:
         """The breakpoints (N + 1,), 0 to 1."""
         return uniform_mesh(self.intervals) if self.breaks is None else self.breaks

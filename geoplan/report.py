@@ -50,7 +50,8 @@ def path_tables(folder: Path, summary: dict) -> tuple:
     naming it."""
     dof = len(summary["start"])
     path_t, shot = read_table(folder / "path.csv", path_columns(dof)), shown_shooting(folder, dof)
-    traj_t = read_table(folder / "trajectory.csv", trajectory_columns(dof))
+    # a trajectory at rest (start == goal) is one row
+    traj_t = read_table(folder / "trajectory.csv", trajectory_columns(dof), least=1)
     if path_t is not None:
         _check_span(folder / "path.csv", path_t["s"], "s", 1.0)
     if shot is not None and (path_t is None or not np.array_equal(shot[1]["s"], path_t["s"])):

@@ -229,6 +229,20 @@ def _obstacle_line(page) -> str:
     return next(line for line in page.read_text().splitlines() if line.startswith("- obstacles:"))
 
 
+def test_a_plan_at_rest_is_reported(tmp_path):
+    """start == goal: the run writes a one-row trajectory at rest, and its report reads it (it
+    refused fewer than 2 rows) with a geodesic residual of 0 (it was 9e15: rounding over a speed
+    of 1e-14)."""
+    q = [0.0, 0.5, 1.0, 1.5, 0.0]
+    (tmp_path / "rest.yaml").write_text(yaml.safe_dump(paper_document(name="rest", start=q, goal=q, timing={})))
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "rest.yaml"), "--out", str(out), "--report"]) == 0
+    assert len((out / "trajectory.csv").read_text().splitlines()) == 2  # the header and one row
+    page = (out / "report.md").read_text()
+    assert "- geodesic-equation residual of the collocation path: 0 (0 for a free geodesic; " in page
+    assert "largest at" not in page
+
+
 def test_committed_results_cover_every_problem():
     """results/ holds a folder with a report for every shipped problem file."""
     for problem in sorted((ROOT / "problems").glob("*.yaml")):
