@@ -228,11 +228,12 @@ def timing_figure(summary, traj_t, robot, out: Path) -> None:
     shades = colormaps["viridis"](np.linspace(0.0, 0.85, n))
     fig = _figure()
     ax_v, ax_a, ax_s = fig.subplots(3, 1, sharex=True)
+    marker = "o" if len(t) == 1 else None  # a trajectory at rest is one point
     for ax, values, limits, name, unit in (
             (ax_v, qd, timing["velocity_limits"], "joint velocity", "rad/s"),
             (ax_a, qdd, timing["acceleration_limits"], "joint acceleration", "rad/s²")):
         for j in range(n):
-            ax.plot(t, values[:, j], color=shades[j], label=f"joint {j + 1}")
+            ax.plot(t, values[:, j], color=shades[j], marker=marker, label=f"joint {j + 1}")
         for j, limit in enumerate(limits):
             if np.abs(values[:, j]).max() > 1e-9 or len(set(limits)) > 1:
                 ax.axhline(limit, color=shades[j], ls="--", lw=1)
@@ -243,7 +244,7 @@ def timing_figure(summary, traj_t, robot, out: Path) -> None:
     if robot is not None:
         kin = kinematics(robot)
         speed = tool_speeds(kin, _columns(traj_t, "q"), qd)
-        ax_s.plot(t, speed, color=COLORS["collocation"], lw=2, label=LABELS["collocation"])
+        ax_s.plot(t, speed, color=COLORS["collocation"], lw=2, marker=marker, label=LABELS["collocation"])
         ax_s.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax_s.set_ylabel("end-effector speed [m/s]")
     ax_s.set_xlabel("time t [s]")
