@@ -83,10 +83,13 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
         if len(values) != n:
             r.fail("joints", f"{field_name} on {len(values)} of {n} joints",
                    f"give '{field_name}' for every joint or for none")
+    def on(field_name):  # "mass on 4 of 4 joints"
+        return f"{field_name} on {len(given.get(field_name, ()))} of {n} joints"
+
     if ("mass" in given) != ("center_of_mass" in given):
-        r.fail("joints", "mass without center_of_mass", "give both mass and center_of_mass, or neither")
+        r.fail("joints", f"{on('mass')} and {on('center_of_mass')}", "give both mass and center_of_mass, or neither")
     if "inertia" in given and "mass" not in given:
-        r.fail("joints", "inertia without mass", "give mass and center_of_mass with the inertia")
+        r.fail("joints", f"{on('inertia')} and {on('mass')}", "give mass and center_of_mass with the inertia")
     if len(set(names)) != n:
         r.fail("joints", names, "joint names must differ")
     home = _home(r, data["home"])

@@ -145,6 +145,25 @@ def test_bad_robot_file(case, tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "robot.yaml" in err and named in err
 
 
+@pytest.mark.parametrize("dropped, said", [("center_of_mass", "mass on 5 of 5 joints and center_of_mass on 0 of 5 joints"),
+                                            ("mass", "inertia on 5 of 5 joints and mass on 0 of 5 joints")])
+def test_a_robot_file_with_half_an_inertia_model_says_what_it_has(dropped, said, tmp_path, capsys):
+    """Masses without centres of mass (or inertias without masses) on every joint: one line saying
+    how many joints have which (it said "got 'mass without center_of_mass'")."""
+    robot = yaml.safe_load((ROBOTS / "youbot.yaml").read_text())
+    for joint in robot["joints"]:
+        joint.pop(dropped)
+        if dropped == "mass":  # an inertia left without them
+            joint.pop("center_of_mass")
+            joint["inertia"] = [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]]
+    (tmp_path / "robot.yaml").write_text(yaml.safe_dump(robot))
+    problem = tmp_path / "p.yaml"
+    problem.write_text(yaml.safe_dump(paper_document(robot="robot.yaml")))
+    assert main(["check", str(problem)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"geoplan: error: {tmp_path / 'robot.yaml'}: joints: got '{said}': ")
+
+
 def random_limit_active_problems(count, seed=11):
     """Seeded youBot start/goal pairs whose straight line leaves the joint limits (oracle IK)."""
     rng = np.random.default_rng(seed)
