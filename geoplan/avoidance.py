@@ -21,7 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .collocation import subset_nlp
+from .collocation import CollocationSolution, subset_nlp
 from .measures import dense_samples
 
 
@@ -33,6 +33,7 @@ MARGIN_GROWTH = 1.1
 # margin are imposed; the rest are left out of the NLP while they stay clear by half of it.
 ACTIVE_DISTANCE = 0.01
 ACTIVE_ROUNDS = 8
+AT_TARGET = 1e-9  # [m] a free end's tool this close to its target is at it (the planner's test of its IK)
 
 
 def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = False,
@@ -44,6 +45,14 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
     on its capsules' clearance for every s; +inf without obstacles). ``exact_guess`` (see
     CollocationNLP.solve) holds only without obstacles: the straight line may cross them;
     ``warm``: the guess solves the problem at a larger eps (see CollocationNLP.solve)."""
+    if _stays_at_the_start(nlp, problem, guess, targets):
+        # The goal is the start, and the guess stays there: energy 0, the least there is, its
+        # gradient exactly 0 and every row met (the ends at their targets, the start's clearance),
+        # a KKT point with multipliers 0 that a solve would only blur (by 1e-11 rad).
+        solution = CollocationSolution(path=guess, success=True, status="Solve_Succeeded", iterations=0,
+                                       solve_time_s=0.0, objective=0.0, solver="at_rest")
+        bound = float("inf") if problem.obstacles is None else clearance_bound(problem, guess, nlp)
+        return solution, 0.0, bound
     if problem.obstacles is None:
         return nlp.solve(problem.start, problem.goal, guess, eps, targets, exact_guess=exact_guess,
                          warm=warm), 0.0, float("inf")
@@ -61,6 +70,19 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
     solution, margin, bound = kept or (solves[-1], margin, -float("inf"))
     return replace(solution, iterations=sum(s.iterations for s in solves),
                    solve_time_s=sum(s.solve_time_s for s in solves)), float(margin), float(bound)
+
+
+def _stays_at_the_start(nlp, problem, guess, targets) -> bool:
+    """Whether ``guess`` stays at the start, the goal is the start, and the tool is at a free
+    end's target there (to AT_TARGET: not where its inverse kinematics failed)."""
+    if not (guess.at_rest and np.array_equal(problem.start, problem.goal)):
+        return False
+    if not any(nlp.free_ends):
+        return True
+    from .kinematics import kinematics
+
+    tool = np.asarray(kinematics(problem.robot).position(problem.start)).ravel()
+    return all(np.linalg.norm(tool - targets[:, end]) < AT_TARGET for end in (0, 1) if nlp.free_ends[end])
 
 
 def solve_active(nlp, problem, guess, eps: float, targets, margin: float,

@@ -124,7 +124,9 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
         mesh = replace(mesh, refinements=mesh.refinements + runs[best].rounds)
     start = path(0.0)[0] if p.free_ends[0] else p.start  # a Cartesian end: as the planner chose it
     goal = path(1.0)[0] if p.free_ends[1] else p.goal
-    if converged:
+    if converged and chosen.solver == "at_rest":
+        status, message = "solved", "the goal is the start: the path stays there (energy 0, nothing to solve)"
+    elif converged:
         status, message = "solved", f"{SOLVER_NAMES[chosen.solver]}: {chosen.status} from the {chosen.guess} guess"
     else:
         status = "failed"

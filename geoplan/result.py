@@ -38,10 +38,11 @@ class Start:
     # there together, so they share the count, and each has an equal share of its time
     coarse_iterations: int = 0
     same_as: str | None = None   # its coarse solution was this earlier start's: that solution
-    solver: str = "ipopt"        # on the problem's mesh: "ipopt", or "newton" (collocation.newton)
+    solver: str = "ipopt"        # on the problem's mesh: "ipopt", "newton" (collocation.newton) or "at_rest"
 
 
-SOLVER_NAMES = {"ipopt": "IPOPT", "newton": "projected Newton"}  # Start.solver -> words
+# Start.solver -> words; "at_rest": a goal equal to the start, whose path stays there unsolved
+SOLVER_NAMES = {"ipopt": "IPOPT", "newton": "projected Newton", "at_rest": "at rest (the goal is the start)"}
 
 
 @dataclass(frozen=True)

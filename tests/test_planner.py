@@ -391,18 +391,29 @@ def test_polishing_never_lengthens_the_path():
     assert plan.path_length_m <= plan.chosen.path_length_m * (1 + 1e-9), (plan.path_length_m, plan.chosen.path_length_m)
 
 
-@pytest.mark.parametrize("metric", ["arc_length", "kinetic_energy"])
-def test_a_goal_equal_to_the_start_stays_there(metric):
-    """start == goal: the plan is the path at rest, of length and energy exactly 0 (the least in
-    any metric), found by the first start and certified so, and its trajectory one row at rest.
-    It was a path wiggling by 1e-11 rad after 8 starts and 2 refinements to 203 intervals (an
-    estimate of 2e-5 'not within the tolerance'), retimed at the acceleration limit for 0.4 ms."""
-    q = [0.0, 0.5, 1.0, 1.5, 0.0]
-    result = geoplan.plan(geoplan.problem_from_dict(paper_document(metric=metric, start=q, goal=q, timing={})))
+AT_REST = [0.0, 0.5, 1.0, 1.5, 0.0]
+
+
+@pytest.mark.parametrize("changes", [
+    {"metric": "kinetic_energy"}, {},
+    {"goal": {"position": None}},  # p(AT_REST), set below: its IK is the start
+    {"obstacles": [{"center": [0.3, 0.3, 0.3], "radius": 0.05}]}], ids=["kinetic", "arc", "cartesian", "obstacle"])
+def test_a_goal_equal_to_the_start_stays_there(changes):
+    """start == goal (a Cartesian goal at the start's tool, whose IK is the start, too): the plan
+    is the path at rest, of length and energy exactly 0 (the least in any metric), from the first
+    start with nothing to solve, and its trajectory one row at rest. It was a path wiggling by
+    1e-11 rad after 8 starts (and 2 refinements to 203 intervals, an estimate of 2e-5 'not within
+    the tolerance'), retimed at the acceleration limit for 0.4 ms; with the Cartesian goal its
+    ratio to the straight line (1e-16 m) was 223682."""
+    doc = paper_document(**{"start": AT_REST, "goal": AT_REST, "timing": {}, **changes})
+    if "position" in doc["goal"]:  # exactly the start's tool
+        doc["goal"] = {"position": np.asarray(kinematics(YOUBOT).position(np.array(AT_REST))).ravel().tolist()}
+    result = geoplan.plan(geoplan.problem_from_dict(doc))
     plan = result.planned
-    assert result.solved and plan.path_length_m == 0.0 and plan.sqrt_energy == 0.0
-    assert np.all(plan.path.control == np.array(q)[:, None])
-    assert len(plan.starts) == 1 and plan.mesh.stopped == "lower_bound" and plan.mesh.tolerance_met
+    assert result.solved and plan.path_length_m == 0.0 and plan.sqrt_energy == 0.0 and plan.straight_line_m == 0.0
+    assert np.all(plan.path.control == np.array(AT_REST)[:, None]) and result.summary()["length_ratio"] == 1.0
+    assert len(plan.starts) == 1 and plan.chosen.solver == "at_rest"
+    assert "obstacles" in changes or (plan.mesh.stopped == "lower_bound" and plan.mesh.tolerance_met)
     trajectory = result.trajectory
     assert trajectory.duration_s == 0.0 and len(trajectory.times) == 1
     assert np.all(trajectory.velocities == 0) and np.all(trajectory.accelerations == 0)
