@@ -90,7 +90,7 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
     seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
               for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    if bound is None and np.array_equal(p.start, p.goal):
+    if bound is None and all(seeded) and np.array_equal(p.start, p.goal):
         bound = 0.0  # at rest: no path's energy is below 0 in any metric, and staying attains it
     runs = _run_starts(p, nlp, guesses, targets, bound, jobs)
     starts = [run.start for run in runs]
