@@ -62,8 +62,10 @@ def test_paper_page_has_all_four_figures(reported):
 
 
 def test_index_numbers_equal_the_summaries(reported):
-    """Each index row's numbers are the summary's, to the 7 significant digits printed."""
+    """Each index row's numbers are the summary's, to the 7 significant digits printed; the index
+    names no command it was not written by (it said `geoplan run problems/ --report` for any folder)."""
     index = (reported / "README.md").read_text()
+    assert "problems/" not in index and "Written by `geoplan report`" in index
     for name in ("youbot_paper", "weak"):
         summary = json.loads((reported / name / "summary.json").read_text())
         row = next(line for line in index.splitlines() if line.startswith(f"| [{name}]"))
