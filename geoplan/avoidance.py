@@ -22,6 +22,8 @@ from dataclasses import replace
 import numpy as np
 
 from .collocation import CollocationSolution, subset_nlp
+from .guesses import at_target
+from .kinematics import kinematics
 from .measures import dense_samples
 
 
@@ -33,7 +35,6 @@ MARGIN_GROWTH = 1.1
 # margin are imposed; the rest are left out of the NLP while they stay clear by half of it.
 ACTIVE_DISTANCE = 0.01
 ACTIVE_ROUNDS = 8
-AT_TARGET = 1e-9  # [m] a free end's tool this close to its target is at it (the planner's test of its IK)
 
 
 def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = False,
@@ -73,16 +74,12 @@ def solve_clear(nlp, problem, guess, eps: float, targets, exact_guess: bool = Fa
 
 
 def _stays_at_the_start(nlp, problem, guess, targets) -> bool:
-    """Whether ``guess`` stays at the start, the goal is the start, and the tool is at a free
-    end's target there (to AT_TARGET: not where its inverse kinematics failed)."""
-    if not (guess.at_rest and np.array_equal(problem.start, problem.goal)):
+    """Whether the goal is the start, ``guess`` stays there, and the tool is at each free end's
+    target there (guesses.at_target: not where its inverse kinematics failed)."""
+    if not (np.array_equal(problem.start, problem.goal) and guess.at_rest):
         return False
-    if not any(nlp.free_ends):
-        return True
-    from .kinematics import kinematics
-
-    tool = np.asarray(kinematics(problem.robot).position(problem.start)).ravel()
-    return all(np.linalg.norm(tool - targets[:, end]) < AT_TARGET for end in (0, 1) if nlp.free_ends[end])
+    kin = kinematics(problem.robot)
+    return all(at_target(kin, problem.start, targets[:, end]) for end in (0, 1) if nlp.free_ends[end])
 
 
 def solve_active(nlp, problem, guess, eps: float, targets, margin: float,

@@ -18,6 +18,7 @@ from .kinematics import Kinematics, tool_pose
 from .measures import quadrature_grid, squared_speeds
 
 IK_TOLERANCE = 1e-12      # [m] position residual accepted at every sample
+AT_TARGET = 1e-9          # [m] a tool this close to a Cartesian end's target is at it (at_target)
 SINGULAR_VALUE_MIN = 1e-6  # [m/rad] below it the line passes too close to a singularity
 STILL_LENGTH = 1e-12      # [m or rad, the metric's unit] a path this short does not move
 # Every 25th sample is continued from the last, the rest solved at once from the interpolation;
@@ -190,6 +191,12 @@ def _newton(step, q: np.ndarray, target: np.ndarray, iterations: int = NEWTON_IT
             return None
         q = q_next
     return None
+
+
+def at_target(kin: Kinematics, q: np.ndarray, target: np.ndarray) -> bool:
+    """Whether the tool at ``q`` is within AT_TARGET of ``target`` [m]: whether :func:`point_ik`
+    reached it (where it fails it returns its seed)."""
+    return bool(np.linalg.norm(np.asarray(kin.position(q)).ravel() - target) < AT_TARGET)
 
 
 def point_ik(kin: Kinematics, seed: np.ndarray, target: np.ndarray,

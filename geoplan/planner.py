@@ -11,7 +11,7 @@ import numpy as np
 from .avoidance import dense_clearance, solve_clear
 from .collocation import build_nlp
 from .errors import whole_count
-from .guesses import at_constant_speed, point_ik, straight_line_ik, via_point_guesses
+from .guesses import at_constant_speed, at_target, point_ik, straight_line_ik, via_point_guesses
 from .forked import forked_map
 from .kinematics import kinematics
 from .measures import PathMeasures, limit_violation, path_measures
@@ -87,8 +87,7 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
     guesses = initial_guesses(p, nlp) if guesses is None else guesses
     bound = getattr(p.metric, "energy_lower_bound", None)
-    seeded = [np.linalg.norm(np.asarray(kin.position(q)).ravel() - targets[:, i]) < 1e-9
-              for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
+    seeded = [at_target(kin, q, targets[:, i]) for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
     bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
     if bound is None and all(seeded) and np.array_equal(p.start, p.goal):
         bound = 0.0  # at rest: no path's energy is below 0 in any metric, and staying attains it

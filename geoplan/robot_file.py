@@ -83,6 +83,7 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
         if len(values) != n:
             r.fail("joints", f"{field_name} on {len(values)} of {n} joints",
                    f"give '{field_name}' for every joint or for none")
+
     def on(field_name):  # "mass on 4 of 4 joints"
         return f"{field_name} on {len(given.get(field_name, ()))} of {n} joints"
 
