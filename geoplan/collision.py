@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import batch_function, compiled
+from .errors import in_one_line
 from .kinematics import apply, joint_frames, tool_pose
 from .path import read_only
 from .robot import Robot
@@ -47,6 +48,33 @@ class Obstacles:
     centers: np.ndarray
     radii: np.ndarray
     floor: float | None = None
+
+    def __post_init__(self):
+        """A ValueError naming the field where a value is of the wrong shape or not allowed;
+        the arrays become read-only float copies."""
+        def array(name, value, shape):
+            try:
+                a = np.array(value, dtype=float).reshape(shape)
+            except (TypeError, ValueError):
+                a = np.full(1, np.nan)
+            if not np.all(np.isfinite(a)) or a.ndim != len(shape):
+                raise ValueError(f"Obstacles: {name}: got {in_one_line(value)}: must be finite numbers "
+                                 f"[m], {'(m, 3): a centre a sphere' if name == 'centers' else 'one a sphere'}")
+            object.__setattr__(self, name, read_only(a))
+
+        array("centers", self.centers, (-1, 3))
+        array("radii", self.radii, (-1,))
+        if len(self.radii) != len(self.centers) or np.any(self.radii <= 0):
+            raise ValueError(f"Obstacles: radii: got {in_one_line(self.radii)}: must be > 0, one for each "
+                             f"of the {len(self.centers)} centres")
+        floor = self.floor
+        if floor is not None and (isinstance(floor, bool) or not isinstance(floor, (int, float))
+                                  or not np.isfinite(floor)):
+            raise ValueError(f"Obstacles: floor: got {in_one_line(floor)}: must be None or a height [m]")
+        if floor is not None:
+            object.__setattr__(self, "floor", float(floor))
+        if not self.count:
+            raise ValueError("Obstacles: got no sphere and no floor: must have one at least (or be None)")
 
     @property
     def count(self) -> int:

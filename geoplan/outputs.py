@@ -164,7 +164,7 @@ def current_summary(folder, problem, report: bool = False) -> dict | None:
 
     expected = dict(problem.input_sha256, geoplan_version=__version__)
     summary, _ = complete_summary(folder)
-    if summary is None or problem.source_sha256 is None or any(
+    if summary is None or expected["problem_sha256"] is None or any(
             summary.get(key) != value for key, value in expected.items()):
         return None
     return summary if not report or (Path(folder) / "report.md").is_file() else None

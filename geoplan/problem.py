@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from .errors import ProblemError, in_one_line, instance_of
 from .collision import Obstacles
 from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
+from .path import read_only
 from .robot import BUILTIN_ROBOTS, Robot
 
 MAX_INTERVALS = 5000
@@ -68,6 +70,24 @@ class TimingSettings:
     path_tolerance: float = PATH_TOLERANCE  # [rad] how far the trajectory may stray from the path
     limits_sha256: str | None = field(default=None, compare=False)  # of its limits_file's bytes (resume)
 
+    def __post_init__(self):
+        """A ValueError naming the field where a value is not allowed (the ranges of the
+        problem file's timing keys)."""
+        if not isinstance(self.limits, Limits):
+            raise ValueError(f"TimingSettings: limits: got {in_one_line(self.limits)}: must be a geoplan Limits")
+        if not isinstance(self.torque, (bool, np.bool_)):
+            raise ValueError(f"TimingSettings: torque: got {in_one_line(self.torque)}: must be True or False")
+        if self.torque and self.limits.torque is None:
+            raise ValueError("TimingSettings: torque: got True: the limits need torque limits")
+        object.__setattr__(self, "torque", bool(self.torque))
+        for name, high in (("sample_period", 10.0), ("path_tolerance", 0.1)):
+            value = getattr(self, name)
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not 0 < value <= high):
+                unit = "s" if name == "sample_period" else "rad"
+                raise ValueError(f"TimingSettings: {name}: got {in_one_line(value)}: must be > 0 and <= {high:g} {unit}")
+            object.__setattr__(self, name, float(value))
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -101,18 +121,116 @@ class Problem:
     start_position: np.ndarray | None = None  # (3,) Cartesian start [m]: start is then a guess
     goal_position: np.ndarray | None = None   # (3,) Cartesian goal [m]: goal is then a guess
 
+    def __post_init__(self):
+        """Checks every field as a problem file's reader does, for a Problem made or changed in
+        Python (``dataclasses.replace(problem, start=...)``): a ProblemError naming the problem,
+        the field, the value and what is allowed. Lists become read-only float arrays or tuples,
+        a metric's name its metric object."""
+        fail = partial(_refuse, self.name)
+        if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):
+            _refuse(None, "name", self.name, "must be 1-100 letters, digits, '_', '.' or '-'")
+        robot = self.robot
+        if not isinstance(robot, Robot):
+            fail("robot", robot, "must be a geoplan Robot")
+        metric = METRICS.get(self.metric, self.metric) if isinstance(self.metric, str) else self.metric
+        if not hasattr(metric, "inner_product_matrix"):
+            fail("metric", self.metric, f"must be one of {', '.join(METRICS)}, or a metric object")
+        if getattr(metric, "name", None) == "kinetic_energy" and robot.masses is None:
+            fail("metric", "kinetic_energy", f"robot '{robot.name}' has no masses")
+        object.__setattr__(self, "metric", metric)
+        n = robot.dof
+        for key in ("start", "goal"):
+            q = _read_only(getattr(self, key), n)
+            if q is None:
+                fail(key, getattr(self, key), f"must be {n} finite numbers [rad]")
+            outside = np.flatnonzero((q < robot.lower) | (q > robot.upper))
+            if outside.size:
+                j = int(outside[0])
+                fail(f"{key}[{j + 1}]", float(q[j]), f"outside joint {j + 1}'s limits "
+                     f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
+            object.__setattr__(self, key, q)
+        for key in ("start_position", "goal_position"):
+            value = getattr(self, key)
+            if value is not None:
+                position = _read_only(value, 3)
+                if position is None:
+                    fail(key, value, "must be None or 3 finite numbers [m]")
+                object.__setattr__(self, key, position)
+        active = tuple(self.active) if isinstance(self.active, (tuple, list)) else None
+        if (not active or not all(_whole(j) and 0 <= j < n for j in active)
+                or len(set(active)) != len(active)):
+            fail("active", self.active, f"must be distinct joint indices 0..{n - 1} (0-based), one at least")
+        object.__setattr__(self, "active", tuple(int(j) for j in active))
+        if not isinstance(self.description, str):
+            fail("description", self.description, "must be text")
+        for key, low, high in (("intervals", 1, MAX_INTERVALS), ("degree", *DEGREES),
+                               ("max_intervals", self.intervals, MAX_INTERVALS), ("samples", 2, MAX_SAMPLES)):
+            value = getattr(self, key)
+            if not (_whole(value) and low <= value <= high):
+                fail(key, value, f"must be a whole number from {low} to {high}")
+            object.__setattr__(self, key, int(value))
+        for key in ("refine", "passages", "multistart"):
+            if not isinstance(getattr(self, key), (bool, np.bool_)):
+                fail(key, getattr(self, key), "must be True or False")
+            object.__setattr__(self, key, bool(getattr(self, key)))
+        for key, positive in (("tolerance", True), ("regularization", False)):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+                    and (value > 0 if positive else value >= 0)):
+                fail(key, value, f"must be a finite number {'> 0' if positive else '>= 0'}")
+            object.__setattr__(self, key, float(value))
+        compare = tuple(self.compare) if isinstance(self.compare, (tuple, list)) else None
+        if compare is None or any(name not in COMPARE for name in compare) or len(set(compare)) != len(compare):
+            fail("compare", self.compare, f"must be distinct names from: {', '.join(COMPARE)}")
+        object.__setattr__(self, "compare", compare)
+        timing = self.timing
+        if timing is not None and not isinstance(timing, TimingSettings):
+            fail("timing", timing, "must be None or a geoplan TimingSettings")
+        if timing is not None and timing.limits.velocity.size != n:
+            fail("timing", timing.limits.velocity, f"its limits must be one per joint ({n})")
+        if timing is not None and timing.torque and robot.masses is None:
+            fail("timing", "torque", f"robot '{robot.name}' has no masses")
+        if self.obstacles is not None and not isinstance(self.obstacles, Obstacles):
+            fail("obstacles", self.obstacles, "must be None or a geoplan Obstacles")
+
     @property
     def input_sha256(self) -> dict:
         """The sha256 of each file it was read from, as summary.json records them and --resume
         compares them: the problem file's bytes; the robot file's text with the URDF it names, or
-        the URDF's (None: built in); the timing section's MoveIt limits file (None: none)."""
-        return {"problem_sha256": self.source_sha256, "robot_sha256": self.robot.notes.get("sha256"),
+        the URDF's (None: built in); the timing section's MoveIt limits file (None: none).
+        The problem file's is None for a copy changed in Python (dataclasses.replace keeps
+        source_sha256, not the file's content): its results are not the file's to resume."""
+        as_read = self.__dict__.get("_as_read", False)  # set by load_problem; a replace() drops it
+        return {"problem_sha256": self.source_sha256 if as_read else None,
+                "robot_sha256": self.robot.notes.get("sha256"),
                 "limits_sha256": None if self.timing is None else self.timing.limits_sha256}
 
     @property
     def free_ends(self) -> tuple[bool, bool]:
         """Whether the start and the goal configurations are chosen by the planner."""
         return self.start_position is not None, self.goal_position is not None
+
+
+def _refuse(problem: str | None, key: str, value, what: str):
+    """Raise the ProblemError of a Problem's field (see Problem.__post_init__)."""
+    owner = "Problem" if problem is None else f"Problem {problem!r}"
+    raise ProblemError(f"{owner}: {key}: got {in_one_line(value)}: {what}")
+
+
+def _read_only(value, size: int) -> np.ndarray | None:
+    """``value`` as a read-only copy of ``size`` finite floats, or None."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        return None
+    return read_only(array)
+
+
+def _whole(value) -> bool:
+    """Whether ``value`` is a whole number (an int or numpy integer; a bool is not)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 REGULARIZATION = 1e-10           # default eps where G has full rank on the active joints
@@ -136,7 +254,9 @@ def load_problem(path) -> Problem:
 
     file = str(path)
     problem = problem_from_dict(read_yaml(file), file=file)
-    return replace(problem, source_sha256=hashlib.sha256(Path(file).read_bytes()).hexdigest())
+    problem = replace(problem, source_sha256=hashlib.sha256(Path(file).read_bytes()).hexdigest())
+    object.__setattr__(problem, "_as_read", True)  # not a field: see input_sha256
+    return problem
 
 
 def problem_from_dict(data, file: str | None = None) -> Problem:

@@ -135,6 +135,88 @@ def test_api_stages_name_a_wrong_argument(call, message, paper_result, tmp_path,
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("changes, message", [
+    ({"start": [float("nan")] * 5}, r"start: got \[nan, .*\]: must be 5 finite numbers \[rad\]$"),
+    ({"start": [0.0, 0.5, 1.0]}, r"start: got \[0\.0, 0\.5, 1\.0\]: must be 5 finite numbers \[rad\]$"),
+    ({"goal": [0, 0, 0, 0, 9]}, r"goal\[5\]: got 9\.0: outside joint 5's limits \[-2\.92, 2\.92\] rad$"),
+    ({"active": ()}, r"active: got \(\): must be distinct joint indices 0\.\.4 \(0-based\), one at least$"),
+    ({"active": (1, 5)}, r"active: got \(1, 5\): must be distinct"),
+    ({"active": [True]}, r"active: got \[True\]: must be distinct"),
+    ({"intervals": 0}, r"intervals: got 0: must be a whole number from 1 to 5000$"),
+    ({"max_intervals": 10}, r"max_intervals: got 10: must be a whole number from 50 to 5000$"),
+    ({"degree": 2.5}, r"degree: got 2\.5: must be a whole number from 3 to 8$"),
+    ({"regularization": -1.0}, r"regularization: got -1\.0: must be a finite number >= 0$"),
+    ({"tolerance": float("inf")}, r"tolerance: got inf: must be a finite number > 0$"),
+    ({"refine": "yes"}, r"refine: got 'yes': must be True or False$"),
+    ({"metric": "arc"}, r"metric: got 'arc': must be one of arc_length, joint_space, pose, kinetic_energy"),
+    ({"compare": ["shoot"]}, r"compare: got \['shoot'\]: must be distinct names from: shooting"),
+    ({"timing": {}}, r"timing: got \{\}: must be None or a geoplan TimingSettings$"),
+    ({"goal_position": [0.1, 0.2]}, r"goal_position: got \[0\.1, 0\.2\]: must be None or 3 finite numbers \[m\]$"),
+    ({"obstacles": [[0.2, 0, 0.1]]}, r"obstacles: got \[\[0\.2, 0, 0\.1\]\]: must be None or a geoplan Obstacles$"),
+])
+def test_a_problem_changed_in_python_checks_its_fields(changes, message, paper_result):
+    """A Problem made or changed in Python (dataclasses.replace, the way to vary a loaded problem)
+    is checked as the file's reader checks it: a ProblemError naming the problem, the field, the
+    value and what is allowed. Before, a NaN start failed inside IPOPT with CasADi's traceback, a
+    list start with an IndexError in the planner, and a negative regularisation was planned and
+    reported solved."""
+    from dataclasses import replace
+
+    import geoplan
+
+    with pytest.raises(geoplan.ProblemError, match=r"^Problem 'youbot_paper': " + message):
+        replace(paper_result.problem, **changes)
+
+
+def test_a_problem_changed_in_python_takes_lists_and_names(paper_result):
+    """Lists where the reader makes arrays or tuples, numpy integers, and a metric's name are
+    taken as the file's values: the plan is the file's, and the problem's arrays are read-only
+    copies (changing one in place would skip the checks)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    import geoplan
+
+    problem = paper_result.problem
+    start = problem.start.tolist()
+    changed = replace(problem, start=start, active=[np.int64(0), 1, 2], intervals=np.int64(50),
+                      metric="arc_length", compare=[], timing=None)
+    assert isinstance(changed.intervals, int) and changed.active == problem.active == (0, 1, 2) and changed.compare == ()
+    assert changed.metric is problem.metric and not changed.start.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        changed.start[0] = 1.0
+    start[0] = 1.0  # the caller's list is not the problem's
+    assert changed.start[0] == problem.start[0]
+    plan = geoplan.plan(changed)
+    assert plan.status == "solved"
+    assert plan.path_length_m == pytest.approx(paper_result.path_length_m, rel=1e-12)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda g, o: o(centers=[[0, 0]], radii=[0.1]), r"^Obstacles: centers: got \[\[0, 0\]\]: must be finite"),
+    (lambda g, o: o(centers=[[0, 0, 0]], radii=[-0.1]), r"^Obstacles: radii: got .*: must be > 0, one for each of the 1"),
+    (lambda g, o: o(centers=[[0, 0, 0]], radii=[0.1, 0.2]), r"^Obstacles: radii: .*one for each of the 1 centres$"),
+    (lambda g, o: o(centers=[], radii=[], floor=float("nan")), r"^Obstacles: floor: got nan: must be None or a height"),
+    (lambda g, o: o(centers=[], radii=[]), r"^Obstacles: got no sphere and no floor"),
+    (lambda g, o: g.TimingSettings(g.Limits([1] * 5, [1] * 5), sample_period=0.0),
+     r"^TimingSettings: sample_period: got 0\.0: must be > 0 and <= 10 s$"),
+    (lambda g, o: g.TimingSettings(g.Limits([1] * 5, [1] * 5), path_tolerance=1.0),
+     r"^TimingSettings: path_tolerance: got 1\.0: must be > 0 and <= 0\.1 rad$"),
+    (lambda g, o: g.TimingSettings(g.Limits([1] * 5, [1] * 5), torque=True),
+     r"^TimingSettings: torque: got True: the limits need torque limits$"),
+    (lambda g, o: g.TimingSettings({"velocity": 1}), r"^TimingSettings: limits: got \{'velocity': 1\}: must be a geoplan Limits$"),
+])
+def test_obstacles_and_timing_settings_check_their_fields(make, message):
+    """The parts of a Problem made in Python refuse what the file's reader refuses, with a
+    ValueError naming the part and the field: before, a negative radius was planned against."""
+    import geoplan
+    from geoplan.collision import Obstacles
+
+    with pytest.raises(ValueError, match=message):
+        make(geoplan, Obstacles)
+
+
 def test_time_path_of_a_problem_without_timing_says_so(paper_result):
     from dataclasses import replace
 

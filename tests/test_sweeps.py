@@ -175,6 +175,27 @@ def test_resume_plans_again_a_problem_whose_limits_file_changed(tmp_path, capsys
     assert "skipped 0 of 1" in said and slower > 2 * first
 
 
+def test_resume_plans_again_a_result_of_a_problem_changed_in_python(tmp_path, capsys):
+    """A problem loaded from a file and changed in Python (dataclasses.replace keeps its
+    source_sha256) writes no problem_sha256: its results are not the file's, and --resume of the
+    file plans it again (before, they were skipped as the file's, at 12 intervals)."""
+    from dataclasses import replace
+
+    import geoplan
+
+    problems = random_problem_files(tmp_path / "problems", 1, **PLANNING_ONLY)
+    file, out = problems / "random_000.yaml", tmp_path / "out"
+    loaded = geoplan.load_problem(file)
+    assert loaded.input_sha256["problem_sha256"] == loaded.source_sha256 is not None
+    coarser = replace(loaded, intervals=12, refine=False)
+    geoplan.write_results(geoplan.plan(coarser), out / "random_000")
+    summary = json.loads((out / "random_000" / "summary.json").read_text())
+    assert summary["problem_sha256"] is None and summary["mesh"]["intervals"] == 12
+    assert main(["run", str(problems), "--out", str(out), "--jobs", "1", "--resume"]) == 0
+    assert "skipped 0 of 1" in capsys.readouterr().out
+    assert json.loads((out / "random_000" / "summary.json").read_text())["problem_sha256"] == loaded.source_sha256
+
+
 FAULTS = """
 import resource, numpy as np
 from geoplan.cluster import _untrimmed_malloc
