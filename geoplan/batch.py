@@ -41,18 +41,13 @@ def signals_deferred():
 def solve(problem, folder: Path, report: bool, jobs: int = 1) -> Outcome:
     """Plan ``problem`` (its starts in ``jobs`` processes), write its results into ``folder`` and
     (with ``report``) its report."""
-    from .errors import OutputError
     from .outputs import write_results
     from .pipeline import plan
 
     result = plan(problem, jobs)
     _raise_if_interrupted()  # a solver may have eaten the KeyboardInterrupt: never write then
     with signals_deferred():
-        try:
-            write_results(result, folder)
-        except OSError as error:  # a full disk, a folder made read-only since the run began
-            raise OutputError(f"{folder}: cannot write the results there "
-                              f"({error.strerror or error})") from None
+        write_results(result, folder)  # OutputError: a full disk, a folder made read-only mid-run
     summary = result.summary()
     outcome = Outcome(problem.name, result.solved)
     if result.solved:

@@ -122,12 +122,22 @@ def write_results(result, folder) -> Path:
     """Write the files of ``result`` into ``folder`` (created if needed): summary.json, path.csv,
     shooting.csv and shooting_from_collocation.csv (when those methods solved) and
     trajectory.csv and trajectory.yaml (ROS 2, when retimed); files of these names
-    that this result has not are removed (see the module docstring)."""
-    from .errors import instance_of
+    that this result has not are removed (see the module docstring). A folder that cannot be
+    written (a file in the way, a full disk) raises an OutputError naming it and why."""
+    from .errors import OutputError, instance_of
     from .result import Result
 
     instance_of("write_results: result", result, Result, "geoplan.plan(problem)")
     folder = Path(folder)
+    try:
+        _write_files(result, folder)
+    except OSError as error:
+        raise OutputError(f"{folder}: cannot write the results there ({error.strerror or error})") from None
+    return folder
+
+
+def _write_files(result, folder: Path) -> None:
+    """write_results' files, in the order that keeps the folder incomplete until the last."""
     folder.mkdir(parents=True, exist_ok=True)
     summary = json.dumps(result.summary(), indent=2, allow_nan=False) + "\n"
     files = {
@@ -147,7 +157,6 @@ def write_results(result, folder) -> Path:
         if name not in files:
             (folder / name).unlink(missing_ok=True)
     write_atomic(folder / "summary.json", summary)
-    return folder
 
 
 # Keys of every summary.json (Result.summary) that the table, the index and a report's first lines read

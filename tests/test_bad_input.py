@@ -217,6 +217,20 @@ def test_obstacles_and_timing_settings_check_their_fields(make, message):
         make(geoplan, Obstacles)
 
 
+def test_write_results_into_a_file_is_an_output_error(paper_result, tmp_path):
+    """geoplan.write_results where a file is in the way raises the OutputError that `geoplan run`
+    reports (errors.py's promise; before, the bare FileExistsError of mkdir), and leaves the file."""
+    import geoplan
+    from geoplan.errors import OutputError
+
+    (tmp_path / "a_file").write_text("mine")
+    for folder in (tmp_path / "a_file", tmp_path / "a_file" / "below"):
+        with pytest.raises(OutputError, match=rf"^{folder}: cannot write the results there \((File exists|Not a "
+                                              r"directory)\)$"):
+            geoplan.write_results(paper_result, folder)
+    assert (tmp_path / "a_file").read_text() == "mine"
+
+
 def test_time_path_of_a_problem_without_timing_says_so(paper_result):
     from dataclasses import replace
 
@@ -338,7 +352,7 @@ def test_results_that_cannot_be_written_end_the_run_in_one_line(jobs, tmp_path, 
     def full_disk(result, folder):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(outputs, "write_results", full_disk)
+    monkeypatch.setattr(outputs, "_write_files", full_disk)
     problems = tmp_path / "problems"
     problems.mkdir()
     for name in ("first", "second"):
