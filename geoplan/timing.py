@@ -31,6 +31,7 @@ from numbers import Real
 
 import numpy as np
 
+from .errors import in_one_line
 from .path import derivatives
 from .problem import PATH_TOLERANCE as SPLINE_TOLERANCE, Limits, TimingSettings  # noqa: F401 (public here too)
 from .trajectory import ConstantAcceleration, Trajectory
@@ -77,20 +78,26 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     the pieces between are timed one by one, rest to rest.
     Never raises for an infeasible problem: the Trajectory's status is "failed" with the reason.
     """
+    if not isinstance(limits, Limits):
+        raise ValueError(f"retime: limits: got {in_one_line(limits)}: must be a geoplan Limits(velocity, "
+                         "acceleration[, torque])")
     if limits.torque is not None and torques is None:
         raise ValueError("retime: torque limits need the inverse dynamics, torques(q, qd, qdd) -> tau "
                          "(for instance geoplan.dynamics.dynamics(robot).torques)")
     for name, value, unit in (("sample_period", sample_period, "s"), ("tolerance", tolerance, "rad")):
         if not (isinstance(value, Real) and np.isfinite(value) and value > 0):
             raise ValueError(f"retime: {name}: got {value!r}: must be a positive number [{unit}]")
-    joints = np.shape(path(0.0))[-1]
+    if not callable(path):
+        raise ValueError(f"retime: path: got {in_one_line(path)}: must be a callable path q(s) [rad], "
+                         "s in [0, 1] (such as a result's path)")
+    s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
+    waypoints = _finite_samples(path, s)
+    joints = waypoints.shape[1]
     if limits.velocity.size != joints:
         raise ValueError(f"retime: limits: got the limits of {limits.velocity.size} joints: the path has {joints}")
     if len(stops):
         return _rest_to_rest(path, limits, sample_period, torques, tolerance, stops)
     clock = time.perf_counter()
-    s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
-    waypoints = path(s)
     if np.abs(waypoints - waypoints[0]).max() <= STILL:  # start = goal: nothing to move
         return _still(waypoints[0], limits, tolerance, clock)
     spline, knots, deviation = path_spline(path, waypoints, tolerance)
@@ -275,14 +282,28 @@ def path_spline(path, waypoints: np.ndarray | None = None,
     for round_ in range(SPLINE_ROUNDS + 1):
         spline = Spline(s, q)
         check = (s[:-1, None] + np.diff(s)[:, None] * CHECK_FRACTIONS).ravel()
-        strays = np.abs(spline(check) - path(check)).max(axis=1).reshape(len(s) - 1, -1).max(axis=1)
+        strays = np.abs(spline(check) - _finite_samples(path, check)).max(axis=1).reshape(len(s) - 1, -1).max(axis=1)
         far = np.flatnonzero(strays > tolerance)
         far = np.unique(np.clip(np.concatenate([far - 1, far, far + 1]), 0, len(s) - 2))
         if not len(far) or round_ == SPLINE_ROUNDS or len(s) + 3 * len(far) > MAX_KNOTS:
             break
         s = _quartered(s, far)
-        q = path(s)
+        q = _finite_samples(path, s)
     return spline, s, float(strays.max())
+
+
+def _finite_samples(path, s: np.ndarray) -> np.ndarray:
+    """``path(s)``, checked: (len(s), n) finite values, else a ValueError naming the first bad s
+    (retime's promise: a path of the wrong shape or with NaN is refused, never timed)."""
+    q = np.asarray(path(s), dtype=float)
+    if q.ndim != 2 or q.shape[0] != len(s) or q.shape[1] < 1:
+        raise ValueError(f"retime: path: path(s) of {len(s)} values of s gave an array of shape {q.shape}: "
+                         f"must be ({len(s)}, n), one configuration [rad] a value")
+    bad = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
+    if len(bad):
+        raise ValueError(f"retime: path: q(s) at s = {s[bad[0]]:.6g} is {in_one_line(q[bad[0]].tolist())}: "
+                         "must be finite [rad]")
+    return q
 
 
 class Spline:

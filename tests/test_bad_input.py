@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import PAPER_FILE
@@ -215,6 +216,39 @@ def test_obstacles_and_timing_settings_check_their_fields(make, message):
 
     with pytest.raises(ValueError, match=message):
         make(geoplan, Obstacles)
+
+
+def _line(s, order=0):
+    """A path of 5 joints from 0 to 1 rad, as q(s, order)."""
+    s = np.atleast_1d(s)
+    return np.outer(s, np.ones(5)) if order == 0 else np.full((len(s), 5), float(order == 1))
+
+
+def _hole_between_samples(s, order=0):
+    """_line with NaN at s = 0.5 + 0.375 / 400, between the spline's first knots 0.5 and 0.5025."""
+    q = _line(s, order)
+    q[np.abs(np.atleast_1d(s) - 0.5009375) < 1e-6] = np.nan
+    return q
+
+
+@pytest.mark.parametrize("path, limits, message", [
+    (np.zeros(5), None, r"^retime: path: got array\(\[0\., 0\., 0\., 0\., 0\.\]\): must be a callable path q\(s\)"),
+    (_line, {"velocity": 1}, r"^retime: limits: got \{'velocity': 1\}: must be a geoplan Limits\(velocity, "),
+    (lambda s, order=0: np.zeros(5), None, r"^retime: path: path\(s\) of 401 values of s gave an array of shape "
+     r"\(5,\): must be \(401, n\)"),
+    (lambda s, order=0: np.full((np.size(s), 5), np.nan), None, r"^retime: path: q\(s\) at s = 0 is \[nan, "),
+    (_hole_between_samples, None, r"^retime: path: q\(s\) at s = 0\.500938 is \[nan, nan, nan, nan, nan\]: must be "
+     r"finite"),
+])
+def test_retime_refuses_a_path_it_cannot_time(path, limits, message):
+    """geoplan.retime of something that is not a path of finite configurations, or without
+    Limits: a ValueError naming the argument, as the README promises. Before, a path of NaN (at
+    its samples, or only between them, where the spline is checked) came back 'solved'
+    ('time-optimal over the limits'), and a non-callable or a flat array with a bare TypeError."""
+    import geoplan
+
+    with pytest.raises(ValueError, match=message):
+        geoplan.retime(path, geoplan.Limits([1] * 5, [1] * 5) if limits is None else limits)
 
 
 def test_write_results_into_a_file_is_an_output_error(paper_result, tmp_path):
