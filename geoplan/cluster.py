@@ -39,6 +39,8 @@ def solve_on_cluster(tasks: list[tuple], address: str, jobs: int) -> tuple:
     refused = address != "local" and _refused(address)
     if refused:  # dask would retry for the whole timeout
         raise ClusterError(f"no scheduler answers ({refused})")
+    if not tasks:  # every problem skipped (--resume): no cluster to start, nothing to send
+        return iter(()), "nothing to solve, no cluster started" if address == "local" else f"nothing to send to {address}"
     cluster, dashboard = None, address == "local" and _has("bokeh")  # what dask's dashboard needs
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):

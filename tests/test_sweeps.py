@@ -289,6 +289,25 @@ def test_a_local_cluster_runs_the_sweep_and_says_where(tmp_path, capsys, monkeyp
     assert len(table_rows(out)) == 4
 
 
+def test_resume_with_nothing_left_starts_no_cluster(tmp_path, capsys, monkeypatch):
+    """--resume --scheduler local on a finished folder skips every problem and starts no dask
+    cluster, and says so (before, it started one, 1-2 s, and named its scheduler)."""
+    import distributed
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a cluster was started")
+
+    problems = random_problem_files(tmp_path / "problems", 2, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    first = main(["run", str(problems), "--out", str(out), "--jobs", "1"])
+    capsys.readouterr()
+    monkeypatch.setattr(distributed, "LocalCluster", no_cluster)
+    monkeypatch.setattr(distributed, "Client", no_cluster)
+    assert main(["run", str(problems), "--out", str(out), "--resume", "--scheduler", "local"]) == first
+    said = capsys.readouterr().out.splitlines()
+    assert said[0].startswith("resume: skipped 2 of 2 problems") and said[1] == "dask: nothing to solve, no cluster started"
+
+
 @pytest.mark.parametrize("address", ["bogus", "http://host:8786", "tcp://host:port", ""])
 def test_a_malformed_scheduler_address_is_invalid_input(tmp_path, capsys, address):
     """--scheduler with an address dask cannot parse: exit 2, one line naming the option, the
