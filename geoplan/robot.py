@@ -14,6 +14,10 @@ import numpy as np
 
 from .errors import in_one_line
 
+# [m] no coordinate of an arm's points, tool or centres of mass is larger: a bound far beyond any
+# arm that keeps the kinematics' products finite (1e308 overflowed the metric's rank test)
+MAX_LENGTH = 100.0
+
 
 @dataclass(frozen=True, eq=False)
 class Robot:
@@ -68,6 +72,11 @@ class Robot:
                 raise ValueError(f"{where}: got shape {array.shape}: must be ({shape}), n = {n} joints (lower's)")
             if not np.all(ok(array)):
                 raise ValueError(f"{where}: got {in_one_line(value)}: must be {what}")
+        for name, where in (("points", self.points), ("home's translation", np.asarray(self.home)[:3, 3]),
+                            ("centers_of_mass", self.centers_of_mass)):
+            if where is not None and np.abs(where).max() > MAX_LENGTH:
+                raise ValueError(f"Robot {self.name!r}: {name}: got {in_one_line(where)}: every coordinate "
+                                 f"must be within {MAX_LENGTH:g} m of the base")
         if not np.all(np.abs(np.linalg.norm(self.axes, axis=1) - 1) <= 1e-9):
             raise ValueError(f"Robot {self.name!r}: axes: got lengths {np.linalg.norm(self.axes, axis=1).tolist()}: "
                              "must be unit vectors")

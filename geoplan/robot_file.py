@@ -7,14 +7,14 @@ is validated like a problem file's; the keys are documented in problems/README.m
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
 
 from .documents import Reader, read_yaml
 from .errors import ProblemError
-from .robot import Robot
+from .robot import MAX_LENGTH, Robot
 
 JOINT_KEYS = ("twist", "axis", "point", "limits", "velocity_limit", "acceleration_limit",
               "torque_limit", "mass", "center_of_mass", "inertia", "name")
@@ -73,7 +73,7 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
                 optional[field_name].append(_inertia(r, joint[field_name], f"{key}.inertia"))
             elif field_name == "center_of_mass" and field_name in joint:
                 optional[field_name].append(r.vector(joint[field_name], f"{key}.{field_name}", 3,
-                                                     lambda v, k: r.number(v, k, unit=" m")))
+                                                     partial(_length, r)))
             elif field_name in joint:
                 optional[field_name].append(r.number(joint[field_name], f"{key}.{field_name}",
                                                      low=0.0, low_open=True))
@@ -109,16 +109,16 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
         inertias=given.get("inertia"),
         joint_names=tuple(names) if any("name" in joint for joint in joints) else (),
         link_radius=r.number(data.get("link_radius", 0.03), "link_radius", low=0.0, low_open=True,
-                             unit=" m"),
+                             high=MAX_LENGTH, unit=" m"),
         collision_radius=r.number(data.get("collision_radius", 0.04), "collision_radius", low=0.0,
-                                  low_open=True, unit=" m"),
+                                  low_open=True, high=MAX_LENGTH, unit=" m"),
         notes={"source": data.get("source", ""), "file": file},
     )
 
 
 def _axis_and_point(r: Reader, joint: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
     """A revolute joint's unit axis and a point on it, from ``twist`` or ``axis`` + ``point``."""
-    number = lambda v, k: r.number(v, k)  # noqa: E731
+    number = partial(_length, r)
     if "twist" in joint:
         if "axis" in joint or "point" in joint:
             r.fail(f"{key}.twist", joint["twist"], "give either twist or axis and point, not both")
@@ -149,6 +149,11 @@ def _inertia(r: Reader, value, key: str) -> np.ndarray:
     return inertia
 
 
+def _length(r: Reader, value, key: str) -> float:
+    """A coordinate [m] within MAX_LENGTH of the base (axes and rotations too: theirs are <= 1)."""
+    return r.number(value, key, low=-MAX_LENGTH, high=MAX_LENGTH, unit=" m")
+
+
 def _unit(r: Reader, w: np.ndarray, key: str, value, what: str) -> None:
     if abs(np.linalg.norm(w) - 1.0) > 1e-9:
         r.fail(key, value, f"{what} must be a unit vector (norm {np.linalg.norm(w):.6g})")
@@ -158,7 +163,7 @@ def _home(r: Reader, value) -> np.ndarray:
     """g_st(0): a 4 x 4 rigid transformation (rotation orthonormal with det 1, last row 0 0 0 1)."""
     if not isinstance(value, list) or len(value) != 4:
         r.fail("home", value, "expected g_st(0) as 4 rows of 4 numbers")
-    rows = [r.vector(row, f"home[{i + 1}]", 4, lambda v, k: r.number(v, k)) for i, row in enumerate(value)]
+    rows = [r.vector(row, f"home[{i + 1}]", 4, partial(_length, r)) for i, row in enumerate(value)]
     g = np.array(rows)
     rot = g[:3, :3]
     if (np.abs(rot.T @ rot - np.eye(3)).max() > 1e-9 or abs(np.linalg.det(rot) - 1) > 1e-9
@@ -222,7 +227,7 @@ def urdf_robot(r: Reader, data: dict, key: str) -> Robot:
                            f"give '{rate}' for all of them at the top level or under every joint")
                 rates[rate][i] = r.number(joint[rate], join_key(jk, rate), low=0.0, low_open=True)
     number = lambda name, default: r.number(data.get(name, default), k(name), low=0.0, low_open=True,  # noqa: E731
-                                            unit=" m")
+                                            high=MAX_LENGTH, unit=" m")
     return replace(robot, name=r.text(data.get("name", robot.name), k("name")),
                    lower=limits["lower"], upper=limits["upper"],
                    velocity_limits=rates["velocity_limit"], acceleration_limits=rates["acceleration_limit"],

@@ -36,7 +36,8 @@ def load_urdf(path, tip: str | None = None, base: str | None = None) -> Robot:
         data = Path(file).read_bytes()
     except OSError:
         raise ProblemError("no such URDF file", file=file) from None
-    return _load(file, data, tip, base)
+    with np.errstate(all="ignore"):  # a NaN or huge origin: the checks below name it, numpy need not
+        return _load(file, data, tip, base)
 
 
 @lru_cache(maxsize=32)
@@ -60,7 +61,11 @@ def _load(file: str, data: bytes, tip: str | None, base: str | None) -> Robot:
     axes, points, lower, upper, velocity, effort = [], [], [], [], [], []
     for j in moving:
         g = frames[j.parent] @ _origin(j)
-        axis = g[:3, :3] @ (np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float))
+        axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float).ravel()
+        if axis.shape != (3,):
+            raise ProblemError(f"joint '{j.name}' has an axis of {axis.size} numbers: must be 3 (xyz)",
+                               file=file, key="tip")
+        axis = g[:3, :3] @ axis
         if not np.all(np.isfinite(g)):
             raise ProblemError(f"joint '{j.name}' has a frame that is not finite (an origin or rpy of "
                                "nan or inf on the way from the base)", file=file, key="tip")

@@ -122,12 +122,20 @@ BAD_ROBOTS = {
     "inertia_not_3x3": (("joints", 0, "inertia"), [[1, 0, 0], [0, 1, 0]], "joints[1].inertia"),
     "inertia_negative": (("joints", 0, "inertia"), [[-1, 0, 0], [0, 1, 0], [0, 0, 1]], "joints[1].inertia"),
     "names_repeated": (("joints", 1, "name"), "joint1", "joints"),
+    # finite but beyond any arm: 1e308 overflowed the metric's rank test (exit 1, SVD did not converge)
+    "point_far": (("joints", 1, "point"), [0, 0, 1e308], "joints[2].point[3]: got 1e+308: must be <= 100 m"),
+    "home_far": (("home",), [[1, 0, 0, 0], [0, 1, 0, -1e308], [0, 0, 1, 0.583], [0, 0, 0, 1]],
+                 "home[2][4]: got -1e+308: must be >= -100 m"),
+    "axis_huge": (("joints", 0, "axis"), [-1e308, 0, 1], "joints[1].axis[1]: got -1e+308: must be >= -100 m"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(BAD_ROBOTS))
 def test_bad_robot_file(case, tmp_path, capsys):
-    """A robot file with an error: exit 2, one line naming the robot file and the key."""
+    """A robot file with an error: exit 2, one line naming the robot file and the key, and no
+    numpy warning on the way (they printed lines of their own before the error's)."""
+    import warnings
+
     keys, value, named = BAD_ROBOTS[case]
     robot = yaml.safe_load((ROBOTS / "youbot.yaml").read_text())
     node = robot
@@ -140,7 +148,10 @@ def test_bad_robot_file(case, tmp_path, capsys):
     (tmp_path / "robot.yaml").write_text(yaml.safe_dump(robot))
     problem = tmp_path / "p.yaml"
     problem.write_text(yaml.safe_dump(paper_document(robot="robot.yaml")))
-    assert main(["check", str(problem)]) == 2
+    with warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        assert main(["check", str(problem)]) == 2
+    assert not warned, [str(w.message) for w in warned]
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "robot.yaml" in err and named in err
 
@@ -237,6 +248,9 @@ Y = geoplan.YOUBOT
     (dict(masses=-np.ones(5)), "masses: got array([-1., -1., -1., -1., -1.]): must be finite and >= 0"),
     (dict(inertias=np.zeros((5, 3))), "inertias: got shape (5, 3): must be (n, 3, 3)"),
     (dict(joint_names=("a", "b")), "joint_names: got 2: must be none or one a joint (5)"),
+    (dict(points=Y.points + [0, 0, 1e308]), "points: got array([[0.e+000, 0.e+000, 1."),
+    (dict(home=Y.home + np.outer([0, 1, 0, 0], [0, 0, 0, 200])),
+     "home's translation: got array([ 0. , 200. , 0.583]): every coordinate must be within 100 m of the base"),
 ])
 def test_a_robot_built_in_python_checks_its_arrays(changes, said):
     """Robot(...) from Python (robot files and URDFs have readers of their own) refuses arrays of

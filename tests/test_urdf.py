@@ -350,6 +350,12 @@ BAD_URDF = {
                       "link 'b': its inertial (mass -1.0) must have a mass >= 0"),
     "nan_origin": (urdf(*GOOD).replace('<origin xyz="0 0 0.1"/>', '<origin xyz="0 nan 0.1"/>', 1), None,
                    "joint 'j_b' has a frame that is not finite"),
+    "empty_axis": (urdf(*GOOD).replace('<axis xyz="0 0 1"/>', '<axis xyz=""/>', 1), None,
+                   "joint 'j_b' has an axis of 0 numbers: must be 3 (xyz)"),
+    "inf_inertial_origin": (urdf(*GOOD).replace('<link name="b"><inertial>', '<link name="b"><inertial><origin xyz="inf"/>'),
+                            None, "link 'b': its inertial (mass 1.0) must have a mass >= 0 and finite origin"),
+    "far_origin": (urdf(*GOOD).replace('<origin xyz="0 0 0.1"/>', '<origin xyz="0 0 1e308"/>', 1), None,
+                   "every coordinate must be within 100 m of the base"),
     "limits_reversed": (urdf(("revolute", "a", "b", LIMIT),
                              ("revolute", "b", "c", LIMIT.replace('lower="-1" upper="1"', 'lower="1" upper="-1"'))),
                         None, "lower 1.0 >= upper -1.0"),
@@ -358,7 +364,10 @@ BAD_URDF = {
 
 @pytest.mark.parametrize("case", sorted(BAD_URDF))
 def test_bad_urdf(case, tmp_path, capsys, monkeypatch):
-    """Exit 2, one stderr line naming the problem file, the URDF and what is wrong; nothing written."""
+    """Exit 2, one stderr line naming the problem file, the URDF and what is wrong, no numpy
+    warning on the way; nothing written."""
+    import warnings
+
     text, tip, what = BAD_URDF[case]  # tip: the robot mapping's tip and base
     monkeypatch.chdir(tmp_path)
     if text is not None:
@@ -367,7 +376,10 @@ def test_bad_urdf(case, tmp_path, capsys, monkeypatch):
     problem = {"name": case, "robot": robot, "metric": "arc_length", "start": [0, 0], "goal": [0.5, 0.5],
                "active": [1, 2]}
     (tmp_path / "p.yaml").write_text(yaml.safe_dump(problem))
-    code = main(["run", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "out")])
+    with warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        code = main(["run", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "out")])
+    assert not warned, [str(w.message) for w in warned]
     lines = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(lines) == 1, lines
     assert "p.yaml" in lines[0] and "arm.urdf" in lines[0] and what in lines[0], lines[0]
