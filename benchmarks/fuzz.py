@@ -8,6 +8,14 @@ YAML (list or mapping keys, deep nesting, alias bombs, tabs, unclosed brackets, 
 a random printable line. Each runs in this process through the CLI's `main`, with the problems
 that stay valid solved (multistart off, 10 intervals, so that a run takes minutes, not hours).
 Prints the count of each exit code and writes the table to benchmarks/results.md.
+
+    python benchmarks/fuzz.py --robots [--count 900] [--seed 0]
+
+fuzzes robot files instead: a shipped robot file or URDF (youbot.yaml, planar3r.yaml, ur5.urdf)
+with 1 to 3 of its numbers (a URDF's attribute values) swapped for NaN, infinities, 1e308, 0,
+negative, empty or malformed values, checked and, where valid, planned by a paper-like problem
+(10 intervals, no comparisons, torque retiming) with the functions interpreted (GEOPLAN_JIT=0:
+each mutated arm would compile its own).
 """
 
 from __future__ import annotations
@@ -15,14 +23,18 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import platform
 import random
+import re
 import sys
 import tempfile
 from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+if "--robots" in sys.argv:  # before geoplan is imported: each mutated arm would compile its own functions
+    os.environ["GEOPLAN_JIT"] = "0"
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -91,9 +103,73 @@ def main_(count: int, seed: int) -> None:
     sys.exit(1 if bad or not_one_line else 0)
 
 
+ROBOT_VALUES = ["nan", "-1", "0", "1e308", "-1e308", "abc", "[]", "{}", "[1, 2]", "true", "null", "1e-300",
+                "pi/0", "-0", "3.0e+400", "'1'", ".inf", ".nan"]
+URDF_VALUES = ["nan", "-1", "0", "1e308", "abc", "", "1 2", "inf", "-inf", "1e-300", "0 0", "1 0 0 0"]
+ROBOT_PROBLEMS = {  # the problem that reads each robot file, from robots/
+    "youbot.yaml": "robot: robots/youbot.yaml\nstart: [0, 0.5, 1, 1.57, 0]\ngoal: [0.1, 0.2, 0.3, 1.57, 0]\n"
+                   "timing: {torque: true}\n",
+    "ur5.urdf": "robot: {urdf: robots/ur5.urdf, tip: tool0}\nstart: [0, -1, 1, 0, 0, 0]\n"
+                "goal: [0.2, -0.8, 0.9, 0, 0, 0]\ntiming: {torque: true}\n",
+    "planar3r.yaml": "robot: robots/planar3r.yaml\nstart: [0, 0.5, 1]\ngoal: [0.1, 0.2, 0.3]\n",
+}
+
+
+def mutate_robot(name: str, text: str, rng: random.Random) -> str:
+    """``text`` of robot file ``name`` with 1 to 3 of its numbers (attribute values) swapped."""
+    for _ in range(rng.randint(1, 3)):
+        if name.endswith(".urdf"):
+            value = rng.choice(list(re.finditer(r'="([^"]*)"', text)))
+            text = text[:value.start(1)] + rng.choice(URDF_VALUES) + text[value.end(1):]
+        else:
+            value = rng.choice(list(re.finditer(r"(?<![A-Za-z_])-?\d+(\.\d+)?(e-?\d+)?|pi/\d+", text)))
+            text = text[:value.start()] + rng.choice(ROBOT_VALUES) + text[value.end():]
+    return text
+
+
+def robots_(count: int, seed: int) -> None:
+    rng = random.Random(seed)
+    shipped = {name: (ROOT / "problems" / "robots" / name).read_text() for name in ROBOT_PROBLEMS}
+    codes, not_one_line = Counter(), []
+    with tempfile.TemporaryDirectory() as folder:
+        for i in range(count):
+            name = rng.choice(sorted(shipped))
+            case = Path(folder) / f"r{i:04d}"
+            (case / "robots").mkdir(parents=True)
+            (case / "robots" / name).write_text(mutate_robot(name, shipped[name], rng))
+            problem = case / "p.yaml"
+            problem.write_text(f"name: r{i:04d}\nmetric: arc_length\nactive: [1, 2, 3]\ncompare: []\n"
+                               f"collocation: {{intervals: 10}}\n{ROBOT_PROBLEMS[name]}")
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                code = main(["check", str(problem)])
+                if code == 0:
+                    code = main(["run", str(problem), "--out", str(case / "out"), "--jobs", "1"])
+            codes[code] += 1
+            if code == 2 and len(err.getvalue().strip().splitlines()) != 1:
+                not_one_line.append(f"{name} {i}")
+            if code not in (0, 2, 3):
+                print(f"exit {code} on {name} {i}:\n{err.getvalue()}", file=sys.stderr)
+    bad = sum(n for code, n in codes.items() if code not in (0, 2, 3))
+    lines = [f"## Fuzzing robot files ({count} mutated youbot.yaml, planar3r.yaml and ur5.urdf, seed {seed}; "
+             f"{platform.machine()}, {platform.system()}; `python benchmarks/fuzz.py --robots`)", "",
+             "Each checked by `geoplan check`, and where valid planned by `geoplan run` (exit 3: a mutated "
+             "torque or velocity limit that TOPP-RA cannot meet).", "",
+             "| exit code | files |", "|---|---|"]
+    lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
+    lines += ["", f"Exit codes other than 0, 2 or 3: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
+    print("\n".join(lines))
+    write_section("\n".join(lines))
+    sys.exit(1 if bad or not_one_line else 0)
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
-    parser.add_argument("--count", type=int, default=1000)
+    parser.add_argument("--robots", action="store_true", help="fuzz robot files instead of problem files")
+    parser.add_argument("--count", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    main_(args.count, args.seed)
+    if args.robots:
+        robots_(args.count or 900, args.seed)
+    else:
+        main_(args.count or 1000, args.seed)
