@@ -30,7 +30,7 @@ from .compiled import batch_function, compiled
 from .errors import in_one_line
 from .kinematics import apply, joint_frames, tool_pose
 from .path import read_only
-from .robot import Robot
+from .robot import MAX_LENGTH, Robot
 
 
 # clearance evaluates this few configurations (a problem's ends, checked as it is read) through
@@ -57,9 +57,9 @@ class Obstacles:
                 a = np.array(value, dtype=float).reshape(shape)
             except (TypeError, ValueError):
                 a = np.full(1, np.nan)
-            if not np.all(np.isfinite(a)) or a.ndim != len(shape):
-                raise ValueError(f"Obstacles: {name}: got {in_one_line(value)}: must be finite numbers "
-                                 f"[m], {'(m, 3): a centre a sphere' if name == 'centers' else 'one a sphere'}")
+            if not np.all(np.isfinite(a) & (np.abs(a) <= MAX_LENGTH)) or a.ndim != len(shape):
+                raise ValueError(f"Obstacles: {name}: got {in_one_line(value)}: must be numbers within "
+                                 f"{MAX_LENGTH:g} m, {'(m, 3): a centre a sphere' if name == 'centers' else 'one a sphere'}")
             object.__setattr__(self, name, read_only(a))
 
         array("centers", self.centers, (-1, 3))
@@ -69,8 +69,9 @@ class Obstacles:
                              f"of the {len(self.centers)} centres")
         floor = self.floor
         if floor is not None and (isinstance(floor, bool) or not isinstance(floor, (int, float))
-                                  or not np.isfinite(floor)):
-            raise ValueError(f"Obstacles: floor: got {in_one_line(floor)}: must be None or a height [m]")
+                                  or not abs(floor) <= MAX_LENGTH):
+            raise ValueError(f"Obstacles: floor: got {in_one_line(floor)}: must be None or a height within "
+                             f"{MAX_LENGTH:g} m")
         if floor is not None:
             object.__setattr__(self, "floor", float(floor))
         if not self.count:

@@ -21,7 +21,7 @@ from .collision import Obstacles
 from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
 from .path import read_only
-from .robot import BUILTIN_ROBOTS, Robot
+from .robot import BUILTIN_ROBOTS, MAX_LENGTH, Robot
 
 MAX_INTERVALS = 5000
 MAX_OBSTACLES = 20
@@ -346,9 +346,10 @@ def _obstacles(r: "Reader", items, floor) -> Obstacles | None:
     for i, item in enumerate(items):
         key = f"obstacles[{i + 1}]"
         r.mapping(item, key, required=("center", "radius"))
-        centers.append(r.vector(item["center"], f"{key}.center", 3, lambda v, k: r.number(v, k, unit=" m")))
-        radii.append(r.number(item["radius"], f"{key}.radius", low=0.0, low_open=True, unit=" m"))
-    floor = None if floor is None else r.number(floor, "floor", unit=" m")
+        centers.append(r.vector(item["center"], f"{key}.center", 3, lambda v, k: r.number(
+            v, k, low=-MAX_LENGTH, high=MAX_LENGTH, unit=" m")))
+        radii.append(r.number(item["radius"], f"{key}.radius", low=0.0, low_open=True, high=MAX_LENGTH, unit=" m"))
+    floor = None if floor is None else r.number(floor, "floor", low=-MAX_LENGTH, high=MAX_LENGTH, unit=" m")
     if not items and floor is None:
         return None
     return Obstacles(np.array(centers).reshape(-1, 3), np.array(radii), floor)

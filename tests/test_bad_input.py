@@ -53,17 +53,30 @@ BAD = {
                             "timing.path_tolerance"),
     "path_tolerance_too_large": (edit("  sample_period: 0.01", "  path_tolerance: 1\n  sample_period: 0.01"),
                                  "timing.path_tolerance"),
+    # finite but beyond any arm's world: a radius of 1e308 printed an overlap of 309 digits, a
+    # centre of 1e308 a numpy overflow warning before the plan
+    "obstacle_radius_huge": (PAPER + "obstacles: [{center: [0.3, 0, 0.2], radius: 1.0e+308}]\n",
+                             "obstacles[1].radius: got 1e+308: must be <= 100 m"),
+    "obstacle_centre_huge": (PAPER + "obstacles: [{center: [1.0e+308, 0, 0], radius: 0.01}]\n",
+                             "obstacles[1].center[1]: got 1e+308: must be <= 100 m"),
+    "floor_huge": (PAPER + "floor: -1.0e+308\n", "floor: got -1e+308: must be >= -100 m"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
 def test_bad_problem_file(case, tmp_path, capsys, monkeypatch):
-    """Exit 2, exactly one stderr line naming the file and the key, and no file written."""
+    """Exit 2, exactly one stderr line naming the file and the key, no numpy warning, and no file
+    written."""
+    import warnings
+
     text, key = BAD[case]
     monkeypatch.chdir(tmp_path)
     path = tmp_path / f"{case}.yaml"
     path.write_text(text)
-    code = main(["run", str(path), "--out", str(tmp_path / "out")])
+    with warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        code = main(["run", str(path), "--out", str(tmp_path / "out")])
+    assert not warned, [str(w.message) for w in warned]
     err = capsys.readouterr().err
     assert code == 2
     lines = err.strip().splitlines()
@@ -195,10 +208,11 @@ def test_a_problem_changed_in_python_takes_lists_and_names(paper_result):
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda g, o: o(centers=[[0, 0]], radii=[0.1]), r"^Obstacles: centers: got \[\[0, 0\]\]: must be finite"),
+    (lambda g, o: o(centers=[[0, 0]], radii=[0.1]), r"^Obstacles: centers: got \[\[0, 0\]\]: must be numbers within 100 m"),
     (lambda g, o: o(centers=[[0, 0, 0]], radii=[-0.1]), r"^Obstacles: radii: got .*: must be > 0, one for each of the 1"),
     (lambda g, o: o(centers=[[0, 0, 0]], radii=[0.1, 0.2]), r"^Obstacles: radii: .*one for each of the 1 centres$"),
-    (lambda g, o: o(centers=[], radii=[], floor=float("nan")), r"^Obstacles: floor: got nan: must be None or a height"),
+    (lambda g, o: o(centers=[], radii=[], floor=float("nan")), r"^Obstacles: floor: got nan: must be None or a height within 100 m$"),
+    (lambda g, o: o(centers=[[1e308, 0, 0]], radii=[0.1]), r"^Obstacles: centers: got \[\[1e\+308, 0, 0\]\]: must be numbers within 100 m"),
     (lambda g, o: o(centers=[], radii=[]), r"^Obstacles: got no sphere and no floor"),
     (lambda g, o: g.TimingSettings(g.Limits([1] * 5, [1] * 5), sample_period=0.0),
      r"^TimingSettings: sample_period: got 0\.0: must be > 0 and <= 10 s$"),
