@@ -380,7 +380,7 @@ def _end(r: "Reader", value, key: str, robot: Robot):
         return r.vector(value, key, n, r.angle), None
     r.mapping(value, key, required=("position",), optional=("guess",))
     position = r.vector(value["position"], f"{key}.position", 3,
-                        lambda v, k: r.number(v, k, unit=" m"))
+                        lambda v, k: r.number(v, k, low=-MAX_LENGTH, high=MAX_LENGTH, unit=" m"))
     centre, radius = reach(robot)
     distance = float(np.linalg.norm(position - centre))
     if distance > radius:

@@ -60,6 +60,8 @@ BAD = {
     "obstacle_centre_huge": (PAPER + "obstacles: [{center: [1.0e+308, 0, 0], radius: 0.01}]\n",
                              "obstacles[1].center[1]: got 1e+308: must be <= 100 m"),
     "floor_huge": (PAPER + "floor: -1.0e+308\n", "floor: got -1e+308: must be >= -100 m"),
+    "position_huge": (edit("goal: [pi/18, pi/12, pi/18, pi/2, 0]", "goal: {position: [1.0e+308, 0, 0]}"),
+                      "goal.position[1]: got 1e+308: must be <= 100 m"),
 }
 
 
