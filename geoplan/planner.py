@@ -87,9 +87,10 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
     p, targets = _seeded_ends(problem, kin)  # the NLP's ends; Cartesian ones seeded by IK
     guesses = initial_guesses(p, nlp) if guesses is None else guesses
     bound = getattr(p.metric, "energy_lower_bound", None)
-    seeded = [at_target(kin, q, targets[:, i]) for i, q in enumerate((p.start, p.goal)) if p.free_ends[i]]
-    bound = bound(robot, p.start, p.goal, p.active) if bound and all(seeded) else None
-    if bound is None and all(seeded) and np.array_equal(p.start, p.goal):
+    unreached = [name for i, (name, q) in enumerate((("start", p.start), ("goal", p.goal)))
+                 if p.free_ends[i] and not at_target(kin, q, targets[:, i])]  # the IK left its seed
+    bound = bound(robot, p.start, p.goal, p.active) if bound and not unreached else None
+    if bound is None and not unreached and np.array_equal(p.start, p.goal):
         bound = 0.0  # at rest: no path's energy is below 0 in any metric, and staying attains it
     runs = _run_starts(p, nlp, guesses, targets, bound, jobs)
     starts = [run.start for run in runs]
@@ -131,6 +132,9 @@ def _plan_on(problem: Problem, nlp, guesses: Mapping | None = None, jobs: int = 
         status = "failed"
         message = "IPOPT did not converge from any initial guess: " + ", ".join(
             f"{s.guess}: {s.status}" for s in starts)
+        message += "".join(f"; no inverse kinematics reached the {name} position {targets[:, i].round(6).tolist()} m "
+                           "within the joint limits: it may be out of the arm's reach"
+                           for i, name in enumerate(("start", "goal")) if name in unreached)
     clearance = None
     if p.obstacles is not None:
         clearance = Clearance(p.obstacles, robot.collision_radius, dense_clearance(p, path), *margin)

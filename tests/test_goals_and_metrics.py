@@ -59,10 +59,13 @@ def test_target_beyond_reach_exits_2(write_problem, capsys):
 
 
 def test_unreachable_target_inside_the_ball_exits_3(write_problem, capsys):
-    """Below the base, within 0.508 m of the shoulder but out of the joint limits: exit 3."""
+    """Below the base, within 0.508 m of the shoulder but out of the joint limits: exit 3, and the
+    message says that no inverse kinematics reached the target (before: only IPOPT's statuses)."""
     path = write_problem(paper_document(goal={"position": [0.0, 0.0, -0.3]}))
     assert main(["run", str(path), "--out", str(path.parent / "out")]) == 3
-    assert "Infeasible" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "Infeasible" in err and ("; no inverse kinematics reached the goal position [0.0, 0.0, -0.3] m within "
+                                    "the joint limits: it may be out of the arm's reach") in err
 
 
 def test_five_active_joints_shortest_with_least_motion():
