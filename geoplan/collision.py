@@ -57,7 +57,7 @@ class Obstacles:
                 a = np.array(value, dtype=float).reshape(shape)
             except (TypeError, ValueError):
                 a = np.full(1, np.nan)
-            if not np.all(np.isfinite(a) & (np.abs(a) <= MAX_LENGTH)) or a.ndim != len(shape):
+            if not np.all(np.isfinite(a) & (np.abs(a) <= MAX_LENGTH)):
                 raise ValueError(f"Obstacles: {name}: got {in_one_line(value)}: must be numbers within "
                                  f"{MAX_LENGTH:g} m, {'(m, 3): a centre a sphere' if name == 'centers' else 'one a sphere'}")
             object.__setattr__(self, name, read_only(a))
