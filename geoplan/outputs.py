@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import short
+
 OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "shooting_from_collocation.csv", "trajectory.csv",
                "trajectory.yaml")
 SHOOTINGS = ("shooting", "shooting_from_collocation")  # methods whose solved paths get a CSV
@@ -165,6 +167,19 @@ SUMMARY_KEYS = ("name", "robot", "metric", "active", "status", "message", "strai
                 "starts_converged")
 
 
+_number = lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))  # noqa: E731
+_count = lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0  # noqa: E731
+# (test, what it allows) of each of SUMMARY_KEYS' values: a hand-edited summary of other kinds
+# is left out, as one that lacks a key (its report's arithmetic failed with a TypeError, exit 1)
+_KINDS = {
+    **dict.fromkeys(("name", "robot", "metric", "status", "message"), (lambda v: isinstance(v, str), "text")),
+    "active": (lambda v: isinstance(v, list) and all(_count(j) for j in v), "a list of joint numbers"),
+    **dict.fromkeys(("straight_line_m", "path_length_m", "length_ratio", "sqrt_energy", "max_limit_violation_rad",
+                     "solve_time_s"), (_number, "a number or null")),
+    **dict.fromkeys(("starts_tried", "starts_converged"), (_count, "a whole number")),
+}
+
+
 def current_summary(folder, problem, report: bool = False) -> dict | None:
     """The summary of ``folder``'s results when they are complete results (complete_summary) of
     ``problem`` from this geoplan, else None: the hashes of the problem file, the robot file and
@@ -193,6 +208,8 @@ def complete_summary(folder) -> tuple[dict | None, str]:
         return None, "not a JSON object"
     if lacking := [key for key in SUMMARY_KEYS if key not in summary]:
         return None, f"not a geoplan summary (no {', '.join(lacking)})"
+    if wrong := next((key for key in SUMMARY_KEYS if not _KINDS[key][0](summary[key])), None):
+        return None, f"not a geoplan summary ({wrong}: got {short(summary[wrong])}, {_KINDS[wrong][1]})"
     needed = ["path.csv"]
     if isinstance(timing := summary.get("timing"), dict) and timing.get("status") == "solved":
         needed += ["trajectory.csv", "trajectory.yaml"]

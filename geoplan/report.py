@@ -365,8 +365,20 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 def problem_report(folder: Path) -> Path:
     """Write ``folder``/report.md and its figures from the files ``geoplan run`` wrote there; a
-    damaged CSV file there raises a ResultsError before anything is written."""
+    damaged CSV file there raises a ResultsError before anything is written, and so does a
+    summary.json whose values the page cannot use (edited by hand: a text where a number was)."""
     summary = json.loads((folder / "summary.json").read_text())
+    try:
+        return _write_report(folder, summary)
+    except ResultsError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as error:
+        raise ResultsError(f"{folder / 'summary.json'}: cannot be reported ({type(error).__name__}: "
+                           f"{error}): not as geoplan writes it") from error
+
+
+def _write_report(folder: Path, summary: dict) -> Path:
+    """problem_report's work."""
     path_t, shot, traj_t = path_tables(folder, summary)
     for name in FIGURES:  # figures of an earlier report that this one may not make
         (folder / name).unlink(missing_ok=True)

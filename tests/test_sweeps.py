@@ -104,6 +104,34 @@ def test_table_and_reports_leave_out_broken_results_and_say_why(tmp_path, capsys
     assert not any((out / f"random_00{i}" / "report.md").exists() for i in (0, 1, 2))
 
 
+def test_a_summary_edited_to_other_kinds_of_values_is_left_out_and_said(tmp_path, capsys):
+    """A summary.json edited by hand: a text where the table's path_length_m number was is left
+    out of the table and the reports, the key named; a block the page reads (mesh) made other
+    than geoplan writes it is left out of the reports, and `geoplan report` of that result alone
+    exits 2 in one line (both were an internal error, exit 1, from the report's arithmetic)."""
+    problems = random_problem_files(tmp_path / "problems", 3, **PLANNING_ONLY)
+    out = tmp_path / "out"
+    assert main(["run", str(problems), "--out", str(out), "--jobs", "1"]) in (0, 3)
+    capsys.readouterr()
+    for name, changes in (("random_000", {"path_length_m": "abc"}), ("random_001", {"mesh": {"error_estimate": "abc"}})):
+        file = out / name / "summary.json"
+        file.write_text(json.dumps(dict(json.loads(file.read_text()), **changes)))
+    assert main(["table", str(out)]) == 0
+    said = capsys.readouterr()
+    assert said.err.splitlines() == [f"geoplan: note: {out / 'random_000' / 'summary.json'}: not a geoplan summary "
+                                     "(path_length_m: got 'abc', a number or null); left out of the table"]
+    assert [row["name"] for row in table_rows(out)] == ["random_001", "random_002"]
+    assert main(["report", str(out)]) == 0
+    notes = capsys.readouterr().err.splitlines()
+    assert len(notes) == 2 and notes[0].endswith("(path_length_m: got 'abc', a number or null); left out of the reports")
+    assert notes[1].startswith(f"geoplan: note: {out / 'random_001' / 'summary.json'}: cannot be reported (")
+    assert notes[1].endswith("not as geoplan writes it; left out of the reports")
+    assert [p.parent.name for p in sorted(out.glob("*/report.md"))] == ["random_002"]
+    assert main(["report", str(out / "random_001")]) == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and said[0].startswith(f"geoplan: error: {out / 'random_001' / 'summary.json'}: cannot be reported")
+
+
 def test_table_of_one_problems_results_says_what_a_table_reads(tmp_path, capsys):
     """`geoplan table DIR` of one problem's results (`geoplan run FILE --out DIR`): exit 2, one
     line saying a table is of a folder of results, and no summary.csv."""
