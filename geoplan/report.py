@@ -380,7 +380,9 @@ def problem_report(folder: Path) -> Path:
 def _write_report(folder: Path, summary: dict) -> Path:
     """problem_report's work."""
     path_t, shot, traj_t = path_tables(folder, summary)
-    for name in FIGURES:  # figures of an earlier report that this one may not make
+    # an earlier report's page and figures go first: a page that fails below (a hand-edited
+    # summary) leaves no report.md beside the figures it made
+    for name in ("report.md", *FIGURES):
         (folder / name).unlink(missing_ok=True)
     lines = [f"# {summary['name']}", ""]
     if summary.get("description"):

@@ -127,9 +127,11 @@ def test_a_summary_edited_to_other_kinds_of_values_is_left_out_and_said(tmp_path
     assert notes[1].startswith(f"geoplan: note: {out / 'random_001' / 'summary.json'}: cannot be reported (")
     assert notes[1].endswith("not as geoplan writes it; left out of the reports")
     assert [p.parent.name for p in sorted(out.glob("*/report.md"))] == ["random_002"]
+    (out / "random_001" / "report.md").write_text("an earlier report")
     assert main(["report", str(out / "random_001")]) == 2
     said = capsys.readouterr().err.splitlines()
     assert len(said) == 1 and said[0].startswith(f"geoplan: error: {out / 'random_001' / 'summary.json'}: cannot be reported")
+    assert not (out / "random_001" / "report.md").exists()  # not an earlier page beside new figures
 
 
 def test_table_of_one_problems_results_says_what_a_table_reads(tmp_path, capsys):
