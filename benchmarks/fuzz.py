@@ -16,6 +16,13 @@ with 1 to 3 of its numbers (a URDF's attribute values) swapped for NaN, infiniti
 negative, empty or malformed values, checked and, where valid, planned by a paper-like problem
 (10 intervals, no comparisons, torque retiming) with the functions interpreted (GEOPLAN_JIT=0:
 each mutated arm would compile its own).
+
+    python benchmarks/fuzz.py --results [--count 100] [--seed 0]
+
+fuzzes results folders: a copy of a shipped result (youbot_paper, youbot_obstacle,
+youbot_through_axis, ur5, youbot_joint_limit) whose summary.json has 1 or 2 values swapped for
+text, null, lists, mappings, 1e308 and the like, then `geoplan report` of it and `geoplan table`
+of its folder: each exit must be 0 or 2, and an exit 2 one line.
 """
 
 from __future__ import annotations
@@ -72,6 +79,13 @@ def mutate(text: str, rng: random.Random) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _finish(lines: list[str], failed) -> None:
+    """Print the section, write it into results.md, and exit 1 where an exit code or message failed."""
+    print("\n".join(lines))
+    write_section("\n".join(lines))
+    sys.exit(1 if failed else 0)
+
+
 def main_(count: int, seed: int) -> None:
     rng = random.Random(seed)
     texts = [p.read_text() for p in sorted((ROOT / "problems").glob("*.yaml"))]
@@ -98,9 +112,7 @@ def main_(count: int, seed: int) -> None:
              "| exit code | files |", "|---|---|"]
     lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
     lines += ["", f"Exit codes other than 0, 2 or 3: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
-    print("\n".join(lines))
-    write_section("\n".join(lines))
-    sys.exit(1 if bad or not_one_line else 0)
+    _finish(lines, bad or not_one_line)
 
 
 ROBOT_VALUES = ["nan", "-1", "0", "1e308", "-1e308", "abc", "[]", "{}", "[1, 2]", "true", "null", "1e-300",
@@ -158,18 +170,79 @@ def robots_(count: int, seed: int) -> None:
              "| exit code | files |", "|---|---|"]
     lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
     lines += ["", f"Exit codes other than 0, 2 or 3: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
-    print("\n".join(lines))
-    write_section("\n".join(lines))
-    sys.exit(1 if bad or not_one_line else 0)
+    _finish(lines, bad or not_one_line)
+
+
+RESULT_VALUES = ["abc", None, [], {}, -1, 0, 1e308, -1e308, True, [1, "a"], {"a": 1}, 0.5, "", 10**30]
+FUZZED_RESULTS = ("youbot_paper", "youbot_obstacle", "youbot_through_axis", "ur5", "youbot_joint_limit")
+
+
+def _leaves(node, path=()):
+    """The paths (keys and indices) of ``node``'s values, a list of plain values counting once too."""
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _leaves(value, path + (key,))
+    elif isinstance(node, list) and node and not isinstance(node[0], (dict, list)):
+        yield path
+        for i in range(len(node)):
+            yield path + (i,)
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _leaves(value, path + (i,))
+    else:
+        yield path
+
+
+def results_(count: int, seed: int) -> None:
+    import json
+    import shutil
+
+    rng = random.Random(seed)
+    codes, not_one_line = Counter(), []
+    with tempfile.TemporaryDirectory() as folder:
+        for i in range(count):
+            name = rng.choice(FUZZED_RESULTS)
+            case = Path(folder) / f"s{i:04d}"
+            shutil.copytree(ROOT / "results" / name, case / name)
+            file = case / name / "summary.json"
+            summary = json.loads(file.read_text())
+            paths = list(_leaves(summary))
+            for _ in range(rng.randint(1, 2)):
+                *parents, last = rng.choice(paths)
+                node = summary
+                for key in parents:
+                    node = node[key]
+                if isinstance(node, (dict, list)) and (last in node if isinstance(node, dict) else last < len(node)):
+                    node[last] = rng.choice(RESULT_VALUES)
+            file.write_text(json.dumps(summary))
+            for command in (["report", str(case / name)], ["table", str(case)]):
+                err = io.StringIO()
+                with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                    code = main(command)
+                codes[(command[0], code)] += 1
+                if code == 2 and len(err.getvalue().strip().splitlines()) != 1:
+                    not_one_line.append(f"{command[0]} {i}")
+                if code not in (0, 2):
+                    print(f"exit {code} of {command[0]} on {name} {i}:\n{err.getvalue()}", file=sys.stderr)
+    bad = sum(n for (_, code), n in codes.items() if code not in (0, 2))
+    lines = [f"## Fuzzing results folders ({count} shipped results with summary.json edited, seed {seed}; "
+             f"{platform.machine()}, {platform.system()}; `python benchmarks/fuzz.py --results`)", "",
+             "| command | exit code | folders |", "|---|---|---|"]
+    lines += [f"| {command} | {code} | {n} |" for (command, code), n in sorted(codes.items())]
+    lines += ["", f"Exit codes other than 0 or 2: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
+    _finish(lines, bad or not_one_line)
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("--robots", action="store_true", help="fuzz robot files instead of problem files")
+    parser.add_argument("--results", action="store_true", help="fuzz results folders' summary.json instead")
     parser.add_argument("--count", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     if args.robots:
         robots_(args.count or 900, args.seed)
+    elif args.results:
+        results_(args.count or 100, args.seed)
     else:
         main_(args.count or 1000, args.seed)
