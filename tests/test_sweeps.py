@@ -322,8 +322,6 @@ def test_a_local_cluster_runs_the_sweep_and_says_where(tmp_path, capsys, monkeyp
 def test_resume_with_nothing_left_starts_no_cluster(tmp_path, capsys, monkeypatch):
     """--resume --scheduler local on a finished folder skips every problem and starts no dask
     cluster, and says so (before, it started one, 1-2 s, and named its scheduler)."""
-    import distributed
-
     def no_cluster(*args, **kwargs):
         raise AssertionError("a cluster was started")
 
