@@ -118,7 +118,7 @@ def robot_from_dict(data, file: str | None = None) -> Robot:
 
 def _axis_and_point(r: Reader, joint: dict, key: str) -> tuple[np.ndarray, np.ndarray]:
     """A revolute joint's unit axis and a point on it, from ``twist`` or ``axis`` + ``point``."""
-    number = partial(_length, r)
+    number = partial(_length, r, unit="")  # a twist's and an axis's entries are partly unitless
     if "twist" in joint:
         if "axis" in joint or "point" in joint:
             r.fail(f"{key}.twist", joint["twist"], "give either twist or axis and point, not both")
@@ -134,7 +134,7 @@ def _axis_and_point(r: Reader, joint: dict, key: str) -> tuple[np.ndarray, np.nd
             raise ProblemError("missing required key (or give twist)", file=r.file, key=f"{key}.{name}")
     axis = r.vector(joint["axis"], f"{key}.axis", 3, number)
     _unit(r, axis, f"{key}.axis", joint["axis"], "the axis")
-    return axis, r.vector(joint["point"], f"{key}.point", 3, number)
+    return axis, r.vector(joint["point"], f"{key}.point", 3, partial(_length, r))
 
 
 def _inertia(r: Reader, value, key: str) -> np.ndarray:
@@ -149,9 +149,10 @@ def _inertia(r: Reader, value, key: str) -> np.ndarray:
     return inertia
 
 
-def _length(r: Reader, value, key: str) -> float:
-    """A coordinate [m] within MAX_LENGTH of the base (axes and rotations too: theirs are <= 1)."""
-    return r.number(value, key, low=-MAX_LENGTH, high=MAX_LENGTH, unit=" m")
+def _length(r: Reader, value, key: str, unit: str = " m") -> float:
+    """A coordinate [m] within MAX_LENGTH of the base (an axis's and a rotation's entries too,
+    which are at most 1 where valid: the bound keeps their products finite)."""
+    return r.number(value, key, low=-MAX_LENGTH, high=MAX_LENGTH, unit=unit)
 
 
 def _unit(r: Reader, w: np.ndarray, key: str, value, what: str) -> None:

@@ -126,7 +126,7 @@ BAD_ROBOTS = {
     "point_far": (("joints", 1, "point"), [0, 0, 1e308], "joints[2].point[3]: got 1e+308: must be <= 100 m"),
     "home_far": (("home",), [[1, 0, 0, 0], [0, 1, 0, -1e308], [0, 0, 1, 0.583], [0, 0, 0, 1]],
                  "home[2][4]: got -1e+308: must be >= -100 m"),
-    "axis_huge": (("joints", 0, "axis"), [-1e308, 0, 1], "joints[1].axis[1]: got -1e+308: must be >= -100 m"),
+    "axis_huge": (("joints", 0, "axis"), [-1e308, 0, 1], "joints[1].axis[1]: got -1e+308: must be >= -100"),
 }
 
 
