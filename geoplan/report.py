@@ -88,7 +88,7 @@ def _robot(summary: dict, folder: Path | None = None):
 
     name = summary.get("robot_file")
     if not name:
-        return BUILTIN_ROBOTS.get(summary["robot"])
+        return _as_planned(summary, BUILTIN_ROBOTS.get(summary["robot"]))
     above = [] if folder is None or Path(name).is_absolute() else Path(folder).resolve().parents
     for path in [Path(name), *(parent / name for parent in above)]:
         if not path.is_file():
@@ -102,7 +102,16 @@ def _robot(summary: dict, folder: Path | None = None):
         except ProblemError:
             continue
         if summary.get("robot_sha256") in (None, robot.notes.get("sha256")):
-            return robot
+            return _as_planned(summary, robot)
+    return None
+
+
+def _as_planned(summary: dict, robot):
+    """``robot`` where its geometry is the planned arm's (summary.json robot_geometry_sha256;
+    summaries before it have none), else None: a robot made or changed in Python, named as a
+    built-in one or as the file it came from."""
+    if robot is None or summary.get("robot_geometry_sha256") in (None, robot.geometry_sha256):
+        return robot
     return None
 
 
@@ -473,6 +482,10 @@ def _write_report(folder: Path, summary: dict) -> Path:
         facts.append(f"- **the arm is not drawn** (no motion, no 3-D view, no arm in the figures): its robot "
                      f"file {summary['robot_file']} is not found from {Path.cwd()} or above {folder} with "
                      "the content the run read; report from the folder `geoplan run` ran in")
+    elif robot is None:
+        facts.append(f"- **the arm is not drawn** (no motion, no 3-D view, no arm in the figures): robot "
+                     f"`{summary['robot']}` was made or changed in Python, and is not a built-in arm or a "
+                     "file the report can read")
     lines += facts + ["", "## Figures", ""]
     from .animation import write_animation_for
     from .view import write_view_for

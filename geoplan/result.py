@@ -282,6 +282,7 @@ class Result:
             **({"urdf": p.robot.notes["urdf"]} if "urdf" in p.robot.notes else {}),  # base, tip links
             "joint_names": list(p.robot.names),
             "collision_radius_m": p.robot.collision_radius,  # of the capsules round each link
+            "robot_geometry_sha256": p.robot.geometry_sha256,  # the arm a report may draw (report._robot)
             **p.input_sha256,  # problem_sha256, robot_sha256, limits_sha256: --resume compares them
             "geoplan_version": __version__,
             "dynamics_model": p.robot.dynamics_model,  # inertia tensors, uniform cylinders or None

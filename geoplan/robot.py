@@ -87,6 +87,15 @@ class Robot:
                              f"or one a joint ({n})")
 
     @cached_property
+    def geometry_sha256(self) -> str:
+        """sha256 of what a drawing of the arm uses: axes, points, g_st(0) (float64 bytes) and
+        the capsules' collision_radius; summary.json records it, so a report draws only this arm."""
+        import hashlib
+
+        data = b"".join(np.asarray(a, dtype=float).tobytes() for a in (self.axes, self.points, self.home))
+        return hashlib.sha256(data + repr(float(self.collision_radius)).encode()).hexdigest()
+
+    @cached_property
     def fingerprint(self) -> tuple:
         """Everything but ``notes``, as plain values (arrays as bytes): what compares and hashes
         the robot, and keys its compiled functions on disk (geoplan.compiled.compiled_by). Made

@@ -191,6 +191,32 @@ def test_a_robot_file_is_found_from_another_folder_or_said_missing(tmp_path, mon
     capsys.readouterr()
 
 
+def test_an_arm_changed_in_python_is_not_drawn_as_another(tmp_path, monkeypatch):
+    """A result planned in Python for a youBot with a tool 5 cm longer, still named youbot, and
+    for a youBot renamed: their reports say the arm is not drawn and make no motion or view
+    (before, the first drew the built-in youBot's arm along a path planned for another, and the
+    second left the motion out without a word); the built-in youBot itself is drawn."""
+    from dataclasses import replace
+
+    problem = replace(geoplan.load_problem(PAPER_FILE), compare=(), timing=None, intervals=12, refine=False)
+    longer = replace(geoplan.YOUBOT, home=geoplan.YOUBOT.home + np.outer([0, 0, 1, 0], [0, 0, 0, 0.05]))
+    arms = {"longer": longer, "renamed": replace(geoplan.YOUBOT, name="my_arm"), "youbot": geoplan.YOUBOT}
+    assert longer.geometry_sha256 != geoplan.YOUBOT.geometry_sha256
+    assert replace(geoplan.YOUBOT, velocity_limits=geoplan.YOUBOT.velocity_limits / 2).geometry_sha256 == \
+        geoplan.YOUBOT.geometry_sha256  # limits are not drawn
+    for name, arm in sorted(arms.items(), key=lambda item: item[0] != "youbot"):  # the youBot's first
+        geoplan.write_results(geoplan.plan(replace(problem, name=name, robot=arm)), tmp_path / name)
+        monkeypatch.setenv("GEOPLAN_JIT", "0")  # the two new arms' functions interpreted, not compiled
+    assert main(["report", str(tmp_path)]) == 0
+    for name in ("longer", "renamed"):
+        page = (tmp_path / name / "report.md").read_text()
+        assert f"**the arm is not drawn** (no motion, no 3-D view, no arm in the figures): robot `{arms[name].name}` " \
+               "was made or changed in Python" in page, name
+        assert not (tmp_path / name / "arm.gif").exists() and not (tmp_path / name / "view.html").exists()
+    assert "not drawn" not in (tmp_path / "youbot" / "report.md").read_text()
+    assert (tmp_path / "youbot" / "arm.gif").is_file() and (tmp_path / "youbot" / "view.html").is_file()
+
+
 def test_the_residual_line_names_what_holds_the_path():
     """The report's geodesic-residual line names joint limits always, and obstacles, turns in
     place and a rank loss next to the path where the summary has them (the obstacle problem's
