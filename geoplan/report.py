@@ -481,7 +481,8 @@ def _write_report(folder: Path, summary: dict) -> Path:
     if summary.get("robot_file") and robot is None:
         facts.append(f"- **the arm is not drawn** (no motion, no 3-D view, no arm in the figures): its robot "
                      f"file {summary['robot_file']} is not found from {Path.cwd()} or above {folder} with "
-                     "the content the run read; report from the folder `geoplan run` ran in")
+                     "the content and the geometry the run planned with; report from the folder `geoplan run` "
+                     "ran in (an arm changed in Python after its file was read is not drawn)")
     elif robot is None:
         facts.append(f"- **the arm is not drawn** (no motion, no 3-D view, no arm in the figures): robot "
                      f"`{summary['robot']}` was made or changed in Python, and is not a built-in arm or a "
