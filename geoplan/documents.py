@@ -55,7 +55,10 @@ def read_yaml(file: str):
         raise ProblemError("no such file", file=file) from None
     except IsADirectoryError:
         raise ProblemError("is a directory, not a problem file", file=file) from None
-    except (OSError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError as error:
+        raise ProblemError(f"not UTF-8 text (byte {error.object[error.start]:#04x} at offset {error.start}): "
+                           "save it as UTF-8", file=file) from None
+    except OSError as error:
         raise ProblemError(f"cannot be read ({error.__class__.__name__})", file=file) from None
     too_deep = ProblemError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep", file=file)
     try:

@@ -88,6 +88,19 @@ def test_bad_problem_file(case, tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "HACKED").exists()
 
 
+@pytest.mark.parametrize("encoding", ["utf-16", "latin-1"])
+def test_a_file_not_in_utf8_says_so(encoding, tmp_path, capsys):
+    """A problem file saved as UTF-16 (its byte-order mark first) or Latin-1 (an é): exit 2, one
+    line saying it is not UTF-8 and where (it said 'cannot be read (UnicodeDecodeError)')."""
+    path = tmp_path / "p.yaml"
+    data = edit("description: ", "description: café ").encode(encoding)
+    path.write_bytes(data)
+    accent = data.index("é".encode("latin-1"))
+    said = "byte 0xff at offset 0" if encoding == "utf-16" else f"byte 0xe9 at offset {accent}"
+    assert main(["check", str(path)]) == 2
+    assert capsys.readouterr().err.splitlines() == [f"geoplan: error: {path}: not UTF-8 text ({said}): save it as UTF-8"]
+
+
 def test_missing_file(tmp_path, capsys):
     assert main(["run", str(tmp_path / "nowhere.yaml")]) == 2
     assert "no such file" in capsys.readouterr().err
