@@ -79,11 +79,24 @@ def mutate(text: str, rng: random.Random) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _finish(lines: list[str], failed) -> None:
-    """Print the section, write it into results.md, and exit 1 where an exit code or message failed."""
+def _exit(*commands: list[str]) -> tuple[int, str]:
+    """(the exit code of the CLI's ``commands`` run in turn while each exits 0, their stderr)."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        for command in commands:
+            code = main(command)
+            if code:
+                break
+    return code, err.getvalue()
+
+
+def _finish(lines: list[str], bad: int, not_one_line: list, allowed: str) -> None:
+    """Add the count of the exit codes other than ``allowed`` and of the exits 2 of more than one
+    line to the section, print it, write it into results.md, and exit 1 where either is not 0."""
+    lines += ["", f"Exit codes other than {allowed}: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
     print("\n".join(lines))
     write_section("\n".join(lines))
-    sys.exit(1 if failed else 0)
+    sys.exit(1 if bad or not_one_line else 0)
 
 
 def main_(count: int, seed: int) -> None:
@@ -98,21 +111,18 @@ def main_(count: int, seed: int) -> None:
             path = Path(folder) / "problems" / f"f{i:04d}.yaml"
             path.parent.mkdir(exist_ok=True)
             path.write_text(text, encoding="utf-8")
-            err = io.StringIO()
-            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                code = main(["run", str(path), "--out", str(Path(folder) / "out" / f"f{i:04d}")])
+            code, err = _exit(["run", str(path), "--out", str(Path(folder) / "out" / f"f{i:04d}")])
             codes[code] += 1
-            if code == 2 and len(err.getvalue().strip().splitlines()) != 1:
+            if code == 2 and len(err.strip().splitlines()) != 1:
                 not_one_line.append(path.name)
             if code not in (0, 2, 3):
-                print(f"exit {code} on file {i}:\n{text}\n{err.getvalue()}", file=sys.stderr)
+                print(f"exit {code} on file {i}:\n{text}\n{err}", file=sys.stderr)
     bad = sum(n for code, n in codes.items() if code not in (0, 2, 3))
     lines = [f"## Fuzzing geoplan run ({count} mutated problem files, seed {seed}; {platform.machine()}, "
              f"{platform.system()}; `python benchmarks/fuzz.py`)", "",
              "| exit code | files |", "|---|---|"]
     lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
-    lines += ["", f"Exit codes other than 0, 2 or 3: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
-    _finish(lines, bad or not_one_line)
+    _finish(lines, bad, not_one_line, "0, 2 or 3")
 
 
 ROBOT_VALUES = ["nan", "-1", "0", "1e308", "-1e308", "abc", "[]", "{}", "[1, 2]", "true", "null", "1e-300",
@@ -152,16 +162,12 @@ def robots_(count: int, seed: int) -> None:
             problem = case / "p.yaml"
             problem.write_text(f"name: r{i:04d}\nmetric: arc_length\nactive: [1, 2, 3]\ncompare: []\n"
                                f"collocation: {{intervals: 10}}\n{ROBOT_PROBLEMS[name]}")
-            err = io.StringIO()
-            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                code = main(["check", str(problem)])
-                if code == 0:
-                    code = main(["run", str(problem), "--out", str(case / "out"), "--jobs", "1"])
+            code, err = _exit(["check", str(problem)], ["run", str(problem), "--out", str(case / "out"), "--jobs", "1"])
             codes[code] += 1
-            if code == 2 and len(err.getvalue().strip().splitlines()) != 1:
+            if code == 2 and len(err.strip().splitlines()) != 1:
                 not_one_line.append(f"{name} {i}")
             if code not in (0, 2, 3):
-                print(f"exit {code} on {name} {i}:\n{err.getvalue()}", file=sys.stderr)
+                print(f"exit {code} on {name} {i}:\n{err}", file=sys.stderr)
     bad = sum(n for code, n in codes.items() if code not in (0, 2, 3))
     lines = [f"## Fuzzing robot files ({count} mutated youbot.yaml, planar3r.yaml and ur5.urdf, seed {seed}; "
              f"{platform.machine()}, {platform.system()}; `python benchmarks/fuzz.py --robots`)", "",
@@ -169,8 +175,7 @@ def robots_(count: int, seed: int) -> None:
              "torque or velocity limit that TOPP-RA cannot meet).", "",
              "| exit code | files |", "|---|---|"]
     lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
-    lines += ["", f"Exit codes other than 0, 2 or 3: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
-    _finish(lines, bad or not_one_line)
+    _finish(lines, bad, not_one_line, "0, 2 or 3")
 
 
 RESULT_VALUES = ["abc", None, [], {}, -1, 0, 1e308, -1e308, True, [1, "a"], {"a": 1}, 0.5, "", 10**30]
@@ -216,21 +221,18 @@ def results_(count: int, seed: int) -> None:
                     node[last] = rng.choice(RESULT_VALUES)
             file.write_text(json.dumps(summary))
             for command in (["report", str(case / name)], ["table", str(case)]):
-                err = io.StringIO()
-                with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                    code = main(command)
+                code, err = _exit(command)
                 codes[(command[0], code)] += 1
-                if code == 2 and len(err.getvalue().strip().splitlines()) != 1:
+                if code == 2 and len(err.strip().splitlines()) != 1:
                     not_one_line.append(f"{command[0]} {i}")
                 if code not in (0, 2):
-                    print(f"exit {code} of {command[0]} on {name} {i}:\n{err.getvalue()}", file=sys.stderr)
+                    print(f"exit {code} of {command[0]} on {name} {i}:\n{err}", file=sys.stderr)
     bad = sum(n for (_, code), n in codes.items() if code not in (0, 2))
     lines = [f"## Fuzzing results folders ({count} shipped results with summary.json edited, seed {seed}; "
              f"{platform.machine()}, {platform.system()}; `python benchmarks/fuzz.py --results`)", "",
              "| command | exit code | folders |", "|---|---|---|"]
     lines += [f"| {command} | {code} | {n} |" for (command, code), n in sorted(codes.items())]
-    lines += ["", f"Exit codes other than 0 or 2: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
-    _finish(lines, bad or not_one_line)
+    _finish(lines, bad, not_one_line, "0 or 2")
 
 
 if __name__ == "__main__":
