@@ -29,6 +29,8 @@ MAX_SAMPLES = 100_000
 DEGREES = (3, 8)             # allowed polynomial degrees of the collocation
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 PATH_TOLERANCE = 1e-4        # [rad] default timing.path_tolerance
+MAX_SAMPLE_PERIOD = 10.0     # [s] largest timing.sample_period
+MAX_PATH_TOLERANCE = 0.1     # [rad] largest timing.path_tolerance
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,7 @@ class TimingSettings:
         if self.torque and self.limits.torque is None:
             raise ValueError("TimingSettings: torque: got True: the limits need torque limits")
         object.__setattr__(self, "torque", bool(self.torque))
-        for name, high in (("sample_period", 10.0), ("path_tolerance", 0.1)):
+        for name, high in (("sample_period", MAX_SAMPLE_PERIOD), ("path_tolerance", MAX_PATH_TOLERANCE)):
             value = getattr(self, name)
             if (isinstance(value, bool) or not isinstance(value, (int, float))
                     or not 0 < value <= high):
@@ -143,11 +145,8 @@ class Problem:
             q = _read_only(getattr(self, key), n)
             if q is None:
                 fail(key, getattr(self, key), f"must be {n} finite numbers [rad]")
-            outside = np.flatnonzero((q < robot.lower) | (q > robot.upper))
-            if outside.size:
-                j = int(outside[0])
-                fail(f"{key}[{j + 1}]", float(q[j]), f"outside joint {j + 1}'s limits "
-                     f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
+            if outside := _outside_limits(robot, q, key):
+                fail(*outside)
             object.__setattr__(self, key, q)
         for key in ("start_position", "goal_position"):
             value = getattr(self, key)
@@ -215,6 +214,15 @@ def _refuse(problem: str | None, key: str, value, what: str):
     """Raise the ProblemError of a Problem's field (see Problem.__post_init__)."""
     owner = "Problem" if problem is None else f"Problem {problem!r}"
     raise ProblemError(f"{owner}: {key}: got {in_one_line(value)}: {what}")
+
+
+def _outside_limits(robot: Robot, q: np.ndarray, key: str) -> tuple | None:
+    """(key of q's first joint outside its limits, its value, what is wrong), or None."""
+    outside = np.flatnonzero((q < robot.lower) | (q > robot.upper))
+    if not outside.size:
+        return None
+    j = int(outside[0])
+    return f"{key}[{j + 1}]", float(q[j]), f"outside joint {j + 1}'s limits [{robot.lower[j]:g}, {robot.upper[j]:g}] rad"
 
 
 def _read_only(value, size: int) -> np.ndarray | None:
@@ -286,10 +294,8 @@ def problem_from_dict(data, file: str | None = None) -> Problem:
     start = start if start is not None else goal.copy()
     goal = goal if goal is not None else start.copy()
     for key, q in (("start", start), ("goal", goal)):
-        for j in range(n):
-            if not robot.lower[j] <= q[j] <= robot.upper[j]:
-                r.fail(f"{key}[{j + 1}]", float(q[j]), f"outside joint {j + 1}'s limits "
-                       f"[{robot.lower[j]:g}, {robot.upper[j]:g}] rad")
+        if outside := _outside_limits(robot, q, key):
+            r.fail(*outside)
     active = r.joints(data["active"], "active", n)
     collocation = data.get("collocation", {})
     r.mapping(collocation, "collocation",
@@ -485,8 +491,8 @@ def _timing(r: "Reader", data, robot: Robot) -> TimingSettings:
         ),
         torque=torque,
         sample_period=r.number(data.get("sample_period", 0.01), "timing.sample_period",
-                               low=0.0, low_open=True, high=10.0, unit=" s"),
+                               low=0.0, low_open=True, high=MAX_SAMPLE_PERIOD, unit=" s"),
         path_tolerance=r.number(data.get("path_tolerance", PATH_TOLERANCE), "timing.path_tolerance",
-                                low=0.0, low_open=True, high=0.1, unit=" rad"),
+                                low=0.0, low_open=True, high=MAX_PATH_TOLERANCE, unit=" rad"),
         limits_sha256=limits_sha256,
     )
