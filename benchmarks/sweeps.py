@@ -83,7 +83,10 @@ def main() -> None:
         "fine solves alone take more (run.py's stage rows), then the shooting comparison; the fine solves start "
         "in a flat valley of the fine energy (of 48 traced, 28 had IPOPT's dual infeasibility below 1e-4 after 2 "
         "iterations yet ended 0.1 to 3.8 % lower in energy 8 to 24 iterations later), where Newton's steps do "
-        "not converge")
+        "not converge; CasADi's fatrop, an interior point that exploits the stages, on the fine NLP in its "
+        "stage layout (5 random problems, at a205eac): 26 to 43 % less solver time an iteration than IPOPT's "
+        "on that layout, but as many iterations or more (25, 21, 27, 23, 7 against 22, 19, 21, 17, 7; one "
+        "ended in another minimum), 21 to 33 % less solver time a solve: a few ms a problem")
     row("the same with --resume on the finished folder (skips all), share of the first run",
         100 * statistics.median(resumes) / statistics.median(firsts), "%", 10)
     local = wall(["run", str(problems), "--out", str(work / "dask"), "--scheduler", "local", "--jobs", "2"])
