@@ -90,6 +90,7 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
     if not callable(path):
         raise ValueError(f"retime: path: got {in_one_line(path)}: must be a callable path q(s) [rad], "
                          "s in [0, 1] (such as a result's path)")
+    clock = time.perf_counter()  # retime_time_s counts sampling the path too
     s = np.linspace(0.0, 1.0, SPLINE_KNOTS)
     waypoints = _finite_samples(path, s)
     joints = waypoints.shape[1]
@@ -97,7 +98,6 @@ def retime(path, limits: Limits, sample_period: float = 0.01, torques=None,
         raise ValueError(f"retime: limits: got the limits of {limits.velocity.size} joints: the path has {joints}")
     if len(stops):
         return _rest_to_rest(path, limits, sample_period, torques, tolerance, stops)
-    clock = time.perf_counter()
     if np.abs(waypoints - waypoints[0]).max() <= STILL:  # start = goal: nothing to move
         return _still(waypoints[0], limits, tolerance, clock)
     spline, knots, deviation = path_spline(path, waypoints, tolerance)
