@@ -52,18 +52,19 @@ class Obstacles:
     def __post_init__(self):
         """A ValueError naming the field where a value is of the wrong shape or not allowed;
         the arrays become read-only float copies."""
-        def array(name, value, shape):
+        def array(name, shape, how):
+            value = getattr(self, name)
             try:
                 a = np.array(value, dtype=float).reshape(shape)
             except (TypeError, ValueError):
                 a = np.full(1, np.nan)
             if not np.all(np.isfinite(a) & (np.abs(a) <= MAX_LENGTH)):
                 raise ValueError(f"Obstacles: {name}: got {in_one_line(value)}: must be numbers within "
-                                 f"{MAX_LENGTH:g} m, {'(m, 3): a centre a sphere' if name == 'centers' else 'one a sphere'}")
+                                 f"{MAX_LENGTH:g} m, {how}")
             object.__setattr__(self, name, read_only(a))
 
-        array("centers", self.centers, (-1, 3))
-        array("radii", self.radii, (-1,))
+        array("centers", (-1, 3), "(m, 3): a centre a sphere")
+        array("radii", (-1,), "one a sphere")
         if len(self.radii) != len(self.centers) or np.any(self.radii <= 0):
             raise ValueError(f"Obstacles: radii: got {in_one_line(self.radii)}: must be > 0, one for each "
                              f"of the {len(self.centers)} centres")

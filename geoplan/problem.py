@@ -82,11 +82,10 @@ class TimingSettings:
         if self.torque and self.limits.torque is None:
             raise ValueError("TimingSettings: torque: got True: the limits need torque limits")
         object.__setattr__(self, "torque", bool(self.torque))
-        for name, high in (("sample_period", MAX_SAMPLE_PERIOD), ("path_tolerance", MAX_PATH_TOLERANCE)):
+        for name, high, unit in (("sample_period", MAX_SAMPLE_PERIOD, "s"),
+                                 ("path_tolerance", MAX_PATH_TOLERANCE, "rad")):
             value = getattr(self, name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not 0 < value <= high):
-                unit = "s" if name == "sample_period" else "rad"
+            if not (_number(value) and 0 < value <= high):
                 raise ValueError(f"TimingSettings: {name}: got {in_one_line(value)}: must be > 0 and <= {high:g} {unit}")
             object.__setattr__(self, name, float(value))
 
@@ -174,8 +173,7 @@ class Problem:
             object.__setattr__(self, key, bool(getattr(self, key)))
         for key, positive in (("tolerance", True), ("regularization", False)):
             value = getattr(self, key)
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
-                    and (value > 0 if positive else value >= 0)):
+            if not (_number(value) and np.isfinite(value) and (value > 0 if positive else value >= 0)):
                 fail(key, value, f"must be a finite number {'> 0' if positive else '>= 0'}")
             object.__setattr__(self, key, float(value))
         compare = tuple(self.compare) if isinstance(self.compare, (tuple, list)) else None
@@ -234,6 +232,11 @@ def _read_only(value, size: int) -> np.ndarray | None:
     if array.shape != (size,) or not np.all(np.isfinite(array)):
         return None
     return read_only(array)
+
+
+def _number(value) -> bool:
+    """Whether ``value`` is an int or a float (a bool is not)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _whole(value) -> bool:
