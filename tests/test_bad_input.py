@@ -203,8 +203,6 @@ def test_a_problem_changed_in_python_takes_lists_and_names(paper_result):
     copies (changing one in place would skip the checks)."""
     from dataclasses import replace
 
-    import numpy as np
-
     import geoplan
 
     problem = paper_result.problem
