@@ -40,7 +40,7 @@ POLISHED_REGULARIZATION = 1e-6
 # dense quadrature's own tolerance (measures.QUADRATURE_TOL) and rounding.
 POLISH_SLACK = 1e-9
 # Cold starts are solved on a mesh this coarse first, then refined (see _run_starts): it finds
-# the best minimum as often as finer coarse meshes, for less IPOPT time.
+# the best minimum as often as finer coarse meshes, for less solver time.
 COARSE_INTERVALS = 3
 DIRECT_BELOW = 20  # meshes of fewer intervals are solved directly: a coarse stage would not pay
 # [rad] coarse solutions this close (every control point) are one minimum: starts that reach
@@ -177,7 +177,7 @@ def _run_starts(p: Problem, nlp, guesses: Mapping, targets, bound, jobs: int = 1
 
     The straight line's IK is solved on the problem's mesh directly: where the metric's bound is
     the line's, it already is the geodesic. Every other (cold) start is first solved on a coarse
-    mesh of COARSE_INTERVALS intervals, all of them in one joint IPOPT solve (see
+    mesh of COARSE_INTERVALS intervals, all of them in one joint solve (see
     CollocationNLP.solve_many), and its solution refined on the problem's mesh, set to constant
     speed first (_refine_start); a start whose coarse solution is one an earlier start reached
     (to SAME_COARSE) takes that start's refined solution instead of solving again.
@@ -276,7 +276,7 @@ def _bound_slack(p: Problem) -> float:
 
 def _refine_start(p: Problem, nlp, coarse: BezierPath) -> BezierPath:
     """A coarse solution on the problem's mesh, at constant speed in the NLP's metric (a
-    geodesic has constant speed, so IPOPT starts nearer the fine solution: fewer iterations)."""
+    geodesic has constant speed, so the solver starts nearer the fine solution: fewer iterations)."""
     samples = at_constant_speed(coarse, p.robot, p.metric, p.active, p.regularization,
                                 np.linspace(0.0, 1.0, nlp.columns))
     return nlp.resample(coarse) if samples is None else BezierPath.from_samples(samples, p.degree)

@@ -38,11 +38,13 @@ class Start:
     # there together, so they share the count, and each has an equal share of its time
     coarse_iterations: int = 0
     same_as: str | None = None   # its coarse solution was this earlier start's: that solution
-    solver: str = "ipopt"        # on the problem's mesh: "ipopt", "newton" (collocation.newton) or "at_rest"
+    solver: str = "ipopt"        # on the problem's mesh: "ipopt", "newton" (collocation.newton),
+    #                              "interior_point" (collocation.interior) or "at_rest"
 
 
 # Start.solver -> words; "at_rest": a goal equal to the start, whose path stays there unsolved
-SOLVER_NAMES = {"ipopt": "IPOPT", "newton": "projected Newton", "at_rest": "at rest (the goal is the start)"}
+SOLVER_NAMES = {"ipopt": "IPOPT", "newton": "projected Newton", "interior_point": "box interior point",
+                "at_rest": "at rest (the goal is the start)"}
 
 
 @dataclass(frozen=True)

@@ -387,11 +387,13 @@ def test_the_builder_builds_in_queue_order_every_first_build_before_an_optimised
 
 
 @needs_compiler
-def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled(queue_only):
+def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled(queue_only, monkeypatch):
     """A sweep's worker builds its NLP while the background compiler builds the NLP's functions:
     build_nlp gives it interpreted until then, then the NLP built from the quick build, then
     from the optimised one (a worker keeps its NLP for all its problems). IPOPT's solves are
-    the same from each, iteration for iteration and to the bit."""
+    the same from each, iteration for iteration and to the bit (the box interior point, which
+    the compiled ones would solve with first, switched off); so are the two compiled ones' solves
+    by the box interior point."""
     from geoplan import collocation
     from geoplan.metrics import ArcLength, Regularized
     from geoplan.path import joint_linear
@@ -411,9 +413,14 @@ def test_an_nlp_built_interpreted_is_built_again_once_its_functions_are_compiled
     assert [jit._LIBRARY_OF.get(id(nlp._functions[0]), (None, None))[1] for nlp in nlps] == [
         None, jit._quick(library), library]
     guess = nlps[0].resample(joint_linear(PAPER_START, PAPER_GOAL))
+    interior = [nlp.solve(PAPER_START, PAPER_GOAL, guess, 1e-10) for nlp in nlps[1:]]
+    assert [solution.solver for solution in interior] == ["interior_point"] * 2
+    assert interior[0].iterations == interior[1].iterations
+    assert np.array_equal(interior[0].path.control, interior[1].path.control)
+    monkeypatch.setattr(collocation.nlp.CollocationNLP, "_interior_point", lambda *args: None)
     solutions = [nlp.solve(PAPER_START, PAPER_GOAL, guess, 1e-10) for nlp in nlps]
     for solution in solutions:
-        assert solution.success and solution.iterations == solutions[0].iterations
+        assert solution.success and solution.solver == "ipopt" and solution.iterations == solutions[0].iterations
         assert np.array_equal(solution.path.control, solutions[0].path.control)
 
 

@@ -98,8 +98,8 @@ def paper_nlp():
 @needs_compiler
 def test_newton_solves_the_paper_example_as_ipopt_does():
     """From the straight line's IK, the paper example is solved by Newton's steps (the plan says
-    so), and IPOPT from the same guess, forced by switching Newton off, reaches the same control
-    points to 1e-10 rad and the same energy to 1e-14 relative."""
+    so), and IPOPT from the same guess, forced by switching Newton (and the box interior point)
+    off, reaches the same control points to 1e-10 rad and the same energy to 1e-14 relative."""
     problem, nlp = paper_nlp()
     plan = plan_path(problem)
     assert plan.chosen.solver == "newton" and plan.chosen.status == "Solve_Succeeded"
@@ -108,6 +108,7 @@ def test_newton_solves_the_paper_example_as_ipopt_does():
     newton = nlp.solve(problem.start, problem.goal, guess, problem.regularization, exact_guess=True)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(collocation.nlp, "projected_newton", lambda *args: None)
+        patch.setattr(collocation.nlp.CollocationNLP, "_interior_point", lambda *args: None)
         ipopt = nlp.solve(problem.start, problem.goal, guess, problem.regularization, exact_guess=True)
     assert newton.solver == "newton" and ipopt.solver == "ipopt" and ipopt.success
     assert np.abs(newton.path.control - ipopt.path.control).max() <= 1e-10
@@ -132,7 +133,7 @@ def test_newton_terms_are_ipopts():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(collocation.nlp, "projected_newton", spy)
         lbx, ubx = (b.ravel(order="F") for b in nlp._bounds(problem.start, problem.goal))
-        nlp._newton(problem.start, problem.goal, problem.regularization, x, lbx, ubx)
+        nlp._newton(problem.start, problem.goal, problem.regularization, x, lbx, ubx, nlp.options)
     energy, gradient, entries = seen["terms"](x)
     params = nlp._parameters(problem.start, problem.goal, problem.regularization, None, None, 0.0)
     f, g = nlp.options["grad_f"](x, params)

@@ -201,10 +201,11 @@ def test_malformed_yaml_is_exit_2_with_one_line(text, tmp_path_factory):
     assert code == 0 or len(err.getvalue().strip().splitlines()) == 1, err.getvalue()
 
 
-def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
+def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt(monkeypatch):
     """CasADi stops IPOPT on a KeyboardInterrupt and only warns; the NLP raises it again (a
     status "NonIpopt_Exception_Thrown" would pass for a solver failure). An alarm 2 ms into a
-    ~50 ms solve lands inside IPOPT; tries until one does (the traceback says where it was)."""
+    ~50 ms solve lands inside IPOPT (the box interior point, which would solve this NLP first,
+    switched off); tries until one does (the traceback says where it was)."""
     import traceback
 
     from geoplan import collocation
@@ -214,6 +215,7 @@ def test_ctrl_c_inside_ipopt_raises_keyboard_interrupt():
     nlp = collocation.build_nlp(problem.robot, problem.metric, problem.active, 100, problem.degree)
     guess = nlp.resample(joint_linear(problem.start, problem.goal))
     nlp.solver  # built before the alarms: each would land in the build (milliseconds) instead
+    monkeypatch.setattr(collocation.nlp.CollocationNLP, "_interior_point", lambda *args: None)
 
     def alarm(signum, frame):
         raise KeyboardInterrupt

@@ -31,6 +31,7 @@ from ..path import BezierPath, gauss_legendre, mesh_samples, uniform_mesh
 from ..robot import Robot
 from .constraints import clearance_functions, end_functions
 from .energy import QUADRATURE_EXTRA, interval_functions, moving_linearly
+from .interior import box_interior_point
 from .newton import BandPattern, NewtonResult, band_solver, projected_newton
 from .sparsity import (block_scatter, check_points, clearance_maps, clearance_maps_at, hessian_scatter,
                        sparse_constant, sparse_map)
@@ -148,7 +149,7 @@ class CollocationNLP:
             options["jac_g"] = ca.Function("jac_g", [x, p], [self.problem_definition["g"],
                                                              ca.vertcat(*jacobians)])
         self.options = options
-        self._joint_solvers = {}
+        self._joint_solvers, self._copy_patterns = {}, {}
         lower, upper = robot.lower[list(self.active)], robot.upper[list(self.active)]
         self._lbx = np.repeat(lower[:, None], self.columns, axis=1)
         self._ubx = np.repeat(upper[:, None], self.columns, axis=1)
@@ -186,6 +187,7 @@ class CollocationNLP:
         h, s_points = self._gauss_points
         functions = self._compiled(interval_functions(self.robot, self.metric, self.active, d, self.moving))
         value_of, gradient_of, hessian_of, self._interval_terms = functions
+        self._interval_value = value_of
         pieces = copies * intervals
         firsts = (np.arange(copies)[:, None] * self.columns + np.arange(intervals)[None, :] * d).ravel()
         blocks = (firsts[:, None] + np.arange(d + 1)[None, :]).ravel()
@@ -286,8 +288,9 @@ class CollocationNLP:
         monotone barrier serves obstacle NLPs too (see OBSTACLE_OPTIONS). ``refined``: the guess
         is a solution on a coarser mesh, split (see REFINED_OPTIONS). ``loose_goal``: a joint
         whose goal value is free within its limits (the others' are the goal's).
-        From a guess of these three kinds, an NLP without constraint rows is first solved by
-        projected Newton steps (see .newton); IPOPT solves where they do not converge.
+        An NLP without constraint rows is solved by IPOPT's method on the box (see .interior),
+        from a guess of these three kinds by projected Newton steps (see .newton) first; IPOPT
+        solves where they do not converge.
         ``multipliers``: where ``guess`` is the solution of this NLP with other clearance rows or
         another margin, its CollocationSolution.multipliers: IPOPT starts from them (rows they
         lack at 0; see MULTIPLIER_OPTIONS), unless one of the three flags above is set.
@@ -305,15 +308,20 @@ class CollocationNLP:
         x0 = np.clip(guess.control[a], lbx, ubx).ravel(order="F")
         lbx, ubx = lbx.ravel(order="F"), ubx.ravel(order="F")
         newton_time = 0.0
-        if (exact_guess or refined or warm) and "g" not in self.problem_definition:
-            # a guess near the solution, box constraints only: Newton's steps first (see .newton)
+        if "g" not in self.problem_definition:  # box constraints only
+            # a guess near the solution: Newton's steps first (see .newton); then IPOPT's
+            # method on the box (see .interior), with the options of the IPOPT it stands for
             clock = time.perf_counter()
-            newton = self._newton(start, goal, regularization, x0, lbx, ubx)
+            options = dict(self.options, **({"ipopt.mu_init": EXACT_GUESS_MU} if exact_guess
+                                            else REFINED_OPTIONS if refined else {}))
+            methods = [("newton", self._newton)] if exact_guess or refined or warm else []
+            for name, method in methods + [("interior_point", self._interior_point)]:
+                found = method(start, goal, regularization, x0, lbx, ubx, options)
+                if found is not None:
+                    stats = {"success": True, "return_status": "Solve_Succeeded", "iter_count": found.steps,
+                             "t_wall_total": time.perf_counter() - clock, "solver": name}
+                    return self._solution(found.x, start, goal, guess, stats, found.objective)
             newton_time = time.perf_counter() - clock
-            if newton is not None:
-                stats = {"success": True, "return_status": "Solve_Succeeded", "iter_count": newton.steps,
-                         "t_wall_total": newton_time, "solver": "newton"}
-                return self._solution(newton.x, start, goal, guess, stats, newton.objective)
         ends = 3 * sum(self.free_ends)
         params = self._parameters(start, goal, regularization, targets, obstacles, margin)
         lbg = np.zeros(ends + self.obstacle_constraints)
@@ -328,11 +336,12 @@ class CollocationNLP:
 
     def solve_many(self, start: np.ndarray, goal: np.ndarray, guesses: list, regularization: float,
                    targets: np.ndarray | None = None) -> list[CollocationSolution]:
-        """Solve from each of ``guesses`` at once: one IPOPT solve of the NLP of as many
-        independent copies (their Hessian block-diagonal), sharing IPOPT's work per iteration.
-        The copies share its step lengths, barrier and status, so each may end in another local
-        minimum than its own solve would (as often lower as higher: the planner finds the best
-        minimum known as often as with separate solves). Every solution reports the shared status and iterations and an equal share of
+        """Solve from each of ``guesses`` at once: one solve of the NLP of as many independent
+        copies (their Hessian block-diagonal), sharing the solver's work per iteration: the box
+        interior point (.interior), else IPOPT. The copies share its step lengths, barrier and
+        status, so each may end in another local minimum than its own solve would (as often
+        lower as higher: the planner finds the best minimum known as often as with separate
+        solves). Every solution reports the shared status and iterations and an equal share of
         the time. Without constraints only (no free end, no obstacle); otherwise, or if the
         joint solve fails, the guesses are solved one by one (``targets``: see solve)."""
         def one_by_one():
@@ -345,25 +354,57 @@ class CollocationNLP:
         x0 = np.concatenate([np.clip(guess.control[a], lbx, ubx).ravel(order="F") for guess in guesses])
         params = self._parameters(start, goal, regularization, None, None, 0.0)
         lower, upper = np.tile(lbx.ravel(order="F"), count), np.tile(ubx.ravel(order="F"), count)
-        out, stats = self._call(self._joint_solver(count), x0=x0, p=params, lbx=lower, ubx=upper)
-        if not stats["success"]:
-            return one_by_one()
+        clock = time.perf_counter()
+        found = self._interior_point(start, goal, regularization, x0, lower, upper, self.options, count)
+        if found is not None:
+            x, stats = found.x, {"success": True, "return_status": "Solve_Succeeded", "iter_count": found.steps,
+                                 "t_wall_total": time.perf_counter() - clock, "solver": "interior_point"}
+        else:
+            out, stats = self._call(self._joint_solver(count), x0=x0, p=params, lbx=lower, ubx=upper)
+            if not stats["success"]:
+                return one_by_one()
+            x, stats = np.asarray(out["x"]), dict(stats, t_wall_total=stats["t_wall_total"] + time.perf_counter() - clock)
         share = dict(stats, t_wall_total=stats["t_wall_total"] / count)
-        blocks = np.asarray(out["x"]).reshape(count, -1)
+        blocks = x.reshape(count, -1)
         energies = np.asarray(self._energy.map(count)(blocks.T, params)).ravel()
         return [self._solution(x, start, goal, guess, share, float(energy))
                 for x, guess, energy in zip(blocks, guesses, energies)]
 
     def _newton(self, start: np.ndarray, goal: np.ndarray, eps: float, x0: np.ndarray,
-                lbx: np.ndarray, ubx: np.ndarray) -> NewtonResult | None:
+                lbx: np.ndarray, ubx: np.ndarray, options: dict) -> NewtonResult | None:
         """Projected Newton steps from ``x0`` (vec of the active joints' control points) on the
         box [lbx, ubx], to IPOPT's tolerance (see .newton), or None; without constraint rows,
         and where the interval functions are compiled (their library holds the band solver)."""
+        box = self._box_terms(start, goal, eps)
+        if box is None:
+            return None
+        terms, _, pattern, band_solve = box
+        return projected_newton(terms, pattern, x0, lbx, ubx, options["ipopt.tol"], band_solve)
+
+    def _interior_point(self, start: np.ndarray, goal: np.ndarray, eps: float, x0: np.ndarray,
+                        lbx: np.ndarray, ubx: np.ndarray, options: dict, copies: int = 1) -> NewtonResult | None:
+        """IPOPT's method with ``options`` on the box [lbx, ubx] (see .interior) from ``x0``, of
+        ``copies`` independent copies of this NLP side by side (see solve_many), or None; where
+        the interval functions are compiled."""
+        box = self._box_terms(start, goal, eps, copies)
+        if box is None:
+            return None
+        return box_interior_point(*box[:3], x0, lbx, ubx, box[3], options)
+
+    def _box_terms(self, start: np.ndarray, goal: np.ndarray, eps: float, copies: int = 1) -> tuple | None:
+        """(terms, value, the Hessian's BandPattern, the band solver) of the energy of ``copies``
+        paths side by side: ``terms(x)`` its value, gradient and Hessian entries, ``value(x)``
+        the value alone; None where the interval functions are interpreted."""
         if self._newton_layout is None:
             return None
         terms_of, band_solve, (windows, pattern, upper) = self._newton_layout
-        shared = self.interval_inputs(start, goal, self.mesh[:-1], self._gauss_points[0], eps)
         size = len(self.active) * self.columns
+        if copies > 1:
+            windows = np.concatenate([windows + size * copy for copy in range(copies)])
+            pattern = self._copies_pattern(copies)
+        lower, width = self.mesh[:-1], self._gauss_points[0]
+        shared = self.interval_inputs(start, goal, np.tile(lower, copies), np.tile(width, copies), eps)
+        value_of, size = batch_function(self._interval_value), size * copies
 
         def terms(x):
             # each interval's control points (intervals, k (d + 1)), column-major
@@ -371,7 +412,19 @@ class CollocationNLP:
             return (float(energy.sum()), np.bincount(windows.ravel(), gradient.ravel(), size),
                     hessian[:, upper].ravel())
 
-        return projected_newton(terms, pattern, x0, lbx, ubx, IPOPT_OPTIONS["ipopt.tol"], band_solve)
+        def value(x):
+            return float(value_of(x[windows], *shared)[0].sum())
+
+        return terms, value, pattern, band_solve
+
+    def _copies_pattern(self, copies: int) -> BandPattern:
+        """The BandPattern of ``copies`` block-diagonal copies of the Hessian, made once."""
+        if copies not in self._copy_patterns:
+            pattern, size = self._newton_layout[2][1], len(self.active) * self.columns
+            self._copy_patterns[copies] = BandPattern(
+                np.concatenate([pattern.rows + size * copy for copy in range(copies)]),
+                np.concatenate([pattern.cols + size * copy for copy in range(copies)]))
+        return self._copy_patterns[copies]
 
     def interval_inputs(self, start: np.ndarray, goal: np.ndarray, lower: np.ndarray, width: np.ndarray,
                         eps: float) -> list[np.ndarray]:
