@@ -9,6 +9,7 @@ Targets are those of the performance issue; each row says whether the median mee
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
 import statistics
@@ -168,8 +169,8 @@ def stage_times(robot, count: int) -> dict:
     problems = [geoplan.problem_from_dict(dict(template, name=f"random_{i:04d}", start=s.tolist(),
                                                goal=g.tolist()), file=str(PAPER))
                 for i, (s, g) in enumerate(random_ends(robot, count, seed=2))]
-    fine = "fine solves (IPOPT, or Newton's steps)"
-    spent = dict.fromkeys(("coarse IPOPT solves", fine, "shooting", "retiming",
+    coarse, fine = "coarse solves", "fine solves (the box interior point, or Newton's steps)"
+    spent = dict.fromkeys((coarse, fine, "shooting", "retiming",
                            "writing the files", "total"), 0.0)
 
     inside = []  # a timed call running: calls within it (solve_many's one-by-one solves) are its own
@@ -189,9 +190,8 @@ def stage_times(robot, count: int) -> dict:
 
     nlp_class = collocation.CollocationNLP
     saved = (nlp_class.solve, nlp_class.solve_many, shooting.solve_shooting, timing.retime_for)
-    nlp_class.solve = timed(saved[0], lambda nlp, *_: (
-        "coarse IPOPT solves" if nlp.intervals == planner.COARSE_INTERVALS else fine))
-    nlp_class.solve_many = timed(saved[1], lambda *_: "coarse IPOPT solves")
+    nlp_class.solve = timed(saved[0], lambda nlp, *_: coarse if nlp.intervals == planner.COARSE_INTERVALS else fine)
+    nlp_class.solve_many = timed(saved[1], lambda *_: coarse)
     shooting.solve_shooting = timed(saved[2], lambda *_: "shooting")
     timing.retime_for = timed(saved[3], lambda *_: "retiming")
     write = timed(outputs.write_results, lambda *_: "writing the files")
@@ -234,6 +234,17 @@ def main() -> None:
     write_table(rows, repeats)
 
 
+@contextlib.contextmanager
+def ipopt_only():
+    """The NLPs solve by IPOPT (or Newton's steps), the box interior point switched off."""
+    saved = collocation.CollocationNLP._interior_point
+    collocation.CollocationNLP._interior_point = lambda *args: None
+    try:
+        yield
+    finally:
+        collocation.CollocationNLP._interior_point = saved
+
+
 def paper_rows(row, repeats: int) -> None:
     """Building and solving the paper example, its plan, retiming and shooting."""
     problem = paper()
@@ -247,11 +258,15 @@ def paper_rows(row, repeats: int) -> None:
     solves = [nlp.solve(problem.start, problem.goal, line, problem.regularization, exact_guess=True)
               for _ in range(repeats)]
     row(f"collocation solve, paper example, 50 intervals (IK guess; solved by {solves[0].solver}: "
-        "projected Newton steps where they converge, else IPOPT)",
+        "projected Newton steps where they converge, else the box interior point, else IPOPT)",
         1e3 * statistics.median(s.solve_time_s for s in solves), "ms", 5)
-    cold = [nlp.solve(problem.start, problem.goal, guess, problem.regularization).solve_time_s
-            for _ in range(repeats)]
-    row("IPOPT solve, paper example, 50 intervals (joint-linear guess)", 1e3 * statistics.median(cold), "ms")
+    cold = [nlp.solve(problem.start, problem.goal, guess, problem.regularization) for _ in range(repeats)]
+    row(f"collocation solve, paper example, 50 intervals (joint-linear guess; solved by {cold[0].solver})",
+        1e3 * statistics.median(s.solve_time_s for s in cold), "ms")
+    with ipopt_only():
+        cold = [nlp.solve(problem.start, problem.goal, guess, problem.regularization) for _ in range(repeats)]
+    row(f"the same by {cold[0].solver} (the box interior point switched off)",
+        1e3 * statistics.median(s.solve_time_s for s in cold), "ms")
     row("geoplan.plan() complete (collocation, shooting, retiming with torques)",
         1e3 * median_time(lambda: geoplan.plan(problem), repeats), "ms", 30)
     row("TOPP-RA retiming, paper example (torques on)",
@@ -262,7 +277,7 @@ def paper_rows(row, repeats: int) -> None:
 
 
 def scaling_rows(row, repeats: int) -> None:
-    """IPOPT's time against the mesh, and the obstacle example."""
+    """The solve's time against the mesh, and the obstacle example."""
     problem = paper()
     robot, metric, active = problem.robot, problem.metric, problem.active
     for n in (25, 50, 100, 200, 400, 800):
@@ -271,9 +286,9 @@ def scaling_rows(row, repeats: int) -> None:
         mesh = collocation.build_nlp(robot, metric, active, n, p.degree)
         build = time.perf_counter() - clock
         start_path = mesh.resample(geoplan.plan(p).path)
-        solve = statistics.median(mesh.solve(p.start, p.goal, start_path, p.regularization).solve_time_s
-                                  for _ in range(max(3, repeats // 4)))
-        row(f"IPOPT solve, {n} intervals (build {build:.2f} s)", 1e3 * solve, "ms", 100 if n == 800 else None)
+        solves = [mesh.solve(p.start, p.goal, start_path, p.regularization) for _ in range(max(3, repeats // 4))]
+        row(f"collocation solve, {n} intervals (solved by {solves[0].solver}; build {build:.2f} s)",
+            1e3 * statistics.median(s.solve_time_s for s in solves), "ms", 100 if n == 800 else None)
 
     obstacle = geoplan.load_problem(ROOT / "problems" / "youbot_obstacle.yaml")
     row("geoplan.plan() of youbot_obstacle (1 sphere, floor; 2 starts; median of 3)",
