@@ -59,16 +59,19 @@ def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray,
     f, g, h = terms(x)
     scale = min(1.0, MAX_GRADIENT / max(np.abs(g[free]).max(initial=0.0), 1e-300))
     z_lo, z_up = np.ones_like(y), np.ones_like(y)
+    inside = np.nextafter(lo, np.inf), np.nextafter(up, -np.inf)
+    s_lo, s_up = y - lo, up - y
+    logs = np.log(s_lo).sum() + np.log(s_up).sum()
     shift_last = 0.0
     for iteration in range(max_iter + 1):
         gradient = scale * g[free]
-        s_lo, s_up = y - lo, up - y
         size = max(MULTIPLIER_SCALE, (z_lo.sum() + z_up.sum()) / max(2 * y.size, 1)) / MULTIPLIER_SCALE
+        dual = np.abs(gradient - z_lo + z_up).max(initial=0.0)
+        products = s_lo * z_lo, s_up * z_up
 
         def error(barrier: float) -> float:
-            dual = np.abs(gradient - z_lo + z_up).max(initial=0.0)
-            complementarity = max(np.abs(s_lo * z_lo - barrier).max(initial=0.0),
-                                  np.abs(s_up * z_up - barrier).max(initial=0.0))
+            complementarity = max(np.abs(products[0] - barrier).max(initial=0.0),
+                                  np.abs(products[1] - barrier).max(initial=0.0))
             return max(dual, complementarity) / size
 
         if error(0.0) <= tol:
@@ -86,26 +89,28 @@ def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray,
             return None
         dz_lo = mu / s_lo - z_lo - z_lo / s_lo * step
         dz_up = mu / s_up - z_up + z_up / s_up * step
-        alpha = min(_to_boundary(s_lo, step, tau), _to_boundary(s_up, -step, tau))
+        # the slack a step shrinks: the lower one where it falls, else the upper one
+        alpha = _to_boundary(np.where(step < 0, s_lo, s_up), -np.abs(step), tau)
         alpha_z = min(_to_boundary(z_lo, dz_lo, tau), _to_boundary(z_up, dz_up, tau))
-        phi = scale * f - mu * (np.log(s_lo).sum() + np.log(s_up).sum())
+        phi = scale * f - mu * logs
         slope = barrier_gradient @ step
         for halving in range(HALVINGS):
             # strictly inside: a slack the fraction to the boundary leaves positive can round to 0
-            trial_y = np.clip(y + alpha * step, np.nextafter(lo, np.inf), np.nextafter(up, -np.inf))
+            trial_y = np.clip(y + alpha * step, *inside)
             trial = x.copy()
             trial[free] = trial_y
             full = halving == 0  # the first trial is usually taken: its derivatives are the next step's
             f_trial, *derivatives = terms(trial) if full else (value(trial),)
-            phi_trial = scale * f_trial - mu * (np.log(trial_y - lo).sum() + np.log(up - trial_y).sum())
+            trial_s = trial_y - lo, up - trial_y
+            trial_logs = np.log(trial_s[0]).sum() + np.log(trial_s[1]).sum()
+            phi_trial = scale * f_trial - mu * trial_logs
             if phi_trial <= phi + ETA_PHI * alpha * slope + 10 * np.finfo(float).eps * abs(phi):
                 break
             alpha /= 2
         else:
             return None
-        x, y, f = trial, trial_y, f_trial
+        x, y, f, (s_lo, s_up), logs = trial, trial_y, f_trial, trial_s, trial_logs
         g, h = derivatives if full else terms(x)[1:]
-        s_lo, s_up = y - lo, up - y
         z_lo = np.clip(z_lo + alpha_z * dz_lo, mu / (KAPPA_SIGMA * s_lo), KAPPA_SIGMA * mu / s_lo)
         z_up = np.clip(z_up + alpha_z * dz_up, mu / (KAPPA_SIGMA * s_up), KAPPA_SIGMA * mu / s_up)
     return None
