@@ -8,6 +8,7 @@ from scipy.optimize import lsq_linear
 import geoplan
 from conftest import needs_compiler, paper_document
 from geoplan import collocation
+from geoplan.collocation import interior
 from geoplan.collocation.interior import box_interior_point
 from geoplan.collocation.nlp import IPOPT_OPTIONS
 from geoplan.path import joint_linear
@@ -63,7 +64,8 @@ def test_random_problems_solve_as_ipopt_does(seed):
             ipopt = nlp.solve(problem.start, problem.goal, guess, problem.regularization)
         assert ours.solver == "interior_point" and ours.success and ours.status == "Solve_Succeeded"
         assert ipopt.solver == "ipopt" and ipopt.success
-        assert abs(ours.iterations - ipopt.iterations) <= 0.1 * ipopt.iterations + 1, (ours.iterations, ipopt.iterations)
+        assert abs(ours.iterations - ipopt.iterations) <= 0.1 * ipopt.iterations + 1, (
+            ours.iterations, ipopt.iterations)
         assert np.abs(ours.path.control - ipopt.path.control).max() <= 1e-6
         assert ours.objective == pytest.approx(ipopt.objective, rel=1e-10)
 
@@ -118,3 +120,42 @@ def test_a_plan_names_the_box_interior_point():
     plan = geoplan.plan_path(problem)
     assert plan.chosen.solver == "interior_point" and plan.chosen.guess != "straight_line_ik"
     assert plan.message.startswith("box interior point: Solve_Succeeded from the")
+
+
+@needs_compiler
+def test_steps_cut_short_again_and_again_are_left_to_ipopt():
+    """A Newton matrix that is far off (the Hessian given 1e-5 of its size: every step 1e5 times
+    too long, inside a box wide enough that the line search, not the box, cuts it, 16-17 times)
+    stalls the method: None after STALL_ITERATIONS such iterations, long before max_iter."""
+    _, _, terms, pattern = banded_least_squares()
+    calls = []
+
+    def far_off(x):
+        calls.append(1)
+        f, g, h = terms(x)
+        return f, g, 1e-5 * h
+
+    result = box_interior_point(far_off, lambda x: terms(x)[0], pattern, np.zeros(40), np.full(40, -1e6),
+                                np.full(40, 1e6), compiled_band_solve(), IPOPT_OPTIONS)
+    assert result is None and len(calls) <= 2 * interior.STALL_ITERATIONS
+
+
+@needs_compiler
+def test_an_optimality_error_stuck_below_acceptable_tol_ends_acceptable():
+    """A gradient with noise of 1e-11 (above tol 1e-12, below acceptable_tol 1e-9) never meets
+    the tolerance: after acceptable_iter iterations in a row below acceptable_tol the method
+    ends as IPOPT would, Solved_To_Acceptable_Level, at scipy's BVLS answer to 1e-9."""
+    r, y, terms, pattern = banded_least_squares()
+    rng = np.random.default_rng(0)
+
+    def noisy(x):
+        f, g, h = terms(x)
+        return f, g + rng.uniform(-1e-11, 1e-11, g.size), h
+
+    lower, upper = np.full(40, -1.0), np.full(40, 1.0)
+    result = box_interior_point(noisy, lambda x: terms(x)[0], pattern, np.zeros(40), lower, upper,
+                                compiled_band_solve(), IPOPT_OPTIONS)
+    expected = lsq_linear(r, y, bounds=(lower, upper), method="bvls", tol=1e-15).x
+    assert result is not None and result.status == "Solved_To_Acceptable_Level"
+    assert result.steps >= interior.ACCEPTABLE_ITER
+    assert np.abs(result.x - expected).max() <= 1e-9

@@ -10,8 +10,9 @@ theta_mu 1.5), the fraction to the boundary max(0.99, 1 - mu), the multipliers' 
 their kappa_sigma safeguard, IPOPT's inertia correction (a multiple of the identity added until
 the Newton matrix is positive definite, from 1e-4, raised by 100 then 8, lowered by 3 from one
 iteration to the next), the objective scaled by its largest gradient entry (nlp_scaling_max_gradient
-100), and its convergence test (dual infeasibility and complementarity, scaled by the
-multipliers' size, at most ``tol``). Its iterates follow IPOPT's: the same iteration counts on
+100), and its convergence tests (dual infeasibility and complementarity, scaled by the
+multipliers' size, at most ``tol``; or at most acceptable_tol in acceptable_iter iterations in a
+row, which IPOPT reports as Solved_To_Acceptable_Level). Its iterates follow IPOPT's: the same iteration counts on
 random problems and the same minima, to 1e-7 rad (tests/test_interior.py).
 
 Our own code because it is measured worth its lines: the Newton matrix of the box problem is the
@@ -19,8 +20,8 @@ energy's Hessian, banded, plus a diagonal, and its banded Cholesky (newton.BAND_
 microseconds, while IPOPT's general machinery (MUMPS, its bookkeeping, CasADi's callbacks) costs
 a third of each solve: a random problem's fine and coarse solves take 0.67 of IPOPT's time
 (benchmarks/results.md). Anything that is not a converged solve (a line search that finds no
-lower barrier value, no convergence within max_iter) returns None, and the caller solves with
-IPOPT from the same guess.
+lower barrier value, steps cut short in STALL_ITERATIONS iterations in a row, no convergence
+within max_iter) returns None, and the caller solves with IPOPT from the same guess.
 """
 
 from __future__ import annotations
@@ -38,6 +39,12 @@ ETA_PHI = 1e-8                             # Armijo's sufficient decrease
 MULTIPLIER_SCALE = 100.0                   # IPOPT's s_max: multipliers above it scale the test
 MAX_GRADIENT = 100.0                       # nlp_scaling_max_gradient
 HALVINGS = 40                              # backtracking steps before the search gives up
+# Steps cut this often (to 1/1024 of the longest) in this many iterations in a row: stalled. Seen
+# next to the solution (the optimality error 2e-11, tol 1e-12), where the log barrier of a
+# variable 1e-13 from its limit rises by more than the step saves: IPOPT moves such a bound out
+# by 1.8e-12 (its slack_move) and goes on; here IPOPT takes over.
+STALL_HALVINGS, STALL_ITERATIONS = 10, 5
+ACCEPTABLE_ITER = 15                       # IPOPT's default acceptable_iter
 
 
 def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -45,8 +52,11 @@ def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray,
     """The minimum of f on the box [lower, upper] (finite) from ``x0``, or None (see the module
     docstring). ``terms(x)`` returns (f, its gradient, its Hessian's entries at ``pattern``'s
     places), ``value(x)`` f alone; variables whose bounds are equal are fixed. ``options``: IPOPT's
-    (tol, max_iter, mu_init, bound_push, bound_frac, barrier_tol_factor, with their "ipopt." prefix)."""
+    (tol, acceptable_tol, acceptable_iter, max_iter, mu_init, bound_push, bound_frac,
+    barrier_tol_factor, with their "ipopt." prefix)."""
     tol, max_iter = options["ipopt.tol"], options["ipopt.max_iter"]
+    acceptable_tol = options.get("ipopt.acceptable_tol", 1e-6)
+    acceptable_iter = options.get("ipopt.acceptable_iter", ACCEPTABLE_ITER)
     mu, barrier_factor = options.get("ipopt.mu_init", 0.1), options.get("ipopt.barrier_tol_factor", 10.0)
     push, frac = options.get("ipopt.bound_push", 1e-2), options.get("ipopt.bound_frac", 1e-2)
     free = lower < upper
@@ -62,7 +72,7 @@ def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray,
     inside = np.nextafter(lo, np.inf), np.nextafter(up, -np.inf)
     s_lo, s_up = y - lo, up - y
     logs = np.log(s_lo).sum() + np.log(s_up).sum()
-    shift_last = 0.0
+    shift_last, stalled, acceptable = 0.0, 0, 0
     for iteration in range(max_iter + 1):
         gradient = scale * g[free]
         size = max(MULTIPLIER_SCALE, (z_lo.sum() + z_up.sum()) / max(2 * y.size, 1)) / MULTIPLIER_SCALE
@@ -74,8 +84,12 @@ def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray,
                                   np.abs(products[1] - barrier).max(initial=0.0))
             return max(dual, complementarity) / size
 
-        if error(0.0) <= tol:
+        optimality = error(0.0)
+        if optimality <= tol:
             return NewtonResult(x, float(f), iteration)
+        acceptable = acceptable + 1 if optimality <= acceptable_tol else 0
+        if acceptable == acceptable_iter:
+            return NewtonResult(x, float(f), iteration, "Solved_To_Acceptable_Level")
         if iteration == max_iter:
             return None
         while mu > tol / 10 and error(mu) <= barrier_factor * mu:
@@ -108,6 +122,9 @@ def box_interior_point(terms, value, pattern, x0: np.ndarray, lower: np.ndarray,
                 break
             alpha /= 2
         else:
+            return None
+        stalled = stalled + 1 if halving >= STALL_HALVINGS else 0
+        if stalled == STALL_ITERATIONS:
             return None
         x, y, f, (s_lo, s_up), logs = trial, trial_y, f_trial, trial_s, trial_logs
         g, h = derivatives if full else terms(x)[1:]

@@ -81,6 +81,7 @@ class NewtonResult:
     x: np.ndarray       # the solution (n,)
     objective: float    # its energy
     steps: int          # Newton steps taken
+    status: str = "Solve_Succeeded"  # in IPOPT's words (interior.py may also end "Solved_To_Acceptable_Level")
 
 
 def projected_newton(terms, pattern: BandPattern, x0: np.ndarray, lower: np.ndarray,

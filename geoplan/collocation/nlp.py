@@ -318,7 +318,7 @@ class CollocationNLP:
             for name, method in methods + [("interior_point", self._interior_point)]:
                 found = method(start, goal, regularization, x0, lbx, ubx, options)
                 if found is not None:
-                    stats = {"success": True, "return_status": "Solve_Succeeded", "iter_count": found.steps,
+                    stats = {"success": True, "return_status": found.status, "iter_count": found.steps,
                              "t_wall_total": time.perf_counter() - clock, "solver": name}
                     return self._solution(found.x, start, goal, guess, stats, found.objective)
             newton_time = time.perf_counter() - clock
@@ -357,13 +357,14 @@ class CollocationNLP:
         clock = time.perf_counter()
         found = self._interior_point(start, goal, regularization, x0, lower, upper, self.options, count)
         if found is not None:
-            x, stats = found.x, {"success": True, "return_status": "Solve_Succeeded", "iter_count": found.steps,
+            x, stats = found.x, {"success": True, "return_status": found.status, "iter_count": found.steps,
                                  "t_wall_total": time.perf_counter() - clock, "solver": "interior_point"}
         else:
             out, stats = self._call(self._joint_solver(count), x0=x0, p=params, lbx=lower, ubx=upper)
             if not stats["success"]:
                 return one_by_one()
-            x, stats = np.asarray(out["x"]), dict(stats, t_wall_total=stats["t_wall_total"] + time.perf_counter() - clock)
+            x = np.asarray(out["x"])
+            stats = dict(stats, t_wall_total=stats["t_wall_total"] + time.perf_counter() - clock)
         share = dict(stats, t_wall_total=stats["t_wall_total"] / count)
         blocks = x.reshape(count, -1)
         energies = np.asarray(self._energy.map(count)(blocks.T, params)).ravel()
