@@ -79,14 +79,17 @@ def main() -> None:
     budget = 2 * (20 if count == 1000 else 2) / count * 1e3  # [ms] of CPU a problem, on 2 cores
     row(f"geoplan run DIR, {count} random problems, a problem file's defaults, --jobs 2 (median of "
         f"{sweeps}: {', '.join(f'{t:.1f}' for t in firsts)} s)", statistics.median(firsts), "s",
-        20 if count == 1000 else 2, f"the target allows {budget:.0f} ms of CPU a problem; IPOPT's coarse and "
-        "fine solves alone take more (run.py's stage rows), then the shooting comparison; the fine solves start "
-        "in a flat valley of the fine energy (of 48 traced, 28 had IPOPT's dual infeasibility below 1e-4 after 2 "
-        "iterations yet ended 0.1 to 3.8 % lower in energy 8 to 24 iterations later), where Newton's steps do "
-        "not converge; CasADi's fatrop, an interior point that exploits the stages, on the fine NLP in its "
-        "stage layout (5 random problems, at a205eac): 26 to 43 % less solver time an iteration than IPOPT's "
-        "on that layout, but as many iterations or more (25, 21, 27, 23, 7 against 22, 19, 21, 17, 7; one "
-        "ended in another minimum), 21 to 33 % less solver time a solve: a few ms a problem")
+        20 if count == 1000 else 2, f"the target allows {budget:.0f} ms of CPU a problem and a problem takes "
+        "about 60 ms (run.py's defaults row: 58.9 s of CPU for 1000): the coarse and fine solves about 27 ms "
+        "(run.py's stage rows, 11 and 16 ms), by the box interior point (geoplan/collocation/interior.py: "
+        "IPOPT's iterations in 0.6 of its time; the same 1000 files in alternating runs, 39.0 and 39.6 s at "
+        "3eb051b with IPOPT against 31.9 and 31.8 s), the shooting comparison 11 ms, measuring and refining "
+        "the path about 8 ms. The fine solves start in a flat valley of the fine energy (of 48 traced, 28 had "
+        "IPOPT's dual infeasibility below 1e-4 after 2 iterations yet ended 0.1 to 3.8 % lower in energy 8 to "
+        "24 iterations later), where Newton's steps do not converge; the coarse joint solve of a problem's "
+        "cold starts takes as many iterations as its slowest start (the 6 via-point starts of 6 random "
+        "problems: 75 to 103 iterations in all solved one by one, 6 x 14 to 6 x 40 jointly), and each "
+        "iteration's energy, gradient and Hessian are half its cost")
     row("the same with --resume on the finished folder (skips all), share of the first run",
         100 * statistics.median(resumes) / statistics.median(firsts), "%", 10)
     local = wall(["run", str(problems), "--out", str(work / "dask"), "--scheduler", "local", "--jobs", "2"])
