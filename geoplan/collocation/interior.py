@@ -8,20 +8,23 @@ constants: the starting point pushed into the box (bound_push, bound_frac), boun
 starting at 1, the monotone barrier update (mu_init, barrier_tol_factor, kappa_mu 0.2,
 theta_mu 1.5), the fraction to the boundary max(0.99, 1 - mu), the multipliers' own step and
 their kappa_sigma safeguard, IPOPT's inertia correction (a multiple of the identity added until
-the Newton matrix is positive definite, from 1e-4, raised by 100 then 8, lowered by 3 from one
-iteration to the next), the objective scaled by its largest gradient entry (nlp_scaling_max_gradient
-100), and its convergence tests (dual infeasibility and complementarity, scaled by the
-multipliers' size, at most ``tol``; or at most acceptable_tol in acceptable_iter iterations in a
-row, which IPOPT reports as Solved_To_Acceptable_Level). Its iterates follow IPOPT's: the same iteration counts on
-random problems and the same minima, to 1e-7 rad (tests/test_interior.py).
+the Newton matrix is positive definite: from 1e-4, raised 100-fold, or 8-fold once a shift has
+been needed, and a third of the last shift first in the next iteration), the objective scaled
+by its largest gradient entry (nlp_scaling_max_gradient 100), and its convergence tests (dual
+infeasibility and complementarity, scaled by the multipliers' size, at most ``tol``; or at most
+acceptable_tol in acceptable_iter iterations in a row, which IPOPT reports as
+Solved_To_Acceptable_Level). Its iterates follow IPOPT's: on 20 random problems the same
+iteration counts in 17 (within 10 % in the others) and the same minima, to 6e-8 rad
+(tests/test_interior.py).
 
 Our own code because it is measured worth its lines: the Newton matrix of the box problem is the
 energy's Hessian, banded, plus a diagonal, and its banded Cholesky (newton.BAND_SOLVE) costs
 microseconds, while IPOPT's general machinery (MUMPS, its bookkeeping, CasADi's callbacks) costs
-a third of each solve: a random problem's fine and coarse solves take 0.67 of IPOPT's time
-(benchmarks/results.md). Anything that is not a converged solve (a line search that finds no
-lower barrier value, steps cut short in STALL_ITERATIONS iterations in a row, no convergence
-within max_iter) returns None, and the caller solves with IPOPT from the same guess.
+a third or more of each solve: a random problem's fine and coarse solves take 0.6 to 0.67 of
+IPOPT's time, and a 1000-problem sweep 0.81 of it (benchmarks/results.md). Anything that is not
+a converged solve (a line search that finds no lower barrier value, steps cut short in
+STALL_ITERATIONS iterations in a row, no convergence within max_iter) returns None, and the
+caller solves with IPOPT from the same guess.
 """
 
 from __future__ import annotations

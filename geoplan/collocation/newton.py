@@ -78,10 +78,12 @@ int geoplan_band_solve(double* band, long long n, long long w, double* b) {
 
 @dataclass(frozen=True)
 class NewtonResult:
+    """A converged solve of Newton's steps here, or of .interior's iterations."""
+
     x: np.ndarray       # the solution (n,)
     objective: float    # its energy
-    steps: int          # Newton steps taken
-    status: str = "Solve_Succeeded"  # in IPOPT's words (interior.py may also end "Solved_To_Acceptable_Level")
+    steps: int          # Newton steps (or interior-point iterations) taken
+    status: str = "Solve_Succeeded"  # in IPOPT's words; .interior may end "Solved_To_Acceptable_Level"
 
 
 def projected_newton(terms, pattern: BandPattern, x0: np.ndarray, lower: np.ndarray,
