@@ -133,7 +133,8 @@ def test_newton_terms_are_ipopts():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(collocation.nlp, "projected_newton", spy)
         lbx, ubx = (b.ravel(order="F") for b in nlp._bounds(problem.start, problem.goal))
-        nlp._newton(problem.start, problem.goal, problem.regularization, x, lbx, ubx, nlp.options)
+        nlp._newton(nlp._box_terms(problem.start, problem.goal, problem.regularization), x, lbx, ubx,
+                    nlp.options)
     energy, gradient, entries = seen["terms"](x)
     params = nlp._parameters(problem.start, problem.goal, problem.regularization, None, None, 0.0)
     f, g = nlp.options["grad_f"](x, params)

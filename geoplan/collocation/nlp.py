@@ -67,6 +67,7 @@ IPOPT_OPTIONS = {
 # solution at a larger regularisation (solve's ``warm``), where the adaptive barrier stalled.
 OBSTACLE_OPTIONS = {"ipopt.mu_strategy": "adaptive"}
 EXACT_GUESS_MU = 1e-9  # initial barrier from a guess that already solves the problem (see solve)
+EXACT_GUESS_OPTIONS = {"ipopt.mu_init": EXACT_GUESS_MU}
 REFINED_OPTIONS = {"ipopt.mu_init": 1e-9, "ipopt.bound_push": 1e-10, "ipopt.bound_frac": 1e-10}
 # A re-solve from the solution of nearby rows (an active set grown, a margin raised: see
 # avoidance) starts from that solution's multipliers too (solve's ``multipliers``): it reaches
@@ -307,28 +308,28 @@ class CollocationNLP:
             lbx[row, -1], ubx[row, -1] = self.robot.lower[loose_goal], self.robot.upper[loose_goal]
         x0 = np.clip(guess.control[a], lbx, ubx).ravel(order="F")
         lbx, ubx = lbx.ravel(order="F"), ubx.ravel(order="F")
-        newton_time = 0.0
+        attempts_time = 0.0
         if "g" not in self.problem_definition:  # box constraints only
             # a guess near the solution: Newton's steps first (see .newton); then IPOPT's
             # method on the box (see .interior), with the options of the IPOPT it stands for
             clock = time.perf_counter()
-            options = dict(self.options, **({"ipopt.mu_init": EXACT_GUESS_MU} if exact_guess
-                                            else REFINED_OPTIONS if refined else {}))
+            box = self._box_terms(start, goal, regularization)
+            variant = EXACT_GUESS_OPTIONS if exact_guess else REFINED_OPTIONS if refined else {}
+            options = dict(self.options, **variant)
             methods = [("newton", self._newton)] if exact_guess or refined or warm else []
             for name, method in methods + [("interior_point", self._interior_point)]:
-                found = method(start, goal, regularization, x0, lbx, ubx, options)
+                found = method(box, x0, lbx, ubx, options)
                 if found is not None:
-                    stats = {"success": True, "return_status": found.status, "iter_count": found.steps,
-                             "t_wall_total": time.perf_counter() - clock, "solver": name}
-                    return self._solution(found.x, start, goal, guess, stats, found.objective)
-            newton_time = time.perf_counter() - clock
+                    return self._solution(found.x, start, goal, guess, _found_stats(found, name, clock),
+                                          found.objective)
+            attempts_time = time.perf_counter() - clock
         ends = 3 * sum(self.free_ends)
         params = self._parameters(start, goal, regularization, targets, obstacles, margin)
         lbg = np.zeros(ends + self.obstacle_constraints)
         ubg = np.concatenate([np.zeros(ends), np.full(self.obstacle_constraints, np.inf)])
         warm_start = {"lam_g0": [multipliers.get(row, 0.0) for row in rows]} if start_multipliers else {}
         out, stats = self._call(solver, x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm_start)
-        stats = dict(stats, t_wall_total=stats["t_wall_total"] + newton_time)  # Newton's attempt too
+        stats = dict(stats, t_wall_total=stats["t_wall_total"] + attempts_time)  # the box solvers' attempts too
         solution = self._solution(np.asarray(out["x"]).ravel(), start, goal, guess, stats, float(out["f"]))
         if not rows:
             return solution
@@ -355,10 +356,10 @@ class CollocationNLP:
         params = self._parameters(start, goal, regularization, None, None, 0.0)
         lower, upper = np.tile(lbx.ravel(order="F"), count), np.tile(ubx.ravel(order="F"), count)
         clock = time.perf_counter()
-        found = self._interior_point(start, goal, regularization, x0, lower, upper, self.options, count)
+        found = self._interior_point(self._box_terms(start, goal, regularization, count), x0, lower, upper,
+                                     self.options)
         if found is not None:
-            x, stats = found.x, {"success": True, "return_status": found.status, "iter_count": found.steps,
-                                 "t_wall_total": time.perf_counter() - clock, "solver": "interior_point"}
+            x, stats = found.x, _found_stats(found, "interior_point", clock)
         else:
             out, stats = self._call(self._joint_solver(count), x0=x0, p=params, lbx=lower, ubx=upper)
             if not stats["success"]:
@@ -371,26 +372,22 @@ class CollocationNLP:
         return [self._solution(x, start, goal, guess, share, float(energy))
                 for x, guess, energy in zip(blocks, guesses, energies)]
 
-    def _newton(self, start: np.ndarray, goal: np.ndarray, eps: float, x0: np.ndarray,
-                lbx: np.ndarray, ubx: np.ndarray, options: dict) -> NewtonResult | None:
+    def _newton(self, box: tuple | None, x0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+                options: dict) -> NewtonResult | None:
         """Projected Newton steps from ``x0`` (vec of the active joints' control points) on the
         box [lbx, ubx], to IPOPT's tolerance (see .newton), or None; without constraint rows,
-        and where the interval functions are compiled (their library holds the band solver)."""
-        box = self._box_terms(start, goal, eps)
+        and where the interval functions are compiled (``box``, the _box_terms, not None)."""
         if box is None:
             return None
         terms, _, pattern, band_solve = box
         return projected_newton(terms, pattern, x0, lbx, ubx, options["ipopt.tol"], band_solve)
 
-    def _interior_point(self, start: np.ndarray, goal: np.ndarray, eps: float, x0: np.ndarray,
-                        lbx: np.ndarray, ubx: np.ndarray, options: dict, copies: int = 1) -> NewtonResult | None:
-        """IPOPT's method with ``options`` on the box [lbx, ubx] (see .interior) from ``x0``, of
-        ``copies`` independent copies of this NLP side by side (see solve_many), or None; where
-        the interval functions are compiled."""
-        box = self._box_terms(start, goal, eps, copies)
-        if box is None:
-            return None
-        return box_interior_point(*box[:3], x0, lbx, ubx, box[3], options)
+    def _interior_point(self, box: tuple | None, x0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+                        options: dict) -> NewtonResult | None:
+        """IPOPT's method with ``options`` on the box [lbx, ubx] (see .interior) from ``x0``, on
+        ``box``, the _box_terms (of one path, or of copies side by side: see solve_many), or None;
+        where the interval functions are compiled."""
+        return None if box is None else box_interior_point(*box[:3], x0, lbx, ubx, box[3], options)
 
     def _box_terms(self, start: np.ndarray, goal: np.ndarray, eps: float, copies: int = 1) -> tuple | None:
         """(terms, value, the Hessian's BandPattern, the band solver) of the energy of ``copies``
@@ -564,7 +561,7 @@ class CollocationNLP:
 
     @cached_property
     def _exact_guess_solver(self):
-        return self._variant("exact_guess", {"ipopt.mu_init": EXACT_GUESS_MU})
+        return self._variant("exact_guess", EXACT_GUESS_OPTIONS)
 
     def _parameters(self, start, goal, regularization: float, targets, obstacles,
                     margin: float) -> np.ndarray:
@@ -612,6 +609,12 @@ def build_nlp(robot: Robot, metric, active: tuple[int, ...], intervals: int, deg
         _built_nlp.cache_clear()  # the others were built in the same minutes: interpreted too
         nlp = _built_nlp(*structure)
     return nlp
+
+
+def _found_stats(found: NewtonResult, solver: str, clock: float) -> dict:
+    """The solve statistics, as IPOPT's read, of ``solver``'s converged ``found``, timed from ``clock``."""
+    return {"success": True, "return_status": found.status, "iter_count": found.steps,
+            "t_wall_total": time.perf_counter() - clock, "solver": solver}
 
 
 @cache
