@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import batch_function, compiled
-from .errors import in_one_line
+from .errors import in_one_line, is_number
 from .kinematics import apply, joint_frames, tool_pose
 from .path import read_only
 from .robot import MAX_LENGTH, Robot
@@ -69,8 +69,7 @@ class Obstacles:
             raise ValueError(f"Obstacles: radii: got {in_one_line(self.radii)}: must be > 0, one for each "
                              f"of the {len(self.centers)} centres")
         floor = self.floor
-        if floor is not None and (isinstance(floor, bool) or not isinstance(floor, (int, float))
-                                  or not abs(floor) <= MAX_LENGTH):
+        if floor is not None and not (is_number(floor) and abs(floor) <= MAX_LENGTH):
             raise ValueError(f"Obstacles: floor: got {in_one_line(floor)}: must be None or a height within "
                              f"{MAX_LENGTH:g} m")
         if floor is not None:

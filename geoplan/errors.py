@@ -70,6 +70,12 @@ def in_one_line(value: object) -> str:
     return " ".join(short(value).split())
 
 
+def is_number(value) -> bool:
+    """Whether ``value`` is an int or a float (a bool is not): a number given to the Python API
+    or read back from JSON."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def whole_count(name: str, value) -> int:
     """``value`` if it is a whole number of at least 1 (bools are not), else a ValueError naming
     ``name``: a count of samples or processes given to the Python API."""

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import short
+from .errors import is_number, short
 
 OWNED_FILES = ("summary.json", "path.csv", "shooting.csv", "shooting_from_collocation.csv", "trajectory.csv",
                "trajectory.yaml")
@@ -167,7 +167,7 @@ SUMMARY_KEYS = ("name", "robot", "metric", "active", "status", "message", "strai
                 "starts_converged")
 
 
-_number = lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))  # noqa: E731
+_number = lambda v: v is None or is_number(v)  # noqa: E731
 _count = lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0  # noqa: E731
 # (test, what it allows) of each of SUMMARY_KEYS' values: a hand-edited summary of other kinds
 # is left out, as one that lacks a key (its report's arithmetic failed with a TypeError, exit 1)

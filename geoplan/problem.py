@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .documents import Reader, read_yaml
-from .errors import ProblemError, in_one_line, instance_of
+from .errors import ProblemError, in_one_line, instance_of, is_number
 from .collision import Obstacles
 from .compare import DEFAULT_METHODS, METHODS as COMPARE
 from .metrics import METRICS, Pose, structural_rank
@@ -85,7 +85,7 @@ class TimingSettings:
         for name, high, unit in (("sample_period", MAX_SAMPLE_PERIOD, "s"),
                                  ("path_tolerance", MAX_PATH_TOLERANCE, "rad")):
             value = getattr(self, name)
-            if not (_number(value) and 0 < value <= high):
+            if not (is_number(value) and 0 < value <= high):
                 raise ValueError(f"TimingSettings: {name}: got {in_one_line(value)}: must be > 0 and <= {high:g} {unit}")
             object.__setattr__(self, name, float(value))
 
@@ -173,7 +173,7 @@ class Problem:
             object.__setattr__(self, key, bool(getattr(self, key)))
         for key, positive in (("tolerance", True), ("regularization", False)):
             value = getattr(self, key)
-            if not (_number(value) and np.isfinite(value) and (value > 0 if positive else value >= 0)):
+            if not (is_number(value) and np.isfinite(value) and (value > 0 if positive else value >= 0)):
                 fail(key, value, f"must be a finite number {'> 0' if positive else '>= 0'}")
             object.__setattr__(self, key, float(value))
         compare = tuple(self.compare) if isinstance(self.compare, (tuple, list)) else None
@@ -232,11 +232,6 @@ def _read_only(value, size: int) -> np.ndarray | None:
     if array.shape != (size,) or not np.all(np.isfinite(array)):
         return None
     return read_only(array)
-
-
-def _number(value) -> bool:
-    """Whether ``value`` is an int or a float (a bool is not)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _whole(value) -> bool:
