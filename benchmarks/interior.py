@@ -13,6 +13,7 @@ turns. Writes the table to benchmarks/results.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import sys
 import time
@@ -26,8 +27,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import geoplan  # noqa: E402
-from geoplan import collocation  # noqa: E402
-from run import write_section  # noqa: E402
+from run import ipopt_only, write_section  # noqa: E402
 
 FAMILIES = ("youbot_paper", "youbot_all_joints", "youbot_pose", "youbot_kinetic_energy", "planar3r", "ur5",
             "ur5_urdf", "panda")
@@ -53,20 +53,17 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=15)
     parser.add_argument("--seed", type=int, default=5)
     args = parser.parse_args()
-    interior = collocation.CollocationNLP._interior_point
-    switched_off = lambda *arguments: None  # noqa: E731
     rows = []
     for name in FAMILIES:
         problems = random_problems(name, args.count, args.seed)
         geoplan.plan(problems[0])  # compiled functions loaded
         times, plans = {"box": [], "ipopt": []}, {"box": [], "ipopt": []}
         for problem in problems:
-            for key, method in (("box", interior), ("ipopt", switched_off)):
-                collocation.CollocationNLP._interior_point = method
-                clock = time.perf_counter()
-                plans[key].append(geoplan.plan(problem).summary())
-                times[key].append(time.perf_counter() - clock)
-        collocation.CollocationNLP._interior_point = interior
+            for key, switch in (("box", contextlib.nullcontext), ("ipopt", ipopt_only)):
+                with switch():
+                    clock = time.perf_counter()
+                    plans[key].append(geoplan.plan(problem).summary())
+                    times[key].append(time.perf_counter() - clock)
         pairs = list(zip(plans["box"], plans["ipopt"]))
         same = sum(a["status"] == b["status"] for a, b in pairs)
         solved = [(a, b) for a, b in pairs if a["status"] == b["status"] == "solved"]
