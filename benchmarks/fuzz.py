@@ -90,19 +90,36 @@ def _exit(*commands: list[str]) -> tuple[int, str]:
     return code, err.getvalue()
 
 
-def _finish(lines: list[str], bad: int, not_one_line: list, allowed: str) -> None:
-    """Add the count of the exit codes other than ``allowed`` and of the exits 2 of more than one
-    line to the section, print it, write it into results.md, and exit 1 where either is not 0."""
-    lines += ["", f"Exit codes other than {allowed}: {bad}. Exits 2 with more than one line on stderr: {len(not_one_line)}."]
-    print("\n".join(lines))
-    write_section("\n".join(lines))
-    sys.exit(1 if bad or not_one_line else 0)
+class Tally:
+    """The exit codes of a fuzzing run counted by key, its exits 2 of more than one line on
+    stderr, and its exits outside ``allowed``, each printed with what ran."""
+
+    def __init__(self, allowed: tuple[int, ...]):
+        self.allowed, self.codes, self.not_one_line, self.bad = allowed, Counter(), [], 0
+
+    def add(self, key, code: int, err: str, what: str, shown: str = "") -> None:
+        self.codes[key] += 1
+        if code == 2 and len(err.strip().splitlines()) != 1:
+            self.not_one_line.append(what)
+        if code not in self.allowed:
+            self.bad += 1
+            print(f"exit {code} on {what}:\n{shown}{err}", file=sys.stderr)
+
+    def finish(self, lines: list[str]) -> None:
+        """Add the counts of the exits outside ``allowed`` and of the exits 2 of more than one line
+        to the section, print it, write it into results.md, and exit 1 where either is not 0."""
+        allowed = ", ".join(map(str, self.allowed[:-1])) + f" or {self.allowed[-1]}"
+        lines += ["", f"Exit codes other than {allowed}: {self.bad}. Exits 2 with more than one line on stderr: "
+                      f"{len(self.not_one_line)}."]
+        print("\n".join(lines))
+        write_section("\n".join(lines))
+        sys.exit(1 if self.bad or self.not_one_line else 0)
 
 
 def main_(count: int, seed: int) -> None:
     rng = random.Random(seed)
     texts = [p.read_text() for p in sorted((ROOT / "problems").glob("*.yaml"))]
-    codes, not_one_line = Counter(), []
+    tally = Tally((0, 2, 3))
     with tempfile.TemporaryDirectory() as folder:
         for i in range(count):
             text = mutate(rng.choice(texts), rng)
@@ -112,17 +129,12 @@ def main_(count: int, seed: int) -> None:
             path.parent.mkdir(exist_ok=True)
             path.write_text(text, encoding="utf-8")
             code, err = _exit(["run", str(path), "--out", str(Path(folder) / "out" / f"f{i:04d}")])
-            codes[code] += 1
-            if code == 2 and len(err.strip().splitlines()) != 1:
-                not_one_line.append(path.name)
-            if code not in (0, 2, 3):
-                print(f"exit {code} on file {i}:\n{text}\n{err}", file=sys.stderr)
-    bad = sum(n for code, n in codes.items() if code not in (0, 2, 3))
+            tally.add(code, code, err, path.name, shown=text + "\n")
     lines = [f"## Fuzzing geoplan run ({count} mutated problem files, seed {seed}; {platform.machine()}, "
              f"{platform.system()}; `python benchmarks/fuzz.py`)", "",
              "| exit code | files |", "|---|---|"]
-    lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
-    _finish(lines, bad, not_one_line, "0, 2 or 3")
+    lines += [f"| {code} | {n} |" for code, n in sorted(tally.codes.items())]
+    tally.finish(lines)
 
 
 ROBOT_VALUES = ["nan", "-1", "0", "1e308", "-1e308", "abc", "[]", "{}", "[1, 2]", "true", "null", "1e-300",
@@ -152,7 +164,7 @@ def mutate_robot(name: str, text: str, rng: random.Random) -> str:
 def robots_(count: int, seed: int) -> None:
     rng = random.Random(seed)
     shipped = {name: (ROOT / "problems" / "robots" / name).read_text() for name in ROBOT_PROBLEMS}
-    codes, not_one_line = Counter(), []
+    tally = Tally((0, 2, 3))
     with tempfile.TemporaryDirectory() as folder:
         for i in range(count):
             name = rng.choice(sorted(shipped))
@@ -163,19 +175,14 @@ def robots_(count: int, seed: int) -> None:
             problem.write_text(f"name: r{i:04d}\nmetric: arc_length\nactive: [1, 2, 3]\ncompare: []\n"
                                f"collocation: {{intervals: 10}}\n{ROBOT_PROBLEMS[name]}")
             code, err = _exit(["check", str(problem)], ["run", str(problem), "--out", str(case / "out"), "--jobs", "1"])
-            codes[code] += 1
-            if code == 2 and len(err.strip().splitlines()) != 1:
-                not_one_line.append(f"{name} {i}")
-            if code not in (0, 2, 3):
-                print(f"exit {code} on {name} {i}:\n{err}", file=sys.stderr)
-    bad = sum(n for code, n in codes.items() if code not in (0, 2, 3))
+            tally.add(code, code, err, f"{name} {i}")
     lines = [f"## Fuzzing robot files ({count} mutated youbot.yaml, planar3r.yaml and ur5.urdf, seed {seed}; "
              f"{platform.machine()}, {platform.system()}; `python benchmarks/fuzz.py --robots`)", "",
              "Each checked by `geoplan check`, and where valid planned by `geoplan run` (exit 3: a mutated "
              "torque or velocity limit that TOPP-RA cannot meet).", "",
              "| exit code | files |", "|---|---|"]
-    lines += [f"| {code} | {n} |" for code, n in sorted(codes.items())]
-    _finish(lines, bad, not_one_line, "0, 2 or 3")
+    lines += [f"| {code} | {n} |" for code, n in sorted(tally.codes.items())]
+    tally.finish(lines)
 
 
 RESULT_VALUES = ["abc", None, [], {}, -1, 0, 1e308, -1e308, True, [1, "a"], {"a": 1}, 0.5, "", 10**30]
@@ -203,7 +210,7 @@ def results_(count: int, seed: int) -> None:
     import shutil
 
     rng = random.Random(seed)
-    codes, not_one_line = Counter(), []
+    tally = Tally((0, 2))
     with tempfile.TemporaryDirectory() as folder:
         for i in range(count):
             name = rng.choice(FUZZED_RESULTS)
@@ -222,17 +229,12 @@ def results_(count: int, seed: int) -> None:
             file.write_text(json.dumps(summary))
             for command in (["report", str(case / name)], ["table", str(case)]):
                 code, err = _exit(command)
-                codes[(command[0], code)] += 1
-                if code == 2 and len(err.strip().splitlines()) != 1:
-                    not_one_line.append(f"{command[0]} {i}")
-                if code not in (0, 2):
-                    print(f"exit {code} of {command[0]} on {name} {i}:\n{err}", file=sys.stderr)
-    bad = sum(n for (_, code), n in codes.items() if code not in (0, 2))
+                tally.add((command[0], code), code, err, f"{command[0]} of {name} {i}")
     lines = [f"## Fuzzing results folders ({count} shipped results with summary.json edited, seed {seed}; "
              f"{platform.machine()}, {platform.system()}; `python benchmarks/fuzz.py --results`)", "",
              "| command | exit code | folders |", "|---|---|---|"]
-    lines += [f"| {command} | {code} | {n} |" for (command, code), n in sorted(codes.items())]
-    _finish(lines, bad, not_one_line, "0 or 2")
+    lines += [f"| {command} | {code} | {n} |" for (command, code), n in sorted(tally.codes.items())]
+    tally.finish(lines)
 
 
 if __name__ == "__main__":
